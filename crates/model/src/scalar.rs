@@ -1,0 +1,120 @@
+//! The scalar trait the whole model is written against.
+//!
+//! `f64` gives the reference implementation; the generator's symbolic scalar
+//! records the same code as an expression graph. The model code must therefore
+//! be branch-free in values of this type: every state-dependent choice is one
+//! of the primitives below, never an `if` on a value.
+
+use core::fmt::Debug;
+use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// Arithmetic, elementary functions and the model's few special primitives.
+pub trait Real:
+    Copy
+    + Debug
+    + PartialEq
+    + 'static
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+    + DivAssign
+    + num_traits::Zero
+    + num_traits::One
+{
+    /// A constant (model parameter or literal).
+    fn c(x: f64) -> Self;
+    fn sin(self) -> Self;
+    fn cos(self) -> Self;
+    fn sqrt(self) -> Self;
+    /// `self.atan2(x)` is the angle of the point `(x, self)`.
+    fn atan2(self, x: Self) -> Self;
+    fn acos(self) -> Self;
+    fn asin(self) -> Self;
+    /// `x / sin x`, continued by 1 at `x = 0` (finite and smooth on (−π, π)).
+    fn x_over_sin(self) -> Self;
+    /// `self / den`, defined as 0 where `den == 0` (removable 0/0 of Eq. 64).
+    fn div_or_zero(self, den: Self) -> Self;
+
+    fn sq(self) -> Self {
+        self * self
+    }
+}
+
+impl Real for f64 {
+    #[inline]
+    fn c(x: f64) -> Self {
+        x
+    }
+    #[inline]
+    fn sin(self) -> Self {
+        f64::sin(self)
+    }
+    #[inline]
+    fn cos(self) -> Self {
+        f64::cos(self)
+    }
+    #[inline]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline]
+    fn atan2(self, x: Self) -> Self {
+        f64::atan2(self, x)
+    }
+    #[inline]
+    fn acos(self) -> Self {
+        f64::acos(self)
+    }
+    #[inline]
+    fn asin(self) -> Self {
+        f64::asin(self)
+    }
+    #[inline]
+    fn x_over_sin(self) -> Self {
+        x_over_sin(self)
+    }
+    #[inline]
+    fn div_or_zero(self, den: Self) -> Self {
+        if den == 0.0 {
+            0.0
+        } else {
+            self / den
+        }
+    }
+}
+
+/// `x / sin x` with a series near 0, where the quotient loses digits.
+#[inline]
+pub fn x_over_sin(x: f64) -> f64 {
+    let x2 = x * x;
+    if x2 < 1e-4 {
+        // 1 + x²/6 + 7x⁴/360 + 31x⁶/15120: error < 1e-18 for |x| < 1e-2
+        1.0 + x2 * (1.0 / 6.0 + x2 * (7.0 / 360.0 + x2 * (31.0 / 15120.0)))
+    } else {
+        x / x.sin()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn x_over_sin_is_continuous_across_the_series_switch() {
+        for &x in &[0.0, 1e-9, 9.99e-3, 1.0001e-2, 0.5, -0.3] {
+            let exact = if x == 0.0 { 1.0 } else { x / f64::sin(x) };
+            assert!((x_over_sin(x) - exact).abs() < 1e-15, "x = {x}");
+        }
+    }
+
+    #[test]
+    fn div_or_zero_is_zero_only_at_zero_denominator() {
+        assert_eq!(Real::div_or_zero(0.0, 0.0), 0.0);
+        assert_eq!(Real::div_or_zero(1.0, 4.0), 0.25);
+    }
+}

@@ -1,0 +1,3 @@
+//! quadtail: the runtime around the model — statics, forward simulation.
+
+pub mod ode;
