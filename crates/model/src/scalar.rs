@@ -43,6 +43,13 @@ pub trait Real:
     fn sq(self) -> Self {
         self * self
     }
+
+    /// A name for this value, as a hint to the code generator (`theta_k_2`);
+    /// numeric scalars ignore it.
+    #[inline]
+    fn named(self, _name: &str) -> Self {
+        self
+    }
 }
 
 impl Real for f64 {
