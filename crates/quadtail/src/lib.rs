@@ -1,3 +1,8 @@
-//! quadtail: the runtime around the model — statics, forward simulation.
+//! quadtail: the runtime around the model — engines, statics, forward
+//! dynamics and simulation.
 
+pub mod engine;
 pub mod ode;
+pub mod statics;
+
+pub use engine::{Engine, Reference};

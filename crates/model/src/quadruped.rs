@@ -1,0 +1,218 @@
+//! The quadruped (Sect. 3.1, 4.1): four SRRR legs on pinned feet. Inverse
+//! kinematics (Eq. 8–10), joint Jacobians (Eq. 11–16), hip and knee points
+//! (Eq. 17–23), leg loadings (Eq. 53–58) and leg actuation (Eq. 68–69).
+
+use crate::body::{Bar, Body, RigidBody};
+use crate::error::ModelError;
+use crate::kin::{v3, FrameKin, Jac, PointKin};
+use crate::Real;
+use nalgebra::{Matrix3, RowVector3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Quadruped geometry and inertia (Table 1), as read from a model file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuadrupedParams {
+    /// `D_w`, along the torso's x axis (m)
+    pub torso_width: f64,
+    /// `D_l`, along the torso's y axis (m)
+    pub torso_length: f64,
+    /// `m_b` (kg)
+    pub torso_mass: f64,
+    /// `L_th` (m)
+    pub thigh_length: f64,
+    /// `L_sh` (m)
+    pub shank_length: f64,
+    /// `m_th` (kg)
+    pub thigh_mass: f64,
+    /// `m_sh` (kg)
+    pub shank_mass: f64,
+    /// Tail base T in the torso frame, `r` (m)
+    pub tail_base: [f64; 3],
+    /// Initial torso position p (m); the initial angles are zero.
+    pub initial_position: [f64; 3],
+}
+
+impl QuadrupedParams {
+    /// `ε_i = 90°·i − 45°`, i = 1..4.
+    fn corner(&self, i: usize) -> Vector3<f64> {
+        let e = (90.0 * (i as f64 + 1.0) - 45.0).to_radians();
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        Vector3::new(h * self.torso_width * e.cos(), h * self.torso_length * e.sin(), 0.0)
+    }
+    /// Hip point `a_i` in P (the torso corners).
+    pub fn hip(&self, i: usize) -> Vector3<f64> {
+        self.corner(i)
+    }
+    /// Foot point `d_i` in S (Table 1).
+    pub fn foot(&self, i: usize) -> Vector3<f64> {
+        self.corner(i)
+    }
+    /// `P_I_b = diag(D_l², D_w², D_l²+D_w²)·m_b/12` (Table 1).
+    pub fn torso_inertia(&self) -> Matrix3<f64> {
+        let (w2, l2) = (self.torso_width.powi(2), self.torso_length.powi(2));
+        Matrix3::from_diagonal(&Vector3::new(l2, w2, l2 + w2)) * (self.torso_mass / 12.0)
+    }
+}
+
+/// Everything about one leg at one state.
+#[derive(Clone, Debug)]
+pub struct LegKin<S: Real> {
+    /// `[θ_ha, θ_hb, θ_k]`
+    pub theta: Vector3<S>,
+    pub theta_d: Vector3<S>,
+    pub theta_dd: Vector3<S>,
+    /// `j_θ = G·j_s` (3×6 over `[v; ω]`, Eq. 11, 12, 14, 16), rows ha, hb, k
+    pub j_theta: nalgebra::Matrix3x6<S>,
+    pub hip: PointKin<S>,
+    pub knee: PointKin<S>,
+    pub foot: PointKin<S>,
+}
+
+impl QuadrupedParams {
+    /// The torso (Eq. 51–52) as a rigid body.
+    pub fn torso<S: Real>(&self, frame: &FrameKin<S>, p: &PointKin<S>) -> Body<S> {
+        Body::Rigid(RigidBody {
+            mass: self.torso_mass,
+            inertia: self.torso_inertia(),
+            frame: frame.clone(),
+            com: p.clone(),
+        })
+    }
+
+    /// Leg `i` (0-based) at the torso state `frame`, `p`.
+    pub fn leg<S: Real>(&self, i: usize, frame: &FrameKin<S>, p: &PointKin<S>) -> LegKin<S> {
+        let (lth, lsh) = (self.thigh_length, self.shank_length);
+        let n = p.j.ncols();
+        let rt = frame.r.transpose();
+        let d: Vector3<S> = crate::kin::vc(&self.foot(i));
+        let a: Vector3<S> = crate::kin::vc(&self.hip(i));
+        let (w, dw, v, dv) = (frame.w, frame.dw, p.v, p.a);
+        // s_i in P (Eq. 7) and its rates (Eq. 15)
+        let dp = d - p.p;
+        let s = rt * dp - a;
+        let u = dp.cross(&w) - v;
+        let sd = rt * u;
+        let ud = -v.cross(&w) + dp.cross(&dw) - dv;
+        let sdd = rt * (ud - w.cross(&u));
+        let (sx, sy, sz) = (s.x, s.y, s.z);
+        let s2 = s.dot(&s);
+        let sn = s2.sqrt();
+        let lthlsh = S::c(lth * lsh);
+        // Eq. 8–10, the branch θ_ha, θ_hb ∈ (−π/2, π/2), θ_k ∈ (−π, 0)
+        let th_ha = (-sx).atan2(-sz).named(&format!("theta_ha_{}", i + 1));
+        let ck = (S::c(lth * lth + lsh * lsh) - s2) / (lthlsh * S::c(2.0));
+        let th_k = (ck.acos() - S::c(std::f64::consts::PI)).named(&format!("theta_k_{}", i + 1));
+        let chb = (S::c(lth * lth - lsh * lsh) + s2) / (S::c(2.0 * lth) * sn);
+        let th_hb = (chb.acos() + (sy / sn).asin()).named(&format!("theta_hb_{}", i + 1));
+        let (s_k, c_k) = (th_k.sin(), th_k.cos());
+        let (s_hb, c_hb) = (th_hb.sin(), th_hb.cos());
+        let (s_khb, c_khb) = ((th_k + th_hb).sin(), (th_k + th_hb).cos());
+        // G = ∂θ/∂s: rows of Eq. 11, 12 and 14 before the factor j_s
+        let rho2 = sx * sx + sz * sz;
+        let g_ha = RowVector3::new(sz, S::zero(), -sx) / rho2;
+        let g_k = s.transpose() * (-S::one() / (lthlsh * s_k));
+        let den_hb = S::c(lth) * c_hb + S::c(lsh) * c_khb;
+        let g_hb = (RowVector3::new(S::zero(), S::one(), S::zero()) - g_k * (S::c(lsh) * c_khb)) / den_hb;
+        let th_d = Vector3::new(g_ha.dot(&sd.transpose()), g_hb.dot(&sd.transpose()), g_k.dot(&sd.transpose()));
+        // Second derivatives of Eq. 8, 10 and 13
+        let dd_ha = (sz * sdd.x - sx * sdd.z - S::c(2.0) * th_d.x * (sx * sd.x + sz * sd.z)) / rho2;
+        let dd_k = -(sd.dot(&sd) + s.dot(&sdd) + lthlsh * c_k * th_d.z * th_d.z) / (lthlsh * s_k);
+        let dd_hb = (sdd.y + S::c(lth) * s_hb * th_d.y * th_d.y
+            + S::c(lsh) * s_khb * (th_d.y + th_d.z) * (th_d.y + th_d.z)
+            - S::c(lsh) * c_khb * dd_k)
+            / den_hb;
+        let th_dd = Vector3::new(dd_ha, dd_hb, dd_k);
+        // j_s (Eq. 16) and j_θ = G j_s
+        let mut js = nalgebra::Matrix3x6::<S>::zeros();
+        js.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-rt));
+        js.fixed_view_mut::<3, 3>(0, 3).copy_from(&(rt * crate::kin::skew(&dp)));
+        let mut gm = Matrix3::<S>::zeros();
+        gm.set_row(0, &g_ha);
+        gm.set_row(1, &g_hb);
+        gm.set_row(2, &g_k);
+        let j_theta = gm * js;
+        // Hip H = p + R a (Eq. 17–19)
+        let hip = p.offset_local(frame, &a);
+        // Knee K = H + R b (Eq. 20–23); b, ḃ, b̈ in P from the thigh's rates
+        let ey: Vector3<S> = v3(0.0, 1.0, 0.0);
+        let (s_ha, c_ha) = (th_ha.sin(), th_ha.cos());
+        let xp = Vector3::new(c_ha, S::zero(), -s_ha); // Ry(θ_ha)·e_x, the hb and knee axis
+        let b = Vector3::new(-s_ha * c_hb, s_hb, -c_ha * c_hb) * S::c(lth);
+        let w1 = ey * th_d.x + xp * th_d.y;
+        let dw1 = ey * th_dd.x + xp * th_dd.y + ey.cross(&xp) * (th_d.x * th_d.y);
+        let bd = w1.cross(&b);
+        let bdd = dw1.cross(&b) + w1.cross(&bd);
+        let mut knee = hip.offset_local(frame, &b);
+        let (rbd, rbdd) = (frame.r * bd, frame.r * bdd);
+        knee.v += rbd;
+        knee.a += w.cross(&rbd) * S::c(2.0) + rbdd;
+        // ∂b/∂θ_ha = e_y × b, ∂b/∂θ_hb = x' × b, mapped by j_θ (Eq. 22)
+        let (db_ha, db_hb) = (frame.r * ey.cross(&b), frame.r * xp.cross(&b));
+        for k in 0..6 {
+            let add = db_ha * j_theta[(0, k)] + db_hb * j_theta[(1, k)];
+            let cur = knee.j.column(k).into_owned();
+            knee.j.set_column(k, &(cur + add));
+        }
+        LegKin {
+            theta: Vector3::new(th_ha, th_hb, th_k),
+            theta_d: th_d,
+            theta_dd: th_dd,
+            j_theta,
+            hip,
+            knee,
+            foot: PointKin::fixed(d, n),
+        }
+    }
+
+    /// Thigh H–K and shank K–F as ideal bars (Eq. 56–58).
+    pub fn leg_bodies<S: Real>(&self, leg: &LegKin<S>) -> [Body<S>; 2] {
+        [
+            Body::Bar(Bar { mass: self.thigh_mass, ends: [leg.hip.clone(), leg.knee.clone()] }),
+            Body::Bar(Bar { mass: self.shank_mass, ends: [leg.knee.clone(), leg.foot.clone()] }),
+        ]
+    }
+
+    /// Leg actuation columns `j_{·,i,aug}ᵀ` (Eq. 68–69) into the n×12 matrix `a`
+    /// (row-major, 12 columns), columns `3i..3i+3`.
+    pub fn add_leg_actuation<S: Real>(&self, i: usize, leg: &LegKin<S>, a: &mut [S], ncols: usize) {
+        for j in 0..3 {
+            for k in 0..6 {
+                a[k * ncols + 3 * i + j] = leg.j_theta[(j, k)];
+            }
+        }
+    }
+
+    /// Checks that every foot is reachable at the torso pose (p, φ) with the
+    /// knee bent (`‖s‖ < L_th + L_sh`, `‖s‖ > |L_th − L_sh|`, `s_z < 0`);
+    /// the branch-free model code would return NaN otherwise.
+    pub fn check_reach(&self, p: &Vector3<f64>, r: &Matrix3<f64>) -> Result<(), ModelError> {
+        let (lth, lsh) = (self.thigh_length, self.shank_length);
+        for i in 0..4 {
+            let s = r.transpose() * (self.foot(i) - p) - self.hip(i);
+            let sn = s.norm();
+            let reason = if !sn.is_finite() {
+                Some("the pose is not finite".to_string())
+            } else if sn >= lth + lsh {
+                Some(format!("hip–foot distance {sn:.4} m ≥ L_th + L_sh = {:.4} m (leg straight)", lth + lsh))
+            } else if sn <= (lth - lsh).abs() {
+                Some(format!("hip–foot distance {sn:.4} m ≤ |L_th − L_sh| = {:.4} m", (lth - lsh).abs()))
+            } else if s.z >= 0.0 {
+                Some(format!("foot not below the hip in the torso frame (s_z = {:.4} m ≥ 0)", s.z))
+            } else if s.y.abs() / sn >= 1.0 {
+                Some("foot straight ahead of the hip".to_string())
+            } else {
+                None
+            };
+            if let Some(reason) = reason {
+                return Err(ModelError::Unreachable { leg: i + 1, reason });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The zero Jacobian of a given width, re-exported for tails.
+pub fn zero_jac<S: Real>(n: usize) -> Jac<S> {
+    Jac::zeros(n)
+}

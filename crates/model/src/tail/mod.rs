@@ -1,0 +1,168 @@
+//! The tails (Sect. 3.2, 4.2, 4.3). Each topology is one implementation of
+//! [`TailTopology`]: its coordinates, its bodies, its passive loadings and its
+//! actuation. A fourth tail is a new file here and one arm of [`TailParams`].
+
+pub mod pendulum;
+pub mod r3;
+pub mod usrt;
+
+use crate::body::Body;
+use crate::kin::{FrameKin, PointKin};
+use crate::Real;
+use serde::{Deserialize, Serialize};
+
+/// The tail part of the state, in ν (q̇_t and q̈_t are plain coordinate rates).
+#[derive(Clone, Copy, Debug)]
+pub struct TailState<'a, S> {
+    pub q: &'a [S],
+    pub qd: &'a [S],
+    pub qdd: &'a [S],
+}
+
+/// The kinematics of a tail at one state.
+#[derive(Clone, Debug)]
+pub struct TailKin<S: Real> {
+    pub bodies: Vec<Body<S>>,
+    /// Frames of the links the joints connect: `frames[0]` is the frame the
+    /// first joint is fixed in (the torso, or the R3's base link), then link 1, 2, …
+    pub frames: Vec<FrameKin<S>>,
+    /// Joint points `J_1 = T, J_2, …, J_{N+1}` (`joints[i]` is fixed in `frames[i]`
+    /// and in `frames[i+1]`).
+    pub joints: Vec<PointKin<S>>,
+}
+
+/// One tail topology.
+pub trait TailTopology {
+    /// `m`, the number of tail coordinates.
+    fn dof(&self) -> usize;
+    /// Names of the tail coordinates (CSV columns, generated code).
+    fn coordinate_names(&self) -> Vec<String>;
+    /// Names of the tail's actuator inputs, with units.
+    fn input_names(&self) -> Vec<String>;
+    /// Link kinematics given the torso frame and the tail base point T.
+    /// Tail coordinate k is column `6 + k` of every Jacobian.
+    fn kinematics<S: Real>(&self, torso: &FrameKin<S>, t: &PointKin<S>, x: TailState<S>) -> TailKin<S>;
+    /// Springs and damping, added to the right-hand side of Eq. 3.
+    fn add_passive_loads<S: Real>(&self, _kin: &TailKin<S>, _x: TailState<S>, _out: &mut [S]) {}
+    /// The generalized actuation `J_taᵀ` (Eq. 70–78): column `c` of the tail's
+    /// inputs into `a` (n rows × `ncols`, row-major) starting at column `col0`.
+    fn add_actuation<S: Real>(&self, kin: &TailKin<S>, a: &mut [S], ncols: usize, col0: usize);
+    /// Checks the parameters read from a model file (`tail.*` fields).
+    fn validate(&self, c: &crate::file::Check) -> Result<(), crate::ModelError>;
+}
+
+/// A tail as given in a model file (`[tail]`, tagged by `kind`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum TailParams {
+    Pendulum(pendulum::Pendulum),
+    R3(r3::R3),
+    Usrt(usrt::Usrt),
+}
+
+/// Dispatches a call on the tail inside a [`TailParams`].
+#[macro_export]
+macro_rules! with_tail {
+    ($tail:expr, $t:ident => $body:expr) => {
+        match $tail {
+            $crate::tail::TailParams::Pendulum($t) => $body,
+            $crate::tail::TailParams::R3($t) => $body,
+            $crate::tail::TailParams::Usrt($t) => $body,
+        }
+    };
+}
+
+impl TailParams {
+    pub fn kind(&self) -> TailKind {
+        match self {
+            TailParams::Pendulum(_) => TailKind::Pendulum,
+            TailParams::R3(_) => TailKind::R3,
+            TailParams::Usrt(_) => TailKind::Usrt,
+        }
+    }
+    pub fn dof(&self) -> usize {
+        with_tail!(self, t => t.dof())
+    }
+    pub fn coordinate_names(&self) -> Vec<String> {
+        with_tail!(self, t => t.coordinate_names())
+    }
+    pub fn input_names(&self) -> Vec<String> {
+        with_tail!(self, t => t.input_names())
+    }
+    pub fn n_inputs(&self) -> usize {
+        self.input_names().len()
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TailKind {
+    Pendulum,
+    R3,
+    Usrt,
+}
+
+impl TailKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            TailKind::Pendulum => "pendulum",
+            TailKind::R3 => "r3",
+            TailKind::Usrt => "usrt",
+        }
+    }
+}
+
+impl std::fmt::Display for TailKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for TailKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "pendulum" | "pt" => Ok(TailKind::Pendulum),
+            "r3" => Ok(TailKind::R3),
+            "usrt" => Ok(TailKind::Usrt),
+            _ => Err(format!("unknown tail `{s}` (expected pendulum, r3 or usrt)")),
+        }
+    }
+}
+
+/// Mass and principal inertia (about the COM, in the link frame) of a link.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkInertia {
+    /// kg
+    pub mass: f64,
+    /// `diag(Ixx, Iyy, Izz)`, kg·m²
+    pub inertia: [f64; 3],
+}
+
+impl LinkInertia {
+    pub fn matrix(&self) -> nalgebra::Matrix3<f64> {
+        nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::from(self.inertia))
+    }
+    pub fn validate(&self, c: &crate::file::Check, field: &str) -> Result<(), crate::ModelError> {
+        c.positive(&format!("{field}.mass"), self.mass)?;
+        c.inertia(&format!("{field}.inertia"), &self.inertia)
+    }
+}
+
+/// A chain link: rigid body with its COM `com_offset` down the link axis (−y).
+pub(crate) fn chain_link<S: Real>(
+    frame: &FrameKin<S>,
+    joint: &PointKin<S>,
+    com_offset: f64,
+    link: &LinkInertia,
+) -> Body<S> {
+    // C_i = J_i − L_J2C·y_i (Eq. 31–32)
+    let com = joint.offset_local(frame, &crate::kin::v3(0.0, -com_offset, 0.0));
+    Body::Rigid(crate::body::RigidBody {
+        mass: link.mass,
+        inertia: link.matrix(),
+        frame: frame.clone(),
+        com,
+    })
+}

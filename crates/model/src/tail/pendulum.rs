@@ -1,0 +1,54 @@
+//! Pendulum tail, PT (Sect. 3.2.1): one ideal bar on a universal joint at T,
+//! `q_t = [θ_ta, θ_tb]`, `P_t = Rx(θ_ta)·Rz(θ_tb)·[0, −L_t, 0]` (Eq. 24–29).
+
+use super::{TailKin, TailState, TailTopology};
+use crate::body::{Bar, Body};
+use crate::file::Check;
+use crate::kin::{v3, Axis, FrameKin, PointKin};
+use crate::{ModelError, Real};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pendulum {
+    /// `L_t` (m)
+    pub length: f64,
+    /// `m_t` (kg)
+    pub mass: f64,
+}
+
+impl TailTopology for Pendulum {
+    fn dof(&self) -> usize {
+        2
+    }
+    fn coordinate_names(&self) -> Vec<String> {
+        vec!["theta_ta".into(), "theta_tb".into()]
+    }
+    fn input_names(&self) -> Vec<String> {
+        vec!["tau_ta [N·m]".into(), "tau_tb [N·m]".into()]
+    }
+
+    fn kinematics<S: Real>(&self, torso: &FrameKin<S>, t: &PointKin<S>, x: TailState<S>) -> TailKin<S> {
+        // pitch joint about x_P, then yaw joint about the rotated z (Eq. 25)
+        let f1 = torso.rotate(Axis::X, x.q[0], 6, x.qd[0], x.qdd[0], 1.0);
+        let f2 = f1.rotate(Axis::Z, x.q[1], 7, x.qd[1], x.qdd[1], 1.0);
+        // tip N = T + t (Eq. 24, 26–29)
+        let tip = t.offset_local(&f2, &v3(0.0, -self.length, 0.0));
+        TailKin {
+            bodies: vec![Body::Bar(Bar { mass: self.mass, ends: [t.clone(), tip.clone()] })],
+            frames: vec![torso.clone(), f2],
+            joints: vec![t.clone(), tip],
+        }
+    }
+
+    /// Eq. 70: the torques act on θ_ta, θ_tb directly.
+    fn add_actuation<S: Real>(&self, _kin: &TailKin<S>, a: &mut [S], ncols: usize, col0: usize) {
+        a[6 * ncols + col0] = S::one();
+        a[7 * ncols + col0 + 1] = S::one();
+    }
+
+    fn validate(&self, c: &Check) -> Result<(), ModelError> {
+        c.positive("tail.length", self.length)?;
+        c.positive("tail.mass", self.mass)
+    }
+}

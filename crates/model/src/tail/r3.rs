@@ -1,0 +1,91 @@
+//! R3 tail (Sect. 3.2.2): a base link rolling about y_P by α, then segments of
+//! gear-coupled links bending about x_0, every joint of segment j turning by
+//! β_j (Eq. 30–43, 60, 71–73). Segment and link counts come from the model file.
+
+use super::{chain_link, LinkInertia, TailKin, TailState, TailTopology};
+use crate::body::{Body, RigidBody};
+use crate::file::Check;
+use crate::kin::{v3, Axis, FrameKin, PointKin};
+use crate::{ModelError, Real};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct R3 {
+    /// Number of independently driven segments (2 in the paper).
+    pub segments: usize,
+    /// Links per segment (6 in the paper).
+    pub links_per_segment: usize,
+    /// `L_J2J` (m)
+    pub joint_spacing: f64,
+    /// `L_J2C` (m)
+    pub com_offset: f64,
+    /// `R_cbl` (m), the radius of the cable route
+    pub cable_radius: f64,
+    /// Link 0, its COM on the roll axis at T.
+    pub base_link: LinkInertia,
+    /// Every bending link.
+    pub link: LinkInertia,
+}
+
+impl TailTopology for R3 {
+    fn dof(&self) -> usize {
+        1 + self.segments
+    }
+    fn coordinate_names(&self) -> Vec<String> {
+        let mut v = vec!["alpha".to_string()];
+        v.extend((1..=self.segments).map(|j| format!("beta{j}")));
+        v
+    }
+    fn input_names(&self) -> Vec<String> {
+        let mut v = vec!["tau_alpha [N·m]".to_string()];
+        v.extend((1..=self.segments).map(|j| format!("T_beta{j} [N]")));
+        v
+    }
+
+    fn kinematics<S: Real>(&self, torso: &FrameKin<S>, t: &PointKin<S>, x: TailState<S>) -> TailKin<S> {
+        // link 0: roll about y_0 = y_P (Eq. 30, 33, 36, 40)
+        let f0 = torso.rotate(Axis::Y, x.q[0], 6, x.qd[0], x.qdd[0], 1.0);
+        let mut bodies = vec![Body::Rigid(RigidBody {
+            mass: self.base_link.mass,
+            inertia: self.base_link.matrix(),
+            frame: f0.clone(),
+            com: t.clone(),
+        })];
+        let mut frames = vec![f0];
+        let mut joints = vec![t.clone()];
+        let step = v3(0.0, -self.joint_spacing, 0.0);
+        for seg in 0..self.segments {
+            let c = 1 + seg;
+            for _ in 0..self.links_per_segment {
+                // every joint of the segment turns by β_j about x_0 (Eq. 30)
+                let f = frames.last().unwrap().rotate(Axis::X, x.q[c], 6 + c, x.qd[c], x.qdd[c], 1.0);
+                let j = joints.last().unwrap();
+                bodies.push(chain_link(&f, j, self.com_offset, &self.link));
+                let next = j.offset_local(&f, &step); // J_{i+1} = J_i − L_J2J·y_i
+                frames.push(f);
+                joints.push(next);
+            }
+        }
+        TailKin { bodies, frames, joints }
+    }
+
+    /// Eq. 71–73: `u τ_α + Σ_j (links·R_cbl) u_βj T_βj`.
+    fn add_actuation<S: Real>(&self, _kin: &TailKin<S>, a: &mut [S], ncols: usize, col0: usize) {
+        a[6 * ncols + col0] = S::one();
+        let k = S::c(self.links_per_segment as f64 * self.cable_radius);
+        for seg in 0..self.segments {
+            a[(7 + seg) * ncols + col0 + 1 + seg] = k;
+        }
+    }
+
+    fn validate(&self, c: &Check) -> Result<(), ModelError> {
+        c.count("tail.segments", self.segments)?;
+        c.count("tail.links_per_segment", self.links_per_segment)?;
+        c.positive("tail.joint_spacing", self.joint_spacing)?;
+        c.nonnegative("tail.com_offset", self.com_offset)?;
+        c.positive("tail.cable_radius", self.cable_radius)?;
+        self.base_link.validate(c, "tail.base_link")?;
+        self.link.validate(c, "tail.link")
+    }
+}

@@ -1,0 +1,237 @@
+//! USRT (Sect. 3.2.3): a chain of universal joints `i−1_R_i = Rx(φ_i)·Rz(θ_i)`,
+//! `q_t = [θ_1, φ_1, …]`, with a compression spring and an extension spring at
+//! every joint, joint damping, and tension-only cables (Eq. 44–50, 61–67, 74–78).
+//! Spring and cable forces are exact (MODEL.md): forces at their attachment
+//! points mapped through those points' Jacobians.
+
+use super::{chain_link, LinkInertia, TailKin, TailState, TailTopology};
+use crate::file::Check;
+use crate::kin::{add_jt_f, norm, v3, vc, Axis, PointKin};
+use crate::{ModelError, Real};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Usrt {
+    /// Number of universal joints (= links), 6 in the paper.
+    pub joints: usize,
+    /// `L_J2J` (m)
+    pub joint_spacing: f64,
+    /// `L_J2C` (m)
+    pub com_offset: f64,
+    /// Every link.
+    pub link: LinkInertia,
+    /// `k_cmp` (N·m/rad), backbone spring of every joint (Eq. 63)
+    pub compression_stiffness: f64,
+    /// `c_dmp` (N·m·s/rad)
+    pub damping: f64,
+    /// `smooth` (default): `c·[θ̇_i, φ̇_i]`; `paper`: Eq. 64, `c·σ̇·∂σ/∂q`.
+    #[serde(default)]
+    pub damping_law: DampingLaw,
+    pub extension_springs: ExtensionSprings,
+    pub cables: Cables,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DampingLaw {
+    #[default]
+    Smooth,
+    Paper,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExtensionSprings {
+    /// `p_JA`: anchor A_i on link i−1, from J_i, in frame i−1 (m)
+    pub anchor_a: [f64; 3],
+    /// `p_JB`: anchor B_i on link i, from J_{i+1}, in frame i (m)
+    pub anchor_b: [f64; 3],
+    /// `k_ext,i` (N/m), one per joint
+    pub stiffness: Vec<f64>,
+    /// `L_ext,i` (m), one per joint
+    pub rest_length: Vec<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cables {
+    /// `R_hl` (m), radius of the hole ring
+    pub hole_radius: f64,
+    /// y offset of every hole from the joint point J_{i+1} (m; not scaled by R_hl)
+    pub hole_offset: f64,
+    /// `γ_j` (degrees), one per cable
+    pub angles_deg: Vec<f64>,
+    /// The link each cable ends on (1-based): it runs through joints 1..=end.
+    pub end_link: Vec<usize>,
+}
+
+impl Cables {
+    /// `p_JD,j = [R_hl cos γ_j, offset, R_hl sin γ_j]`
+    pub fn hole(&self, j: usize) -> Vector3<f64> {
+        let g = self.angles_deg[j].to_radians();
+        Vector3::new(self.hole_radius * g.cos(), self.hole_offset, self.hole_radius * g.sin())
+    }
+}
+
+impl Usrt {
+    /// `(A_i, B_i)` of every extension spring (Eq. 49).
+    pub fn spring_anchors<S: Real>(&self, kin: &TailKin<S>) -> Vec<(PointKin<S>, PointKin<S>)> {
+        let (pa, pb) = (vc(&self.extension_springs.anchor_a.into()), vc(&self.extension_springs.anchor_b.into()));
+        (1..=self.joints)
+            .map(|i| {
+                let a = kin.joints[i - 1].offset_local(&kin.frames[i - 1], &pa);
+                let b = kin.joints[i].offset_local(&kin.frames[i], &pb);
+                (a, b)
+            })
+            .collect()
+    }
+
+    /// The holes of cable j: on the torso, then on links 1..=end (Eq. 50).
+    pub fn cable_holes<S: Real>(&self, kin: &TailKin<S>, j: usize) -> Vec<PointKin<S>> {
+        let d = vc(&self.cables.hole(j));
+        (0..=self.cables.end_link[j]).map(|i| kin.joints[i].offset_local(&kin.frames[i], &d)).collect()
+    }
+
+    /// Length of every cable between its first and last hole.
+    pub fn cable_lengths<S: Real>(&self, kin: &TailKin<S>) -> Vec<S> {
+        (0..self.cables.angles_deg.len())
+            .map(|j| {
+                let h = self.cable_holes(kin, j);
+                h.windows(2).fold(S::zero(), |acc, w| acc + norm(&(w[1].p - w[0].p)))
+            })
+            .collect()
+    }
+
+    /// `σ_i` with `sin σ_i` and `sin²σ_i` from `cos σ = cos θ cos φ` (Eq. 48),
+    /// in the form that keeps its digits near σ = 0.
+    pub fn bending<S: Real>(theta: S, phi: S) -> (S, S, S) {
+        let (st, ct, sp, cp) = (theta.sin(), theta.cos(), phi.sin(), phi.cos());
+        let sin2 = st * st + ct * ct * sp * sp;
+        let sin = sin2.sqrt();
+        (sin.atan2(ct * cp), sin, sin2)
+    }
+}
+
+impl TailTopology for Usrt {
+    fn dof(&self) -> usize {
+        2 * self.joints
+    }
+    fn coordinate_names(&self) -> Vec<String> {
+        (1..=self.joints).flat_map(|i| [format!("theta{i}"), format!("phi{i}")]).collect()
+    }
+    fn input_names(&self) -> Vec<String> {
+        (1..=self.cables.angles_deg.len()).map(|j| format!("T{j} [N]")).collect()
+    }
+
+    fn kinematics<S: Real>(&self, torso: &crate::kin::FrameKin<S>, t: &PointKin<S>, x: TailState<S>) -> TailKin<S> {
+        let mut bodies = Vec::with_capacity(self.joints);
+        let mut frames = vec![torso.clone()];
+        let mut joints = vec![t.clone()];
+        let step = v3(0.0, -self.joint_spacing, 0.0);
+        for i in 0..self.joints {
+            let (ct, cp) = (2 * i, 2 * i + 1);
+            // Eq. 44–47: φ_i about x_{i−1}, then θ_i about z_i
+            let f = frames[i]
+                .rotate(Axis::X, x.q[cp], 6 + cp, x.qd[cp], x.qdd[cp], 1.0)
+                .rotate(Axis::Z, x.q[ct], 6 + ct, x.qd[ct], x.qdd[ct], 1.0);
+            let j = &joints[i];
+            bodies.push(chain_link(&f, j, self.com_offset, &self.link));
+            let next = j.offset_local(&f, &step);
+            frames.push(f);
+            joints.push(next);
+        }
+        TailKin { bodies, frames, joints }
+    }
+
+    fn add_passive_loads<S: Real>(&self, kin: &TailKin<S>, x: TailState<S>, out: &mut [S]) {
+        let (k, c) = (S::c(self.compression_stiffness), S::c(self.damping));
+        for i in 0..self.joints {
+            let (ct, cp) = (2 * i, 2 * i + 1);
+            let (th, ph) = (x.q[ct], x.q[cp]);
+            let (sigma, _, sin2) = Self::bending(th, ph);
+            // ∂σ/∂q·sin σ = [sθ cφ, cθ sφ]
+            let g = [th.sin() * ph.cos(), th.cos() * ph.sin()];
+            // Eq. 63: k σ ∂σ/∂q = k (σ/sin σ)·g
+            let ks = k * sigma.x_over_sin();
+            out[6 + ct] += ks * g[0];
+            out[6 + cp] += ks * g[1];
+            match self.damping_law {
+                DampingLaw::Smooth => {
+                    out[6 + ct] += c * x.qd[ct];
+                    out[6 + cp] += c * x.qd[cp];
+                }
+                DampingLaw::Paper => {
+                    // Eq. 64: c σ̇ ∂σ/∂q = c (g·q̇) g / sin²σ, 0 at σ = 0
+                    let f = (c * (g[0] * x.qd[ct] + g[1] * x.qd[cp])).div_or_zero(sin2);
+                    out[6 + ct] += f * g[0];
+                    out[6 + cp] += f * g[1];
+                }
+            }
+        }
+        // Eq. 65: extension springs, exact (force along AB at both anchors)
+        let es = &self.extension_springs;
+        for (i, (a, b)) in self.spring_anchors(kin).iter().enumerate() {
+            let d = b.p - a.p;
+            let len = norm(&d);
+            let f = d * (S::c(es.stiffness[i]) * (len - S::c(es.rest_length[i])) / len);
+            add_jt_f(out, &b.j, &f);
+            add_jt_f(out, &a.j, &(-f));
+        }
+    }
+
+    /// Eq. 74–78, exact: column j is `−∂(cable length)/∂ν` (a cable only pulls).
+    fn add_actuation<S: Real>(&self, kin: &TailKin<S>, a: &mut [S], ncols: usize, col0: usize) {
+        let n = kin.joints[0].j.ncols();
+        for j in 0..self.cables.angles_deg.len() {
+            let mut col = vec![S::zero(); n];
+            for w in self.cable_holes(kin, j).windows(2) {
+                let d = w[1].p - w[0].p;
+                let u = d / norm(&d);
+                add_jt_f(&mut col, &w[0].j, &u);
+                add_jt_f(&mut col, &w[1].j, &(-u));
+            }
+            for (r, v) in col.into_iter().enumerate() {
+                a[r * ncols + col0 + j] = v;
+            }
+        }
+    }
+
+    fn validate(&self, c: &Check) -> Result<(), ModelError> {
+        c.count("tail.joints", self.joints)?;
+        c.positive("tail.joint_spacing", self.joint_spacing)?;
+        c.nonnegative("tail.com_offset", self.com_offset)?;
+        self.link.validate(c, "tail.link")?;
+        c.nonnegative("tail.compression_stiffness", self.compression_stiffness)?;
+        c.nonnegative("tail.damping", self.damping)?;
+        let es = &self.extension_springs;
+        c.finite_vec("tail.extension_springs.anchor_a", &es.anchor_a)?;
+        c.finite_vec("tail.extension_springs.anchor_b", &es.anchor_b)?;
+        c.length("tail.extension_springs.stiffness", es.stiffness.len(), self.joints)?;
+        c.length("tail.extension_springs.rest_length", es.rest_length.len(), self.joints)?;
+        for (i, &k) in es.stiffness.iter().enumerate() {
+            c.nonnegative(&format!("tail.extension_springs.stiffness[{i}]"), k)?;
+        }
+        for (i, &l) in es.rest_length.iter().enumerate() {
+            c.positive(&format!("tail.extension_springs.rest_length[{i}]"), l)?;
+        }
+        let cb = &self.cables;
+        c.positive("tail.cables.hole_radius", cb.hole_radius)?;
+        c.finite("tail.cables.hole_offset", cb.hole_offset)?;
+        c.length("tail.cables.end_link", cb.end_link.len(), cb.angles_deg.len())?;
+        for (j, &g) in cb.angles_deg.iter().enumerate() {
+            c.finite(&format!("tail.cables.angles_deg[{j}]"), g)?;
+        }
+        for (j, &e) in cb.end_link.iter().enumerate() {
+            if e == 0 || e > self.joints {
+                return Err(c.invalid(
+                    &format!("tail.cables.end_link[{j}]"),
+                    e,
+                    &format!("must be a link number in 1..={}", self.joints),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
