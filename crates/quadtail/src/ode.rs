@@ -7,9 +7,9 @@
 //! requested times without shortening steps. Tableau, error norm, step-size
 //! controller, starting step and dense output follow
 //! E. Hairer, S. P. Nørsett, G. Wanner, *Solving Ordinary Differential
-//! Equations I*, 2nd ed., Springer 1993, Sect. II.4 (step-size control,
-//! starting step) and II.5 (Table 5.2, dense output II.6 eq. (6.12)), and
-//! the published `dopri5.f` / `contd5`.
+//! Equations I*, 2nd ed., Springer 1993: Sect. II.4 (error norm, step-size
+//! control, starting step), II.5 (the Dormand–Prince 5(4) tableau) and II.6
+//! (its dense output), as implemented in Hairer's `dopri5.f` / `contd5`.
 //!
 //! It is meant for non-stiff problems (our mechanical models, 16..36 states).
 //! On genuinely stiff problems it still works but takes many small steps.
@@ -250,7 +250,7 @@ pub enum OdeError<E> {
     },
 }
 
-// Dormand–Prince 5(4) tableau, HNW I Table II.5.2 (as in `dopri5.f`).
+// Dormand–Prince 5(4) tableau, HNW I Sect. II.5 (as in `dopri5.f`).
 const C2: f64 = 1.0 / 5.0;
 const C3: f64 = 3.0 / 10.0;
 const C4: f64 = 4.0 / 5.0;
@@ -283,7 +283,7 @@ const E4: f64 = 71.0 / 1920.0;
 const E5: f64 = -17253.0 / 339200.0;
 const E6: f64 = 22.0 / 525.0;
 const E7: f64 = -1.0 / 40.0;
-// Dense output (Hairer's `contd5` coefficients, HNW I Sect. II.6).
+// Dense output: Hairer's `contd5` coefficients (HNW I Sect. II.6).
 const D1: f64 = -12715105075.0 / 11282082432.0;
 const D3: f64 = 87487479700.0 / 32700410799.0;
 const D4: f64 = -10690763975.0 / 1880347072.0;
@@ -796,7 +796,7 @@ mod tests {
 
     #[test]
     fn arenstorf_orbit_closes_after_one_period() {
-        // Restricted three-body problem, HNW I Sect. II.0 eq. (0.1).
+        // Restricted three-body problem (Arenstorf orbit), HNW I Sect. II.0.
         const MU: f64 = 0.012277471;
         const PERIOD: f64 = 17.065_216_560_157_96;
         let mut sys = from_fn(4, |_t, y: &[f64], dy: &mut [f64]| {
