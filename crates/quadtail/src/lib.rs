@@ -3,6 +3,7 @@
 
 pub mod engine;
 pub mod ode;
+pub mod sim;
 pub mod statics;
 
 pub use engine::{Engine, Reference};

@@ -316,6 +316,43 @@ pub fn solve<S: OdeSystem + ?Sized>(
     t_out: &[f64],
     opts: &OdeOptions,
 ) -> Result<Solution, OdeError<S::Error>> {
+    let mut sol = Solution {
+        t: Vec::new(),
+        y: Vec::new(),
+        dim: 0,
+        stats: Stats::default(),
+    };
+    solve_into(sys, t0, y0, t_out, opts, &mut sol)?;
+    Ok(sol)
+}
+
+/// As [`solve`], writing into `sol` as the solve goes: after an error, `sol`
+/// holds the outputs reached before it (`sol.t` is cut to match), so a failed
+/// run keeps its trajectory up to the failure.
+pub fn solve_into<S: OdeSystem + ?Sized>(
+    sys: &mut S,
+    t0: f64,
+    y0: &[f64],
+    t_out: &[f64],
+    opts: &OdeOptions,
+    sol: &mut Solution,
+) -> Result<(), OdeError<S::Error>> {
+    sol.t.clear();
+    sol.y.clear();
+    sol.dim = sys.dim();
+    let r = solve_inner(sys, t0, y0, t_out, opts, sol);
+    sol.t = t_out[..sol.y.len() / sol.dim.max(1)].to_vec();
+    r
+}
+
+fn solve_inner<S: OdeSystem + ?Sized>(
+    sys: &mut S,
+    t0: f64,
+    y0: &[f64],
+    t_out: &[f64],
+    opts: &OdeOptions,
+    sol: &mut Solution,
+) -> Result<(), OdeError<S::Error>> {
     validate_options(opts)?;
     let n = sys.dim();
     if n == 0 {
@@ -337,19 +374,15 @@ pub fn solve<S: OdeSystem + ?Sized>(
     let m = t_out.len();
     let t_end = t_out[m - 1];
 
-    let mut sol = Solution {
-        t: t_out.to_vec(),
-        y: Vec::with_capacity(n * m),
-        dim: n,
-        stats: Stats::default(),
-    };
+    sol.y.reserve(n * m);
+    sol.stats = Stats::default();
     let mut next = 0;
     while next < m && t_out[next] <= t0 {
         sol.y.extend_from_slice(y0);
         next += 1;
     }
     if next == m {
-        return Ok(sol);
+        return Ok(());
     }
 
     let stats = &mut sol.stats;
@@ -499,7 +532,7 @@ pub fn solve<S: OdeSystem + ?Sized>(
             std::mem::swap(&mut k1, &mut k7); // FSAL
             if last {
                 debug_assert_eq!(next, m);
-                return Ok(sol);
+                return Ok(());
             }
             h = h_new;
         } else {

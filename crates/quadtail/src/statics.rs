@@ -40,3 +40,37 @@ pub fn static_inputs(engine: &dyn Engine, q: &[f64]) -> Result<DVector<f64>, Mod
         min_norm(&a, &id)
     }
 }
+
+/// The passive equilibrium of the tail with the torso held at `q[..6]`, no
+/// tail input (cables slack): Newton on the tail rows of `ID(q, 0, 0) = 0`,
+/// from the tail coordinates in `q`. Returns the full q.
+pub fn passive_equilibrium(engine: &dyn Engine, q: &[f64]) -> Result<Vec<f64>, ModelError> {
+    let n = q.len();
+    let m = n - 6;
+    let z = vec![0.0; n];
+    let tail_force = |x: &[f64]| -> Result<DVector<f64>, ModelError> {
+        engine.check_state(x, &z)?;
+        Ok(engine.inverse_dynamics(x, &z, &z).rows(6, m).into_owned())
+    };
+    let mut x = q.to_vec();
+    for _ in 0..50 {
+        let r = tail_force(&x)?;
+        if r.amax() < 1e-11 {
+            return Ok(x);
+        }
+        // stiffness ∂ID_t/∂q_t by central differences
+        let h = 1e-6;
+        let mut k = DMatrix::zeros(m, m);
+        for c in 0..m {
+            let (mut xp, mut xm) = (x.clone(), x.clone());
+            xp[6 + c] += h;
+            xm[6 + c] -= h;
+            k.set_column(c, &((tail_force(&xp)? - tail_force(&xm)?) / (2.0 * h)));
+        }
+        let dx = k.lu().solve(&r).ok_or_else(|| ModelError::Singular("the tail's stiffness is singular".into()))?;
+        for c in 0..m {
+            x[6 + c] -= dx[c];
+        }
+    }
+    Err(ModelError::Singular("the passive equilibrium did not converge in 50 Newton steps".into()))
+}

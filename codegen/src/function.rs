@@ -1,0 +1,225 @@
+//! Function specs and extracted functions: the retained subgraph of a trace
+//! for one set of outputs, self-contained so it outlives the tracer.
+
+use crate::error::CodegenError;
+use crate::graph::{live_set, Graph, NodeId, Op};
+use crate::report::{OpCounts, Report};
+use crate::schedule::sin_cos_pairs;
+use crate::sym::Sym;
+
+/// An input argument of a generated function, emitted as `name: &[f64; N]`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct InputArg {
+    pub name: String,
+    /// One name per element; their count is `N`.
+    pub elements: Vec<String>,
+}
+
+/// The one output of a function.
+#[derive(Clone, Debug)]
+pub enum Output {
+    /// Returned as `[f64; N]`.
+    Vector(Vec<Sym>),
+    /// Returned as `[[f64; cols]; rows]`; `data` is row-major.
+    Matrix {
+        rows: usize,
+        cols: usize,
+        data: Vec<Sym>,
+    },
+}
+
+/// What to extract from a trace.
+#[derive(Clone, Debug)]
+pub struct FnSpec {
+    /// The Rust name of the function.
+    pub name: String,
+    /// Doc comment; may span lines.
+    pub doc: String,
+    /// Names of declared inputs ([`crate::Tracer::input`]), in parameter order.
+    pub inputs: Vec<String>,
+    pub output: Output,
+}
+
+impl FnSpec {
+    pub fn new(name: impl Into<String>, inputs: &[&str], output: Output) -> FnSpec {
+        FnSpec {
+            name: name.into(),
+            doc: String::new(),
+            inputs: inputs.iter().map(|s| (*s).to_owned()).collect(),
+            output,
+        }
+    }
+
+    pub fn doc(mut self, doc: impl Into<String>) -> FnSpec {
+        self.doc = doc.into();
+        self
+    }
+}
+
+/// The shape of an output.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shape {
+    Vector(usize),
+    Matrix { rows: usize, cols: usize },
+}
+
+impl Shape {
+    pub fn len(self) -> usize {
+        match self {
+            Shape::Vector(n) => n,
+            Shape::Matrix { rows, cols } => rows * cols,
+        }
+    }
+
+    pub fn is_empty(self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// One function, ready to evaluate ([`Function::eval`]) or emit
+/// ([`crate::emit_module`]). Its nodes are in dependency order; inputs refer
+/// to parameter positions.
+#[derive(Clone, Debug)]
+pub struct Function {
+    pub(crate) name: String,
+    pub(crate) doc: String,
+    pub(crate) inputs: Vec<InputArg>,
+    pub(crate) shape: Shape,
+    pub(crate) nodes: Vec<Op>,
+    pub(crate) hints: Vec<Option<String>>,
+    /// Output elements (row-major), as node indices.
+    pub(crate) outputs: Vec<NodeId>,
+    pub(crate) report: Report,
+}
+
+impl Function {
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    pub fn doc(&self) -> &str {
+        &self.doc
+    }
+
+    pub fn inputs(&self) -> &[InputArg] {
+        &self.inputs
+    }
+
+    pub fn shape(&self) -> Shape {
+        self.shape
+    }
+
+    /// Operation counts before and after simplification.
+    pub fn report(&self) -> &Report {
+        &self.report
+    }
+
+    pub(crate) fn extract(g: &Graph, spec: FnSpec) -> Result<Function, CodegenError> {
+        let FnSpec {
+            name,
+            doc,
+            inputs,
+            output,
+        } = spec;
+        if syn::parse_str::<syn::Ident>(&name).is_err() {
+            return Err(CodegenError::BadFunctionName(name));
+        }
+        let args = parameter_args(g, &name, &inputs)?;
+        let (shape, syms) = match output {
+            Output::Vector(v) => (Shape::Vector(v.len()), v),
+            Output::Matrix { rows, cols, data } => {
+                if data.len() != rows * cols {
+                    return Err(CodegenError::MatrixShape {
+                        function: name,
+                        rows,
+                        cols,
+                        len: data.len(),
+                    });
+                }
+                (Shape::Matrix { rows, cols }, data)
+            }
+        };
+        if syms.iter().any(|s| s.trace() != g.trace) {
+            return Err(CodegenError::ForeignSym { function: name });
+        }
+
+        let live = live_set(&g.nodes, syms.iter().map(|s| s.id()));
+        let mut local = vec![NodeId::MAX; g.nodes.len()];
+        let mut nodes = Vec::new();
+        let mut hints = Vec::new();
+        for id in (0..g.nodes.len()).filter(|&id| live[id]) {
+            let op = match g.nodes[id] {
+                Op::Input { arg, index } => {
+                    let Some(p) = args.iter().position(|&a| a == arg) else {
+                        return Err(CodegenError::MissingInput {
+                            function: name,
+                            input: g.inputs[arg as usize].0.clone(),
+                        });
+                    };
+                    Op::Input {
+                        arg: p as u32,
+                        index,
+                    }
+                }
+                op => op.map_args(|a| local[a as usize]),
+            };
+            local[id] = nodes.len() as NodeId;
+            nodes.push(op);
+            hints.push(g.names[id].clone());
+        }
+        let outputs = syms.iter().map(|s| local[s.id() as usize]).collect();
+
+        let raw_live = live_set(&g.raw, syms.iter().map(|s| s.raw()));
+        let report = Report {
+            name: name.clone(),
+            before: OpCounts::of(&g.raw, &raw_live),
+            after: OpCounts::of(&nodes, &vec![true; nodes.len()]),
+            sin_cos_pairs: sin_cos_pairs(&nodes).len(),
+        };
+        let inputs = args
+            .iter()
+            .map(|&a| {
+                let (name, elements) = &g.inputs[a as usize];
+                InputArg {
+                    name: name.clone(),
+                    elements: elements.clone(),
+                }
+            })
+            .collect();
+        Ok(Function {
+            name,
+            doc,
+            inputs,
+            shape,
+            nodes,
+            hints,
+            outputs,
+            report,
+        })
+    }
+}
+
+/// The graph's input index of each parameter.
+fn parameter_args(g: &Graph, function: &str, inputs: &[String]) -> Result<Vec<u32>, CodegenError> {
+    let mut args: Vec<u32> = Vec::new();
+    for input in inputs {
+        let err = |dup: bool| {
+            let (function, input) = (function.to_owned(), input.clone());
+            if dup {
+                CodegenError::DuplicateInput { function, input }
+            } else {
+                CodegenError::UnknownInput { function, input }
+            }
+        };
+        let arg = g
+            .inputs
+            .iter()
+            .position(|(n, _)| n == input)
+            .ok_or_else(|| err(false))? as u32;
+        if args.contains(&arg) {
+            return Err(err(true));
+        }
+        args.push(arg);
+    }
+    Ok(args)
+}

@@ -1,0 +1,248 @@
+//! The expression graph: hash-consed nodes in creation (= topological) order,
+//! plus the raw record of every op call, kept only for the "before" report.
+
+use std::collections::HashMap;
+
+/// Index of a node; arguments always have smaller indices than their users.
+pub(crate) type NodeId = u32;
+
+/// One operation. Arguments are node indices into the graph that owns the op.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) enum Op {
+    /// Element `index` of input argument `arg`.
+    Input {
+        arg: u32,
+        index: u32,
+    },
+    /// A constant, by its bits so that hashing is exact.
+    Const(u64),
+    Add(NodeId, NodeId),
+    Sub(NodeId, NodeId),
+    Mul(NodeId, NodeId),
+    Div(NodeId, NodeId),
+    Neg(NodeId),
+    Sqrt(NodeId),
+    Sin(NodeId),
+    Cos(NodeId),
+    Acos(NodeId),
+    Asin(NodeId),
+    /// `atan2(y, x)`.
+    Atan2(NodeId, NodeId),
+    XOverSin(NodeId),
+    DivOrZero(NodeId, NodeId),
+}
+
+/// Operation classes of the report.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum OpKind {
+    Input,
+    Const,
+    AddSub,
+    Mul,
+    Div,
+    Neg,
+    Sqrt,
+    Trig,
+    Special,
+}
+
+impl Op {
+    pub(crate) fn constant(v: f64) -> Op {
+        Op::Const(v.to_bits())
+    }
+
+    pub(crate) fn as_const(&self) -> Option<f64> {
+        match *self {
+            Op::Const(bits) => Some(f64::from_bits(bits)),
+            _ => None,
+        }
+    }
+
+    /// The arguments, in order (at most two).
+    pub(crate) fn args(&self) -> impl Iterator<Item = NodeId> {
+        let (a, b) = match *self {
+            Op::Input { .. } | Op::Const(_) => (None, None),
+            Op::Neg(a)
+            | Op::Sqrt(a)
+            | Op::Sin(a)
+            | Op::Cos(a)
+            | Op::Acos(a)
+            | Op::Asin(a)
+            | Op::XOverSin(a) => (Some(a), None),
+            Op::Add(a, b)
+            | Op::Sub(a, b)
+            | Op::Mul(a, b)
+            | Op::Div(a, b)
+            | Op::Atan2(a, b)
+            | Op::DivOrZero(a, b) => (Some(a), Some(b)),
+        };
+        a.into_iter().chain(b)
+    }
+
+    /// The same op with every argument passed through `f`.
+    pub(crate) fn map_args(self, mut f: impl FnMut(NodeId) -> NodeId) -> Op {
+        match self {
+            Op::Input { .. } | Op::Const(_) => self,
+            Op::Add(a, b) => Op::Add(f(a), f(b)),
+            Op::Sub(a, b) => Op::Sub(f(a), f(b)),
+            Op::Mul(a, b) => Op::Mul(f(a), f(b)),
+            Op::Div(a, b) => Op::Div(f(a), f(b)),
+            Op::Atan2(a, b) => Op::Atan2(f(a), f(b)),
+            Op::DivOrZero(a, b) => Op::DivOrZero(f(a), f(b)),
+            Op::Neg(a) => Op::Neg(f(a)),
+            Op::Sqrt(a) => Op::Sqrt(f(a)),
+            Op::Sin(a) => Op::Sin(f(a)),
+            Op::Cos(a) => Op::Cos(f(a)),
+            Op::Acos(a) => Op::Acos(f(a)),
+            Op::Asin(a) => Op::Asin(f(a)),
+            Op::XOverSin(a) => Op::XOverSin(f(a)),
+        }
+    }
+
+    pub(crate) fn kind(&self) -> OpKind {
+        match self {
+            Op::Input { .. } => OpKind::Input,
+            Op::Const(_) => OpKind::Const,
+            Op::Add(..) | Op::Sub(..) => OpKind::AddSub,
+            Op::Mul(..) => OpKind::Mul,
+            Op::Div(..) => OpKind::Div,
+            Op::Neg(_) => OpKind::Neg,
+            Op::Sqrt(_) => OpKind::Sqrt,
+            Op::Sin(_) | Op::Cos(_) | Op::Acos(_) | Op::Asin(_) | Op::Atan2(..) => OpKind::Trig,
+            Op::XOverSin(_) | Op::DivOrZero(..) => OpKind::Special,
+        }
+    }
+
+    /// Value of a non-input op given its arguments' values. The one place
+    /// that defines the numeric meaning of each op: constant folding and the
+    /// interpreter both use it, and it matches `quadtail_model::Real for f64`.
+    pub(crate) fn eval(&self, val: impl Fn(NodeId) -> f64) -> f64 {
+        use quadtail_model::Real;
+        match *self {
+            Op::Input { .. } => panic!("inputs have no value of their own"),
+            Op::Const(bits) => f64::from_bits(bits),
+            Op::Add(a, b) => val(a) + val(b),
+            Op::Sub(a, b) => val(a) - val(b),
+            Op::Mul(a, b) => val(a) * val(b),
+            Op::Div(a, b) => val(a) / val(b),
+            Op::Neg(a) => -val(a),
+            Op::Sqrt(a) => val(a).sqrt(),
+            Op::Sin(a) => val(a).sin(),
+            Op::Cos(a) => val(a).cos(),
+            Op::Acos(a) => val(a).acos(),
+            Op::Asin(a) => val(a).asin(),
+            Op::Atan2(y, x) => val(y).atan2(val(x)),
+            Op::XOverSin(a) => quadtail_model::scalar::x_over_sin(val(a)),
+            Op::DivOrZero(a, b) => Real::div_or_zero(val(a), val(b)),
+        }
+    }
+}
+
+/// Marks the nodes reachable from `roots` (one reverse pass suffices since
+/// arguments precede their users).
+pub(crate) fn live_set(nodes: &[Op], roots: impl IntoIterator<Item = NodeId>) -> Vec<bool> {
+    let mut live = vec![false; nodes.len()];
+    for r in roots {
+        live[r as usize] = true;
+    }
+    for id in (0..nodes.len()).rev() {
+        if live[id] {
+            for a in nodes[id].args() {
+                live[a as usize] = true;
+            }
+        }
+    }
+    live
+}
+
+/// The simplified, hash-consed graph of one trace, and the raw record.
+#[derive(Debug)]
+pub(crate) struct Graph {
+    /// Which trace this is, to catch `Sym`s from another one.
+    pub(crate) trace: u32,
+    pub(crate) nodes: Vec<Op>,
+    /// Name hints by node (first name wins).
+    pub(crate) names: Vec<Option<String>>,
+    intern: HashMap<Op, NodeId>,
+    /// Every op call as made, without sharing or folding.
+    pub(crate) raw: Vec<Op>,
+    /// Declared inputs: argument name and element names, by `Op::Input::arg`.
+    pub(crate) inputs: Vec<(String, Vec<String>)>,
+}
+
+impl Graph {
+    pub(crate) fn new(trace: u32) -> Self {
+        Graph {
+            trace,
+            nodes: Vec::new(),
+            names: Vec::new(),
+            intern: HashMap::new(),
+            raw: Vec::new(),
+            inputs: Vec::new(),
+        }
+    }
+
+    /// The node for `op` exactly as given, creating it if new.
+    pub(crate) fn intern(&mut self, op: Op) -> NodeId {
+        if let Some(&id) = self.intern.get(&op) {
+            return id;
+        }
+        let id = NodeId::try_from(self.nodes.len()).expect("graph exceeds u32 nodes");
+        self.nodes.push(op);
+        self.names.push(None);
+        self.intern.insert(op, id);
+        id
+    }
+
+    pub(crate) fn record_raw(&mut self, op: Op) -> NodeId {
+        let id = NodeId::try_from(self.raw.len()).expect("trace exceeds u32 op calls");
+        self.raw.push(op);
+        id
+    }
+
+    pub(crate) fn constant(&mut self, v: f64) -> NodeId {
+        self.intern(Op::constant(v))
+    }
+
+    pub(crate) fn op(&self, id: NodeId) -> Op {
+        self.nodes[id as usize]
+    }
+
+    pub(crate) fn as_const(&self, id: NodeId) -> Option<f64> {
+        self.op(id).as_const()
+    }
+
+    /// Attaches a name hint unless the node has one; constants take none
+    /// since they are printed inline.
+    pub(crate) fn name(&mut self, id: NodeId, name: &str) {
+        let slot = &mut self.names[id as usize];
+        if slot.is_none() && self.nodes[id as usize].as_const().is_none() {
+            *slot = Some(name.to_owned());
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn intern_returns_the_same_node_for_the_same_op() {
+        let mut g = Graph::new(0);
+        let a = g.intern(Op::Input { arg: 0, index: 0 });
+        let x = g.intern(Op::Sin(a));
+        assert_eq!(g.intern(Op::Sin(a)), x);
+        assert_eq!(g.nodes.len(), 2);
+    }
+
+    #[test]
+    fn live_set_follows_arguments_only() {
+        let nodes = [
+            Op::Input { arg: 0, index: 0 },
+            Op::Input { arg: 0, index: 1 },
+            Op::Sin(0),
+            Op::Cos(1),
+        ];
+        assert_eq!(live_set(&nodes, [2]), vec![true, false, true, false]);
+    }
+}

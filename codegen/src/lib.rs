@@ -1,0 +1,54 @@
+//! quadtail-codegen: a small compiler from the generic model to flat Rust.
+//!
+//! **Trace** — run generic code (`fn f<T: Real>`) on [`Sym`], the symbolic
+//! scalar, inside a [`Tracer`]; every op becomes a node of a graph.
+//! **Simplify** — as nodes are made: hash-consing (equal `(op, args)` is one
+//! node), constant folding and algebraic identities.
+//! **Schedule** — [`Tracer::function`] keeps what the outputs need (dead-code
+//! elimination); emission orders the `let`s, pairs `sin`/`cos` of one
+//! argument, and names variables.
+//! **Emit** — [`emit_module`] prints straight-line `fn`s over `&[f64; N]`,
+//! calling math through a configurable module ([`MATH_MODULE`]).
+//!
+//! ```
+//! use quadtail_codegen::{emit_module, EmitOptions, FnSpec, Output, Tracer};
+//! use quadtail_model::Real;
+//!
+//! fn tip<T: Real>(q: &[T]) -> [T; 2] {
+//!     [q[0].cos() + (q[0] + q[1]).cos(), q[0].sin() + (q[0] + q[1]).sin()]
+//! }
+//!
+//! let mut t = Tracer::new();
+//! let q = t.input("q", &["q1", "q2"]);
+//! let f = t
+//!     .function(FnSpec::new("tip", &["q"], Output::Vector(tip(&q).to_vec())).doc("Tip position."))
+//!     .unwrap();
+//! assert_eq!(f.eval(&[&[0.0, 0.0]]).unwrap(), tip(&[0.0, 0.0]).to_vec());
+//! let src = emit_module(&[f], &EmitOptions::default()).unwrap();
+//! assert!(src.contains("m::sin_cos(q1)"));
+//! ```
+//!
+//! What traced code must respect: no `if`/`match`/comparison on values (a
+//! `Sym` has no value; `==` is node identity), every state-dependent choice
+//! goes through a [`quadtail_model::Real`] primitive.
+
+mod emit;
+mod error;
+mod function;
+mod graph;
+mod interp;
+mod report;
+mod schedule;
+mod simplify;
+mod sym;
+
+pub use emit::{emit_module, EmitOptions, HEADER};
+pub use error::CodegenError;
+pub use function::{FnSpec, Function, InputArg, Output, Shape};
+pub use report::{OpCounts, Report};
+pub use sym::{Sym, Tracer};
+
+/// Source of the math module the emitted code calls (`m::sin`, …): `f64`
+/// methods under the generated crate's `std` feature, `libm` otherwise.
+/// Write it beside the generated functions, at [`EmitOptions::math_path`].
+pub const MATH_MODULE: &str = include_str!("../templates/math.rs");

@@ -1,0 +1,172 @@
+//! Scheduling: the order of `let`s (node order, which is dependency order),
+//! sine/cosine pairing, and variable names.
+
+use std::collections::{BTreeMap, HashSet};
+
+use crate::function::Function;
+use crate::graph::{NodeId, Op};
+
+/// One statement of the function body.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Step {
+    /// `let name = <node>;`
+    Let(NodeId),
+    /// `let (s, c) = m::sin_cos(arg);`, placed at the first of the pair.
+    SinCos { sin: NodeId, cos: NodeId },
+}
+
+/// A function's body plan: parameter names, per-node variable names (none for
+/// constants, which are printed inline), and the statements in order.
+#[derive(Clone, Debug)]
+pub(crate) struct Schedule {
+    pub(crate) params: Vec<String>,
+    pub(crate) names: Vec<Option<String>>,
+    pub(crate) steps: Vec<Step>,
+}
+
+/// Arguments that have both a sine and a cosine: `arg → (sin, cos)`.
+pub(crate) fn sin_cos_pairs(nodes: &[Op]) -> BTreeMap<NodeId, (NodeId, NodeId)> {
+    let mut sin = BTreeMap::new();
+    let mut cos = BTreeMap::new();
+    for (id, op) in nodes.iter().enumerate() {
+        match *op {
+            Op::Sin(a) => sin.insert(a, id as NodeId),
+            Op::Cos(a) => cos.insert(a, id as NodeId),
+            _ => None,
+        };
+    }
+    sin.into_iter()
+        .filter_map(|(a, s)| cos.get(&a).map(|&c| (a, (s, c))))
+        .collect()
+}
+
+pub(crate) fn schedule(f: &Function) -> Schedule {
+    let mut namer = Namer::default();
+    namer.used.insert("m".to_owned()); // the math module alias
+    let used_args: HashSet<u32> = f
+        .nodes
+        .iter()
+        .filter_map(|op| match op {
+            Op::Input { arg, .. } => Some(*arg),
+            _ => None,
+        })
+        .collect();
+    let params = f
+        .inputs
+        .iter()
+        .enumerate()
+        .map(|(p, arg)| {
+            let name = sanitize(&arg.name);
+            // an unused parameter is spelled `_q` so it does not warn
+            namer.fresh(if used_args.contains(&(p as u32)) {
+                name
+            } else {
+                format!("_{name}")
+            })
+        })
+        .collect();
+
+    let mut names: Vec<Option<String>> = Vec::with_capacity(f.nodes.len());
+    for (id, op) in f.nodes.iter().enumerate() {
+        let name = match (op, &f.hints[id]) {
+            (Op::Const(_), _) => None,
+            (Op::Input { arg, index }, _) => {
+                Some(sanitize(&f.inputs[*arg as usize].elements[*index as usize]))
+            }
+            (_, Some(hint)) => Some(sanitize(hint)),
+            // the argument of a sine is never a constant (it would fold)
+            (Op::Sin(a), None) => Some(format!("s_{}", name_of(&names, *a, id))),
+            (Op::Cos(a), None) => Some(format!("c_{}", name_of(&names, *a, id))),
+            (_, None) => Some(format!("t{id}")),
+        };
+        names.push(name.map(|n| namer.fresh(n)));
+    }
+
+    let pairs = sin_cos_pairs(&f.nodes);
+    let mut partner = BTreeMap::new();
+    for &(s, c) in pairs.values() {
+        partner.insert(s, (s, c));
+        partner.insert(c, (s, c));
+    }
+    let mut steps = Vec::new();
+    for (id, op) in f.nodes.iter().enumerate() {
+        let id = id as NodeId;
+        if matches!(op, Op::Const(_)) {
+            continue;
+        }
+        match partner.get(&id) {
+            Some(&(sin, cos)) if id == sin.min(cos) => steps.push(Step::SinCos { sin, cos }),
+            Some(_) => {} // the second of a pair
+            None => steps.push(Step::Let(id)),
+        }
+    }
+    Schedule {
+        params,
+        names,
+        steps,
+    }
+}
+
+fn name_of(names: &[Option<String>], arg: NodeId, id: usize) -> String {
+    names[arg as usize]
+        .clone()
+        .unwrap_or_else(|| format!("t{id}"))
+}
+
+/// Hands out unique names, suffixing `_2`, `_3`, … on collisions.
+#[derive(Default)]
+struct Namer {
+    used: HashSet<String>,
+}
+
+impl Namer {
+    fn fresh(&mut self, preferred: String) -> String {
+        let mut name = preferred.clone();
+        let mut k = 2;
+        while !self.used.insert(name.clone()) {
+            name = format!("{preferred}_{k}");
+            k += 1;
+        }
+        name
+    }
+}
+
+/// A valid Rust identifier close to `hint`: other characters become `_`,
+/// a leading digit gets a `v_` prefix, keywords get a `_` suffix.
+fn sanitize(hint: &str) -> String {
+    let mut s: String = hint
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    if s.is_empty() || s.starts_with(|c: char| c.is_ascii_digit()) {
+        s.insert_str(0, "v_");
+    }
+    if syn::parse_str::<syn::Ident>(&s).is_err() {
+        s.push('_');
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sanitize_makes_identifiers() {
+        assert_eq!(sanitize("theta_k_2"), "theta_k_2");
+        assert_eq!(sanitize("R[0,1]"), "R_0_1_");
+        assert_eq!(sanitize("2nd"), "v_2nd");
+        assert_eq!(sanitize("type"), "type_");
+        assert_eq!(sanitize("self"), "self_");
+        assert_eq!(sanitize("_"), "__");
+        assert_eq!(sanitize(""), "v_");
+    }
+
+    #[test]
+    fn namer_suffixes_duplicates() {
+        let mut n = Namer::default();
+        assert_eq!(n.fresh("a".into()), "a");
+        assert_eq!(n.fresh("a".into()), "a_2");
+        assert_eq!(n.fresh("a".into()), "a_3");
+    }
+}

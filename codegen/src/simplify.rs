@@ -1,0 +1,288 @@
+//! Local rewriting applied as each node is made: constant folding, algebraic
+//! identities, sign normalisation and canonical argument order. Every rule
+//! maps to a strictly simpler form, so the recursion through `make` ends.
+//!
+//! Rules that are not exact in IEEE arithmetic, accepted for a model that
+//! stays finite: `x·0 = 0`, `x − x = 0`, `x / x = 1`, and the reassociation
+//! `c1·(c2·x) = (c1c2)·x`, `c1 + (c2 + x) = (c1 + c2) + x`.
+
+use crate::graph::{Graph, NodeId, Op};
+
+/// What a rule made of an op: an existing node, or an op to intern as is.
+enum Rewritten {
+    Node(NodeId),
+    Op(Op),
+}
+
+use Rewritten::{Node, Op as New};
+
+impl Graph {
+    /// The node for `op` after simplification.
+    pub(crate) fn make(&mut self, op: Op) -> NodeId {
+        match self.rewrite(op) {
+            Node(id) => id,
+            New(op) => self.intern(op),
+        }
+    }
+
+    fn rewrite(&mut self, op: Op) -> Rewritten {
+        if let Some(v) = self.fold(op) {
+            return Node(self.constant(v));
+        }
+        match op {
+            Op::Add(a, b) => self.add(a, b),
+            Op::Sub(a, b) => self.sub(a, b),
+            Op::Mul(a, b) => self.mul(a, b),
+            Op::Div(a, b) => self.div(a, b),
+            Op::Neg(a) => self.neg(a),
+            Op::Sin(a) => match self.negated(a) {
+                // sin(−x) = −sin x, so sin and cos of x can pair
+                Some(x) => {
+                    let s = self.make(Op::Sin(x));
+                    Node(self.make(Op::Neg(s)))
+                }
+                None => New(op),
+            },
+            Op::Cos(a) => match self.negated(a) {
+                Some(x) => Node(self.make(Op::Cos(x))),
+                None => New(op),
+            },
+            Op::DivOrZero(a, b) => self.div_or_zero(a, b),
+            _ => New(op),
+        }
+    }
+
+    /// The value of `op` when all its arguments are constants.
+    fn fold(&self, op: Op) -> Option<f64> {
+        if matches!(op, Op::Input { .. } | Op::Const(_)) {
+            return None;
+        }
+        if op.args().all(|a| self.as_const(a).is_some()) {
+            Some(op.eval(|a| self.as_const(a).expect("checked constant")))
+        } else {
+            None
+        }
+    }
+
+    /// Compares as `f64` (so `−0` is zero).
+    fn is(&self, id: NodeId, v: f64) -> bool {
+        self.as_const(id) == Some(v)
+    }
+
+    /// `x` if the node is `−x`.
+    fn negated(&self, id: NodeId) -> Option<NodeId> {
+        match self.op(id) {
+            Op::Neg(x) => Some(x),
+            _ => None,
+        }
+    }
+
+    /// `c` if the node is a constant below zero.
+    fn negative_const(&self, id: NodeId) -> Option<f64> {
+        self.as_const(id).filter(|&c| c < 0.0)
+    }
+
+    /// Argument order of commutative ops: constant first, then by index.
+    fn ordered(&self, a: NodeId, b: NodeId) -> (NodeId, NodeId) {
+        let key = |id: NodeId| (self.as_const(id).is_none(), id);
+        if key(a) <= key(b) {
+            (a, b)
+        } else {
+            (b, a)
+        }
+    }
+
+    /// `(c, x)` if the node is `c ∘ x` for the given op with constant `c`.
+    fn const_and(&self, id: NodeId, mul: bool) -> Option<(f64, NodeId)> {
+        match self.op(id) {
+            Op::Mul(c, x) if mul => self.as_const(c).map(|c| (c, x)),
+            Op::Add(c, x) if !mul => self.as_const(c).map(|c| (c, x)),
+            _ => None,
+        }
+    }
+
+    fn add(&mut self, a: NodeId, b: NodeId) -> Rewritten {
+        let (a, b) = self.ordered(a, b);
+        if self.is(a, 0.0) {
+            return Node(b);
+        }
+        if let Some(x) = self.negated(b) {
+            return Node(self.make(Op::Sub(a, x)));
+        }
+        if let Some(x) = self.negated(a) {
+            return Node(self.make(Op::Sub(b, x)));
+        }
+        if let Some(c) = self.negative_const(a) {
+            let c = self.constant(-c);
+            return Node(self.make(Op::Sub(b, c)));
+        }
+        if let (Some(c1), Some((c2, x))) = (self.as_const(a), self.const_and(b, false)) {
+            let c = self.constant(c1 + c2);
+            return Node(self.make(Op::Add(c, x)));
+        }
+        New(Op::Add(a, b))
+    }
+
+    fn sub(&mut self, a: NodeId, b: NodeId) -> Rewritten {
+        if self.is(b, 0.0) {
+            return Node(a);
+        }
+        if self.is(a, 0.0) {
+            return Node(self.make(Op::Neg(b)));
+        }
+        if a == b {
+            return Node(self.constant(0.0));
+        }
+        if let Some(y) = self.negated(b) {
+            return Node(self.make(Op::Add(a, y)));
+        }
+        if let Some(c) = self.negative_const(b) {
+            let c = self.constant(-c);
+            return Node(self.make(Op::Add(a, c)));
+        }
+        if let Some(x) = self.negated(a) {
+            let s = self.make(Op::Add(x, b));
+            return Node(self.make(Op::Neg(s)));
+        }
+        New(Op::Sub(a, b))
+    }
+
+    fn mul(&mut self, a: NodeId, b: NodeId) -> Rewritten {
+        let (a, b) = self.ordered(a, b);
+        if self.is(a, 0.0) {
+            return Node(self.constant(0.0));
+        }
+        if self.is(a, 1.0) {
+            return Node(b);
+        }
+        if self.is(a, -1.0) {
+            return Node(self.make(Op::Neg(b)));
+        }
+        match (self.negated(a), self.negated(b)) {
+            (Some(x), Some(y)) => return Node(self.make(Op::Mul(x, y))),
+            (Some(x), None) => {
+                let m = self.make(Op::Mul(x, b));
+                return Node(self.make(Op::Neg(m)));
+            }
+            (None, Some(y)) => {
+                let m = self.make(Op::Mul(a, y));
+                return Node(self.make(Op::Neg(m)));
+            }
+            (None, None) => {}
+        }
+        if let (Some(c1), Some((c2, x))) = (self.as_const(a), self.const_and(b, true)) {
+            let c = self.constant(c1 * c2);
+            return Node(self.make(Op::Mul(c, x)));
+        }
+        New(Op::Mul(a, b))
+    }
+
+    fn div(&mut self, a: NodeId, b: NodeId) -> Rewritten {
+        if self.is(b, 1.0) {
+            return Node(a);
+        }
+        if self.is(b, -1.0) {
+            return Node(self.make(Op::Neg(a)));
+        }
+        if a == b {
+            return Node(self.constant(1.0));
+        }
+        match (self.negated(a), self.negated(b)) {
+            (Some(x), Some(y)) => Node(self.make(Op::Div(x, y))),
+            (Some(x), None) => {
+                let d = self.make(Op::Div(x, b));
+                Node(self.make(Op::Neg(d)))
+            }
+            (None, Some(y)) => {
+                let d = self.make(Op::Div(a, y));
+                Node(self.make(Op::Neg(d)))
+            }
+            (None, None) => New(Op::Div(a, b)),
+        }
+    }
+
+    fn neg(&mut self, a: NodeId) -> Rewritten {
+        match self.op(a) {
+            Op::Neg(x) => Node(x),
+            Op::Sub(x, y) => Node(self.make(Op::Sub(y, x))),
+            Op::Mul(c, x) if self.as_const(c).is_some() => {
+                let c = self.constant(-self.as_const(c).expect("checked constant"));
+                Node(self.make(Op::Mul(c, x)))
+            }
+            _ => New(Op::Neg(a)),
+        }
+    }
+
+    fn div_or_zero(&mut self, a: NodeId, b: NodeId) -> Rewritten {
+        if self.is(a, 0.0) || self.is(b, 0.0) {
+            return Node(self.constant(0.0));
+        }
+        if self.as_const(b).is_some() {
+            return Node(self.make(Op::Div(a, b)));
+        }
+        New(Op::DivOrZero(a, b))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn graph_with_inputs(n: u32) -> (Graph, Vec<NodeId>) {
+        let mut g = Graph::new(0);
+        let xs = (0..n)
+            .map(|i| g.intern(Op::Input { arg: 0, index: i }))
+            .collect();
+        (g, xs)
+    }
+
+    #[test]
+    fn commutative_ops_share_one_node_whatever_the_order() {
+        let (mut g, x) = graph_with_inputs(2);
+        assert_eq!(g.make(Op::Add(x[0], x[1])), g.make(Op::Add(x[1], x[0])));
+        assert_eq!(g.make(Op::Mul(x[0], x[1])), g.make(Op::Mul(x[1], x[0])));
+    }
+
+    #[test]
+    fn negation_moves_out_of_products_and_into_constants() {
+        let (mut g, x) = graph_with_inputs(2);
+        let nx = g.make(Op::Neg(x[0]));
+        let p = g.make(Op::Mul(nx, x[1]));
+        let q = g.make(Op::Mul(x[0], x[1]));
+        assert_eq!(g.op(p), Op::Neg(q));
+        let two = g.constant(2.0);
+        let r = g.make(Op::Mul(two, nx));
+        let m2 = g.constant(-2.0);
+        assert_eq!(g.op(r), Op::Mul(m2, x[0]));
+    }
+
+    #[test]
+    fn adding_a_negative_constant_becomes_a_subtraction() {
+        let (mut g, x) = graph_with_inputs(1);
+        let m = g.constant(-0.5);
+        let s = g.make(Op::Add(x[0], m));
+        let h = g.constant(0.5);
+        assert_eq!(g.op(s), Op::Sub(x[0], h));
+    }
+
+    #[test]
+    fn sin_of_negation_pairs_with_cos() {
+        let (mut g, x) = graph_with_inputs(1);
+        let nx = g.make(Op::Neg(x[0]));
+        let c = g.make(Op::Cos(nx));
+        assert_eq!(g.op(c), Op::Cos(x[0]));
+        let s = g.make(Op::Sin(nx));
+        let s0 = g.make(Op::Sin(x[0]));
+        assert_eq!(g.op(s), Op::Neg(s0));
+    }
+
+    #[test]
+    fn div_or_zero_by_a_constant_is_a_division_or_zero() {
+        let (mut g, x) = graph_with_inputs(1);
+        let z = g.constant(0.0);
+        let two = g.constant(2.0);
+        assert_eq!(g.make(Op::DivOrZero(x[0], z)), z);
+        let d = g.make(Op::DivOrZero(x[0], two));
+        assert_eq!(g.op(d), Op::Div(x[0], two));
+    }
+}

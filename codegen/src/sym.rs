@@ -1,0 +1,349 @@
+//! The symbolic scalar and the tracer scope that owns its graph.
+//!
+//! A `Sym` is a small `Copy` handle (node indices) into the graph of the
+//! [`Tracer`] active on the current thread. Every arithmetic operation on
+//! `Sym`s appends to that graph, simplified and hash-consed as it goes.
+//! `Sym`s of one trace must not be mixed with another trace's; doing so, or
+//! using a `Sym` after its tracer is dropped, panics.
+
+use core::cell::RefCell;
+use core::fmt;
+use core::marker::PhantomData;
+use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
+use std::sync::atomic::{AtomicU32, Ordering};
+
+use crate::error::CodegenError;
+use crate::function::{FnSpec, Function};
+use crate::graph::{Graph, NodeId, Op};
+
+thread_local! {
+    static ACTIVE: RefCell<Option<Graph>> = const { RefCell::new(None) };
+}
+
+/// Trace ids, unique per process, so a stale `Sym` is caught.
+static NEXT_TRACE: AtomicU32 = AtomicU32::new(0);
+
+/// Runs `f` on the active graph, after checking that `syms` belong to it.
+fn with_graph<R>(syms: &[Sym], f: impl FnOnce(&mut Graph) -> R) -> R {
+    ACTIVE.with(|cell| {
+        let mut slot = cell.borrow_mut();
+        let g = slot
+            .as_mut()
+            .expect("Sym used with no active Tracer on this thread");
+        for s in syms {
+            assert_eq!(
+                s.trace, g.trace,
+                "Sym from another trace (Syms of different Tracers must not be mixed)"
+            );
+        }
+        f(g)
+    })
+}
+
+/// A symbolic `f64`: a handle to a node of the active trace's graph.
+///
+/// `==` is node identity: equal means "the same expression after
+/// simplification"; unequal proves nothing about the values.
+#[derive(Clone, Copy)]
+pub struct Sym {
+    /// Node in the simplified graph.
+    id: NodeId,
+    /// Node in the raw record (for the "before" report).
+    raw: NodeId,
+    trace: u32,
+}
+
+impl Sym {
+    pub(crate) fn id(self) -> NodeId {
+        self.id
+    }
+
+    pub(crate) fn raw(self) -> NodeId {
+        self.raw
+    }
+
+    pub(crate) fn trace(self) -> u32 {
+        self.trace
+    }
+
+    /// The value if this `Sym` simplified to a constant.
+    pub fn as_const(self) -> Option<f64> {
+        with_graph(&[self], |g| g.as_const(self.id))
+    }
+
+    fn constant(v: f64) -> Sym {
+        with_graph(&[], |g| Sym {
+            raw: g.record_raw(Op::constant(v)),
+            id: g.constant(v),
+            trace: g.trace,
+        })
+    }
+
+    fn unary(self, op: fn(NodeId) -> Op) -> Sym {
+        with_graph(&[self], |g| Sym {
+            raw: g.record_raw(op(self.raw)),
+            id: g.make(op(self.id)),
+            trace: g.trace,
+        })
+    }
+
+    fn binary(self, other: Sym, op: fn(NodeId, NodeId) -> Op) -> Sym {
+        with_graph(&[self, other], |g| Sym {
+            raw: g.record_raw(op(self.raw, other.raw)),
+            id: g.make(op(self.id, other.id)),
+            trace: g.trace,
+        })
+    }
+}
+
+impl PartialEq for Sym {
+    fn eq(&self, other: &Sym) -> bool {
+        self.id == other.id && self.trace == other.trace
+    }
+}
+
+impl fmt::Debug for Sym {
+    // No graph access: Debug may run after the tracer is gone.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Sym(#{})", self.id)
+    }
+}
+
+macro_rules! binary_ops {
+    ($($Trait:ident $method:ident $Assign:ident $assign:ident $Op:ident;)*) => {$(
+        impl $Trait for Sym {
+            type Output = Sym;
+            fn $method(self, rhs: Sym) -> Sym {
+                self.binary(rhs, Op::$Op)
+            }
+        }
+        impl $Assign for Sym {
+            fn $assign(&mut self, rhs: Sym) {
+                *self = self.binary(rhs, Op::$Op);
+            }
+        }
+    )*};
+}
+
+binary_ops! {
+    Add add AddAssign add_assign Add;
+    Sub sub SubAssign sub_assign Sub;
+    Mul mul MulAssign mul_assign Mul;
+    Div div DivAssign div_assign Div;
+}
+
+impl Neg for Sym {
+    type Output = Sym;
+    fn neg(self) -> Sym {
+        self.unary(Op::Neg)
+    }
+}
+
+impl num_traits::Zero for Sym {
+    fn zero() -> Sym {
+        Sym::constant(0.0)
+    }
+    /// True only for the constant 0 (nalgebra relies on this for `T::zero()`).
+    fn is_zero(&self) -> bool {
+        self.as_const() == Some(0.0)
+    }
+}
+
+impl num_traits::One for Sym {
+    fn one() -> Sym {
+        Sym::constant(1.0)
+    }
+    fn is_one(&self) -> bool {
+        self.as_const() == Some(1.0)
+    }
+}
+
+impl quadtail_model::Real for Sym {
+    fn c(x: f64) -> Sym {
+        Sym::constant(x)
+    }
+    fn sin(self) -> Sym {
+        self.unary(Op::Sin)
+    }
+    fn cos(self) -> Sym {
+        self.unary(Op::Cos)
+    }
+    fn sqrt(self) -> Sym {
+        self.unary(Op::Sqrt)
+    }
+    fn atan2(self, x: Sym) -> Sym {
+        self.binary(x, Op::Atan2)
+    }
+    fn acos(self) -> Sym {
+        self.unary(Op::Acos)
+    }
+    fn asin(self) -> Sym {
+        self.unary(Op::Asin)
+    }
+    fn x_over_sin(self) -> Sym {
+        self.unary(Op::XOverSin)
+    }
+    fn div_or_zero(self, den: Sym) -> Sym {
+        self.binary(den, Op::DivOrZero)
+    }
+    fn named(self, name: &str) -> Sym {
+        with_graph(&[self], |g| g.name(self.id, name));
+        self
+    }
+}
+
+/// A tracing scope: owns the graph that `Sym`s on this thread record into.
+///
+/// One tracer may be active per thread at a time; dropping it ends the trace
+/// (the extracted [`Function`]s live on). Not `Send`: the graph is
+/// thread-local.
+pub struct Tracer {
+    trace: u32,
+    _not_send: PhantomData<*const ()>,
+}
+
+impl Tracer {
+    /// Starts a trace on this thread.
+    ///
+    /// # Panics
+    /// If another tracer is active on this thread.
+    pub fn new() -> Tracer {
+        let trace = NEXT_TRACE.fetch_add(1, Ordering::Relaxed);
+        ACTIVE.with(|cell| {
+            let mut slot = cell.borrow_mut();
+            assert!(slot.is_none(), "a Tracer is already active on this thread");
+            *slot = Some(Graph::new(trace));
+        });
+        Tracer {
+            trace,
+            _not_send: PhantomData,
+        }
+    }
+
+    /// Declares the input argument `name`, one `Sym` per element; the
+    /// element names become the variable names in emitted code.
+    ///
+    /// # Panics
+    /// If an input of this name was already declared.
+    pub fn input<S: AsRef<str>>(&mut self, name: &str, elements: &[S]) -> Vec<Sym> {
+        with_graph(&[], |g| {
+            assert!(
+                g.inputs.iter().all(|(n, _)| n != name),
+                "input `{name}` declared twice"
+            );
+            let arg = u32::try_from(g.inputs.len()).expect("too many inputs");
+            let names: Vec<String> = elements.iter().map(|e| e.as_ref().to_owned()).collect();
+            let syms = (0..names.len())
+                .map(|i| {
+                    let op = Op::Input {
+                        arg,
+                        index: u32::try_from(i).expect("input too long"),
+                    };
+                    let id = g.intern(op);
+                    g.name(id, &names[i]);
+                    Sym {
+                        id,
+                        raw: g.record_raw(op),
+                        trace: g.trace,
+                    }
+                })
+                .collect();
+            g.inputs.push((name.to_owned(), names));
+            syms
+        })
+    }
+
+    /// [`Tracer::input`] with elements named `{name}_0`, `{name}_1`, ….
+    pub fn input_indexed(&mut self, name: &str, len: usize) -> Vec<Sym> {
+        let names: Vec<String> = (0..len).map(|i| format!("{name}_{i}")).collect();
+        self.input(name, &names)
+    }
+
+    /// Extracts one function: the nodes its outputs need (dead code gone),
+    /// renumbered into a self-contained [`Function`].
+    pub fn function(&self, spec: FnSpec) -> Result<Function, CodegenError> {
+        with_graph(&[], |g| Function::extract(g, spec))
+    }
+
+    /// Nodes in the simplified graph so far (inputs and constants included).
+    pub fn node_count(&self) -> usize {
+        with_graph(&[], |g| g.nodes.len())
+    }
+
+    /// Op calls recorded so far, as a naive tracer would have made nodes.
+    pub fn op_calls(&self) -> usize {
+        with_graph(&[], |g| g.raw.len())
+    }
+}
+
+impl Default for Tracer {
+    fn default() -> Tracer {
+        Tracer::new()
+    }
+}
+
+impl Drop for Tracer {
+    fn drop(&mut self) {
+        ACTIVE.with(|cell| {
+            let mut slot = cell.borrow_mut();
+            if slot.as_ref().is_some_and(|g| g.trace == self.trace) {
+                *slot = None;
+            }
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use num_traits::{One, Zero};
+    use quadtail_model::Real;
+
+    #[test]
+    fn equal_expressions_are_equal_syms() {
+        let mut t = Tracer::new();
+        let x = t.input("x", &["a", "b"]);
+        assert_eq!(x[0] + x[1], x[1] + x[0]);
+        assert_ne!(x[0], x[1]);
+        assert_eq!(Sym::zero(), Sym::c(0.0));
+        assert!(Sym::zero().is_zero() && !x[0].is_zero() && Sym::one().is_one());
+        assert_eq!(t.trace, x[0].trace());
+    }
+
+    #[test]
+    #[should_panic(expected = "no active Tracer")]
+    fn a_sym_outlives_its_tracer_only_as_a_handle() {
+        let x = {
+            let mut t = Tracer::new();
+            t.input("x", &["a"])[0]
+        };
+        let _ = x.sin();
+    }
+
+    #[test]
+    #[should_panic(expected = "another trace")]
+    fn syms_of_two_traces_do_not_mix() {
+        let x = {
+            let mut t = Tracer::new();
+            t.input("x", &["a"])[0]
+        };
+        let mut t = Tracer::new();
+        let y = t.input("y", &["b"])[0];
+        let _ = x + y;
+    }
+
+    #[test]
+    fn named_does_not_create_a_node_and_the_first_name_wins() {
+        let mut t = Tracer::new();
+        let x = t.input("x", &["a"])[0];
+        let s = x.sin();
+        let n = t.node_count();
+        let s2 = s.named("first").named("second");
+        assert_eq!(s2, s);
+        assert_eq!(t.node_count(), n);
+        with_graph(&[], |g| {
+            assert_eq!(g.names[s.id() as usize].as_deref(), Some("first"))
+        });
+        assert_eq!(s.raw() + 1, t.op_calls() as u32);
+    }
+}

@@ -1,0 +1,130 @@
+//! The emitted module and the math module, built as a crate of their own with
+//! warnings denied; the built code must give the interpreter's bits.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+use common::{end_position, jacobian};
+use quadtail_codegen::{emit_module, EmitOptions, FnSpec, Output, Sym, Tracer, MATH_MODULE};
+use quadtail_model::Real;
+
+// includes y = 0 for div_or_zero and x − y = 0 for the x_over_sin series
+const QS: [[f64; 2]; 4] = [[0.0, 0.0], [0.3, -1.2], [2.5, 0.7], [0.4, 0.4]];
+
+fn write(dir: &Path, rel: &str, text: &str) {
+    let path = dir.join(rel);
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
+    let mut t = Tracer::new();
+    let q = t.input("q", &["q1", "q2"]);
+    let pos = FnSpec::new(
+        "end_position",
+        &["q"],
+        Output::Vector(end_position(&q).iter().copied().collect()),
+    );
+    let jac = FnSpec::new(
+        "end_jacobian",
+        &["q"],
+        Output::Matrix {
+            rows: 3,
+            cols: 2,
+            data: jacobian(&q),
+        },
+    );
+    let (x, y) = (q[0], q[1]);
+    let mixed = vec![
+        (x * x + y * y).sqrt().atan2(-x),
+        (Sym::c(0.5) * x).acos() - (Sym::c(-0.25) * y).asin(),
+        (x - y).x_over_sin() / (Sym::c(1.0) + x * x),
+        x.div_or_zero(y) + Sym::c(-2.0) / y,
+        -(x * y) * Sym::c(core::f64::consts::PI),
+    ];
+    let ops = FnSpec::new("mixed_ops", &["q"], Output::Vector(mixed));
+    let fns = [
+        t.function(pos).unwrap(),
+        t.function(jac).unwrap(),
+        t.function(ops).unwrap(),
+    ];
+    let src = emit_module(&fns, &EmitOptions::default()).unwrap();
+
+    let dir = std::env::temp_dir().join(format!("quadtail-codegen-build-{}", std::process::id()));
+    write(
+        &dir,
+        "Cargo.toml",
+        "[package]\nname = \"gen_check\"\nversion = \"0.0.0\"\nedition = \"2021\"\n\n\
+         [features]\ndefault = [\"std\"]\nstd = []\n\n[workspace]\n",
+    );
+    write(&dir, "src/math.rs", MATH_MODULE);
+    write(&dir, "src/generated.rs", &src);
+    let calls: String = QS
+        .iter()
+        .map(|q| {
+            format!(
+                "    let q = {q:?};\n    show(&generated::end_position(&q));\n    \
+                 show(&generated::end_jacobian(&q).concat());\n    \
+                 show(&generated::mixed_ops(&q));\n"
+            )
+        })
+        .collect();
+    write(
+        &dir,
+        "src/main.rs",
+        &format!(
+            "mod generated;\nmod math;\n\nfn show(v: &[f64]) {{\n    for x in v {{\n        \
+             println!(\"{{}}\", x.to_bits());\n    }}\n}}\n\nfn main() {{\n{calls}}}\n"
+        ),
+    );
+
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(&cargo)
+        .args(["run", "--quiet", "--offline"])
+        .current_dir(&dir)
+        .env("CARGO_TARGET_DIR", dir.join("target"))
+        .env("RUSTFLAGS", "-D warnings")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}\n--- generated ---\n{src}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // warning-free under clippy's default lints too, where clippy is installed
+    let clippy = Command::new(&cargo)
+        .args(["clippy", "--quiet", "--offline", "--", "-D", "warnings"])
+        .current_dir(&dir)
+        .env("CARGO_TARGET_DIR", dir.join("target"))
+        .output()
+        .unwrap();
+    let clippy_missing = String::from_utf8_lossy(&clippy.stderr).contains("no such command");
+    assert!(
+        clippy.status.success() || clippy_missing,
+        "{}",
+        String::from_utf8_lossy(&clippy.stderr)
+    );
+    let got: Vec<u64> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| l.parse().unwrap())
+        .collect();
+    let want: Vec<u64> = QS
+        .iter()
+        .flat_map(|q| {
+            let mut v = fns[0].eval(&[q]).unwrap();
+            v.extend(fns[1].eval(&[q]).unwrap());
+            v.extend(fns[2].eval(&[q]).unwrap());
+            v
+        })
+        .map(f64::to_bits)
+        .collect();
+    assert_eq!(got, want);
+    // KEEP_GEN=1 keeps the crate for a look
+    if std::env::var_os("KEEP_GEN").is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
