@@ -2,7 +2,9 @@
 //! dynamics and simulation.
 
 pub mod engine;
+pub mod generated;
 pub mod ode;
+pub mod scenario;
 pub mod sim;
 pub mod statics;
 
