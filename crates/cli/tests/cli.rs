@@ -1,0 +1,91 @@
+//! The `quadtail` binary end to end.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn quadtail(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_quadtail")).args(args).output().unwrap();
+    (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("quadtail-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn statics_prints_eq85_for_the_pendulum() {
+    let (ok, out, err) = quadtail(&["statics", "--tail", "pendulum", "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let u: Vec<f64> = v[0]["values"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let eq85 = [0.0, 1.629, 7.694, 0.0, 1.629, 7.694, 0.0, 1.899, 7.153, 0.0, 1.899, 7.153];
+    for (a, b) in u.iter().zip(eq85) {
+        assert!((a - b).abs() < 1e-3, "{a} vs {b}");
+    }
+}
+
+#[test]
+fn statics_without_a_tail_prints_all_three() {
+    let (ok, out, err) = quadtail(&["statics"]);
+    assert!(ok, "{err}");
+    for name in ["pendulum", "r3", "usrt"] {
+        assert!(out.contains(&format!("{name} — base exact")), "{out}");
+    }
+}
+
+#[test]
+fn dynamics_at_rest_is_the_static_load() {
+    let (ok, out, err) = quadtail(&["dynamics", "--tail", "pendulum", "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let id = v["inverse_dynamics"].as_array().unwrap();
+    // pz row at rest carries the whole weight: 12 + 8·1.2 + 1 kg
+    let w = (12.0 + 8.0 * 1.2 + 1.0) * 9.8;
+    let pz = id[2].as_f64().unwrap();
+    assert!(pz > 0.4 * w && pz < w, "pz row {pz} vs weight {w}");
+    assert_eq!(v["mass_matrix"].as_array().unwrap().len(), 8);
+}
+
+#[test]
+fn dynamics_rejects_a_wrong_length_and_an_unreachable_pose() {
+    let (ok, _, err) = quadtail(&["dynamics", "--tail", "r3", "--q", "0,0,0.4"]);
+    assert!(!ok && err.contains("--q has 3 numbers, the model has 9"), "{err}");
+    let (ok, _, err) = quadtail(&["dynamics", "--tail", "pendulum", "--q", "0,0,0.7,0,0,0,0,0"]);
+    assert!(!ok && err.contains("cannot reach"), "{err}");
+    let (ok, _, err) = quadtail(&["statics", "--tail", "dragon"]);
+    assert!(!ok && err.contains("dragon"), "{err}");
+}
+
+#[test]
+fn simulate_writes_the_trajectory_csv() {
+    let dir = tmp("sim");
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/pendulum-yaw.toml");
+    let (ok, out, err) = quadtail(&["simulate", scenario, "--out", dir.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("yaw φz"), "{out}");
+    let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next().unwrap(), "t,px,py,pz,phi_x,phi_y,phi_z,theta_ta,theta_tb");
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 61);
+    assert_eq!(rows.last().unwrap()[0], 0.3);
+    assert!(rows.last().unwrap()[8] > 0.0, "the yaw torque swings the tail to the right");
+}
+
+#[test]
+fn simulate_reports_a_bad_scenario_and_keeps_partial_output() {
+    let dir = tmp("bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let s = dir.join("s.toml");
+    std::fs::write(&s, "tail = \"pendulum\"\nduration = 0.3\nsample = 0.01\n[inputs]\nlegs = [0,0,0,0,0,0,0,0,0,0,0]\n").unwrap();
+    let (ok, _, err) = quadtail(&["simulate", s.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
+    assert!(!ok && err.contains("inputs.legs") && err.contains("12 entries"), "{err}");
+    // no leg torques: the robot collapses; the run stops with the samples before
+    std::fs::write(&s, "tail = \"pendulum\"\nduration = 2.0\nsample = 0.01\n[inputs]\nlegs = [0,0,0,0,0,0,0,0,0,0,0,0]\n").unwrap();
+    let (ok, _, err) = quadtail(&["simulate", s.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
+    assert!(!ok && err.contains("leg") && err.contains("samples before it"), "{err}");
+    let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    assert!(csv.lines().count() > 10, "partial output kept");
+}
