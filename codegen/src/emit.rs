@@ -19,12 +19,21 @@ pub struct EmitOptions {
     /// Path of the math module ([`crate::MATH_MODULE`]) seen from the
     /// generated code; imported as `m` in each function that needs it.
     pub math_path: String,
+    /// Statements per function at most: a longer function is emitted as
+    /// parts of this size that pass on their live values in one array
+    /// (rustc's debug info recurses once per nested `let`, and overflows
+    /// its stack near 10 000). 0: never split.
+    pub max_statements: usize,
 }
+
+/// Default [`EmitOptions::max_statements`].
+pub const MAX_STATEMENTS: usize = 1500;
 
 impl Default for EmitOptions {
     fn default() -> EmitOptions {
         EmitOptions {
             math_path: "crate::math".to_owned(),
+            max_statements: MAX_STATEMENTS,
         }
     }
 }
@@ -41,7 +50,7 @@ pub fn emit_module(fns: &[Function], opts: &EmitOptions) -> Result<String, Codeg
     }
     let mut out = HEADER.to_owned();
     for (i, f) in fns.iter().enumerate() {
-        let file: syn::File = syn::parse2(function_tokens(f, &math))
+        let file: syn::File = syn::parse2(function_tokens(f, &math, opts.max_statements))
             .map_err(|e| CodegenError::Unparsable(e.to_string()))?;
         // one item per unparse, so that items are separated by a blank line
         if i > 0 {
@@ -59,36 +68,36 @@ impl Function {
     }
 }
 
-fn function_tokens(f: &Function, math: &TokenStream) -> TokenStream {
+fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> TokenStream {
     let s = schedule(f);
     let e = Emitter { f, s: &s };
+    if max_statements > 0 {
+        if let Some(parts) = crate::split::split_tokens(&e, math, max_statements) {
+            return parts;
+        }
+    }
     let name = ident(&f.name);
-    let docs = f.doc.lines().map(|l| {
-        let l = if l.is_empty() {
-            String::new()
-        } else {
-            format!(" {l}")
-        };
-        quote!(#[doc = #l])
-    });
-    let params = f.inputs.iter().zip(&s.params).map(|(arg, p)| {
-        let p = ident(p);
-        let n = Literal::usize_unsuffixed(arg.elements.len());
-        quote!(#p: &[f64; #n])
-    });
-    let use_math = s
-        .steps
-        .iter()
-        .any(|st| match st {
-            Step::SinCos { .. } => true,
-            Step::Let(id) => calls_math(&f.nodes[*id as usize]),
-        })
-        .then(|| quote!(use #math as m;));
+    let docs = e.docs();
+    let params = e.params(None);
+    let use_math = e.use_math(&s.steps, math);
     let stmts = s.steps.iter().map(|&st| e.step(st));
     let (ret_ty, ret) = e.output();
+    let allow = allow_lints();
     quote! {
-        #(#docs)*
+        #docs
         #[must_use]
+        #allow
+        pub fn #name(#(#params),*) -> #ret_ty {
+            #use_math
+            #(#stmts)*
+            #ret
+        }
+    }
+}
+
+/// Lints that straight-line generated code trips by its nature.
+pub(crate) fn allow_lints() -> TokenStream {
+    quote! {
         #[allow(
             non_snake_case,
             clippy::approx_constant,
@@ -98,11 +107,6 @@ fn function_tokens(f: &Function, math: &TokenStream) -> TokenStream {
             clippy::too_many_lines,
             clippy::unreadable_literal
         )]
-        pub fn #name(#(#params),*) -> #ret_ty {
-            #use_math
-            #(#stmts)*
-            #ret
-        }
     }
 }
 
@@ -119,7 +123,7 @@ fn calls_math(op: &Op) -> bool {
     )
 }
 
-fn ident(name: &str) -> Ident {
+pub(crate) fn ident(name: &str) -> Ident {
     Ident::new(name, Span::call_site())
 }
 
@@ -145,13 +149,55 @@ fn literal(v: f64) -> TokenStream {
     }
 }
 
-struct Emitter<'a> {
-    f: &'a Function,
-    s: &'a Schedule,
+pub(crate) struct Emitter<'a> {
+    pub(crate) f: &'a Function,
+    pub(crate) s: &'a Schedule,
 }
 
 impl Emitter<'_> {
-    fn name(&self, id: NodeId) -> Ident {
+    /// The function's doc comment, one `#[doc]` per line.
+    pub(crate) fn docs(&self) -> TokenStream {
+        let docs = self.f.doc.lines().map(|l| {
+            let l = if l.is_empty() {
+                String::new()
+            } else {
+                format!(" {l}")
+            };
+            quote!(#[doc = #l])
+        });
+        quote!(#(#docs)*)
+    }
+
+    /// `q: &[f64; N]` for each input; with `used`, one not used is `_q`.
+    pub(crate) fn params(&self, used: Option<&[bool]>) -> Vec<TokenStream> {
+        let f = self.f;
+        f.inputs
+            .iter()
+            .zip(&self.s.params)
+            .enumerate()
+            .map(|(i, (arg, p))| {
+                let p = match used {
+                    Some(u) if !u[i] && !p.starts_with('_') => ident(&format!("_{p}")),
+                    _ => ident(p),
+                };
+                let n = Literal::usize_unsuffixed(arg.elements.len());
+                quote!(#p: &[f64; #n])
+            })
+            .collect()
+    }
+
+    /// `use <math> as m;` if any of `steps` calls math.
+    pub(crate) fn use_math(&self, steps: &[Step], math: &TokenStream) -> Option<TokenStream> {
+        steps
+            .iter()
+            .any(|st| match st {
+                Step::SinCos { .. } => true,
+                Step::Let(id) => calls_math(&self.f.nodes[*id as usize]),
+            })
+            .then(|| quote!(use #math as m;))
+    }
+
+    pub(crate) fn name(&self, id: NodeId) -> Ident {
         ident(
             self.s.names[id as usize]
                 .as_deref()
@@ -160,7 +206,7 @@ impl Emitter<'_> {
     }
 
     /// A node used as an operand: its variable, or its literal.
-    fn operand(&self, id: NodeId) -> TokenStream {
+    pub(crate) fn operand(&self, id: NodeId) -> TokenStream {
         match self.f.nodes[id as usize].as_const() {
             Some(v) => literal(v),
             None => {
@@ -170,7 +216,7 @@ impl Emitter<'_> {
         }
     }
 
-    fn step(&self, step: Step) -> TokenStream {
+    pub(crate) fn step(&self, step: Step) -> TokenStream {
         match step {
             Step::Let(id) => {
                 let name = self.name(id);
@@ -216,7 +262,7 @@ impl Emitter<'_> {
     }
 
     /// The return type and the returned array expression.
-    fn output(&self) -> (TokenStream, TokenStream) {
+    pub(crate) fn output(&self) -> (TokenStream, TokenStream) {
         let elems: Vec<TokenStream> = self.f.outputs.iter().map(|&o| self.operand(o)).collect();
         match self.f.shape {
             Shape::Vector(n) => {

@@ -194,6 +194,11 @@ impl Graph {
         id
     }
 
+    /// Whether `op` is a node already (without making it).
+    pub(crate) fn has(&self, op: Op) -> bool {
+        self.intern.contains_key(&op)
+    }
+
     pub(crate) fn record_raw(&mut self, op: Op) -> NodeId {
         let id = NodeId::try_from(self.raw.len()).expect("trace exceeds u32 op calls");
         self.raw.push(op);

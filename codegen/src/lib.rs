@@ -35,18 +35,27 @@
 mod emit;
 mod error;
 mod function;
+mod generate;
 mod graph;
 mod interp;
+mod module;
 mod report;
 mod schedule;
 mod simplify;
+mod split;
 mod sym;
+mod topology;
 
-pub use emit::{emit_module, EmitOptions, HEADER};
+pub use emit::{emit_module, EmitOptions, HEADER, MAX_STATEMENTS};
 pub use error::CodegenError;
+pub use generate::{
+    generate_out_dir, read_model_list, write_standalone_crate, GenerateError, ModelSource, LIBM_VERSION,
+};
+pub use module::{emit_model_module, report_text, ModuleOptions, TABLE_MODULE};
 pub use function::{FnSpec, Function, InputArg, Output, Shape};
 pub use report::{OpCounts, Report};
 pub use sym::{Sym, Tracer};
+pub use topology::{trace_model, ModelCode, FUNCTION_NAMES};
 
 /// Source of the math module the emitted code calls (`m::sin`, …): `f64`
 /// methods under the generated crate's `std` feature, `libm` otherwise.

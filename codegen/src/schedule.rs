@@ -133,7 +133,7 @@ impl Namer {
 
 /// A valid Rust identifier close to `hint`: other characters become `_`,
 /// a leading digit gets a `v_` prefix, keywords get a `_` suffix.
-fn sanitize(hint: &str) -> String {
+pub(crate) fn sanitize(hint: &str) -> String {
     let mut s: String = hint
         .chars()
         .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })

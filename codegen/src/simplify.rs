@@ -3,8 +3,10 @@
 //! maps to a strictly simpler form, so the recursion through `make` ends.
 //!
 //! Rules that are not exact in IEEE arithmetic, accepted for a model that
-//! stays finite: `x·0 = 0`, `x − x = 0`, `x / x = 1`, and the reassociation
-//! `c1·(c2·x) = (c1c2)·x`, `c1 + (c2 + x) = (c1 + c2) + x`.
+//! stays finite: `x·0 = 0`, `x − x = 0`, `x / x = 1`, the reassociation
+//! `c1·(c2·x) = (c1c2)·x`, `c1 + (c2 + x) = (c1 + c2) + x`, and the trig
+//! identities that save calls: `sin(acos x) = √(1 − x²)` (and its three
+//! siblings) and the sum formulas where no new sine or cosine is needed.
 
 use crate::graph::{Graph, NodeId, Op};
 
@@ -41,11 +43,11 @@ impl Graph {
                     let s = self.make(Op::Sin(x));
                     Node(self.make(Op::Neg(s)))
                 }
-                None => New(op),
+                None => self.trig_of(a, true).map_or(New(op), Node),
             },
             Op::Cos(a) => match self.negated(a) {
                 Some(x) => Node(self.make(Op::Cos(x))),
-                None => New(op),
+                None => self.trig_of(a, false).map_or(New(op), Node),
             },
             Op::DivOrZero(a, b) => self.div_or_zero(a, b),
             _ => New(op),
@@ -210,6 +212,46 @@ impl Graph {
                 Node(self.make(Op::Mul(c, x)))
             }
             _ => New(Op::Neg(a)),
+        }
+    }
+
+    /// `sin a` (or `cos a`) without a call where that is cheaper: of an
+    /// inverse sine or cosine it is algebraic, and of a sum whose terms are
+    /// cheap in turn it expands (`sin(x + y) = sx·cy + cx·sy`).
+    fn trig_of(&mut self, a: NodeId, sin: bool) -> Option<NodeId> {
+        let one = self.constant(1.0);
+        let root = |g: &mut Graph, x: NodeId| {
+            let x2 = g.make(Op::Mul(x, x));
+            let d = g.make(Op::Sub(one, x2));
+            g.make(Op::Sqrt(d))
+        };
+        match (self.op(a), sin) {
+            (Op::Asin(x), true) | (Op::Acos(x), false) => Some(x),
+            // asin ∈ [−π/2, π/2] and acos ∈ [0, π]: the root's sign is +
+            (Op::Asin(x), false) | (Op::Acos(x), true) => Some(root(self, x)),
+            (Op::Add(x, y) | Op::Sub(x, y), _) if self.cheap_trig(x) && self.cheap_trig(y) => {
+                let plus = matches!(self.op(a), Op::Add(..));
+                let (sx, cx) = (self.make(Op::Sin(x)), self.make(Op::Cos(x)));
+                let (sy, cy) = (self.make(Op::Sin(y)), self.make(Op::Cos(y)));
+                let (l, r, add) = if sin {
+                    (self.make(Op::Mul(sx, cy)), self.make(Op::Mul(cx, sy)), plus)
+                } else {
+                    (self.make(Op::Mul(cx, cy)), self.make(Op::Mul(sx, sy)), !plus)
+                };
+                Some(self.make(if add { Op::Add(l, r) } else { Op::Sub(l, r) }))
+            }
+            _ => None,
+        }
+    }
+
+    /// Whether sine and cosine of `x` cost no new call: a constant, an
+    /// inverse sine or cosine, a sum of such, or an argument already paired.
+    fn cheap_trig(&self, x: NodeId) -> bool {
+        match self.op(x) {
+            Op::Const(_) | Op::Asin(_) | Op::Acos(_) => true,
+            Op::Add(a, b) | Op::Sub(a, b) => self.cheap_trig(a) && self.cheap_trig(b),
+            Op::Neg(a) => self.cheap_trig(a),
+            _ => self.has(Op::Sin(x)) && self.has(Op::Cos(x)),
         }
     }
 

@@ -256,6 +256,7 @@ fn unused_parameters_and_math_imports_do_not_warn() {
     assert!(!src.contains("use crate::math"), "{src}");
     let opts = EmitOptions {
         math_path: "super::m2".into(),
+        ..EmitOptions::default()
     };
     let g = vector_fn(&t, "g", &["x"], vec![x[0].sin()]);
     assert!(g.emit(&opts).unwrap().contains("use super::m2 as m;"));
@@ -301,6 +302,7 @@ fn bad_specs_are_errors() {
     assert!(f.eval(&[&[2.0]]).is_err());
     let bad = EmitOptions {
         math_path: "not a path".into(),
+        ..EmitOptions::default()
     };
     assert!(matches!(f.emit(&bad), Err(CodegenError::BadMathPath(_))));
 }

@@ -1,7 +1,10 @@
 //! `quadtail`: statics, dynamics and simulation of a quadruped with a tail.
 
 use clap::{Args, Parser, Subcommand};
-use quadtail::engine::{Engine, Reference};
+use quadtail::engine::Engine;
+use quadtail::experiments::{all_runs, Experiment, RunSpec};
+use quadtail::generated::EngineKind;
+use quadtail::report;
 use quadtail::scenario::{write_trajectory_csv, Scenario};
 use quadtail::sim::{sample_times, simulate, Constant};
 use quadtail::statics::static_inputs;
@@ -50,6 +53,36 @@ enum Command {
         /// Output folder (created if missing).
         #[arg(long)]
         out: PathBuf,
+        #[command(flatten)]
+        engine: EngineArg,
+    },
+    /// Runs E1–E4 of Sect. 5 in both base modes: CSVs, figures and summary.md in DIR.
+    Reproduce {
+        /// Output folder (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Base modes to run, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "exact,paper")]
+        modes: Vec<BaseMode>,
+        #[command(flatten)]
+        engine: EngineArg,
+    },
+    /// One experiment alone (e1, e2, e3, e4): its runs, CSVs and summary in DIR.
+    Experiment {
+        /// e1, e2, e3 or e4
+        name: Experiment,
+        /// Only this angle (θ_b in E1, θ_com in E2; degrees).
+        #[arg(long)]
+        angle: Option<f64>,
+        /// Only runs with this tail.
+        #[arg(long)]
+        tail: Option<TailKind>,
+        #[arg(long, value_delimiter = ',', default_value = "exact")]
+        modes: Vec<BaseMode>,
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        engine: EngineArg,
     },
 }
 
@@ -64,6 +97,21 @@ struct ModelArgs {
     /// Base kinematics: exact (default) or paper (Eq. 5–6 as printed).
     #[arg(long, default_value = "exact")]
     base: BaseMode,
+    #[command(flatten)]
+    engine: EngineArg,
+}
+
+#[derive(Args, Clone, Copy)]
+struct EngineArg {
+    /// Who evaluates the dynamics: generated (flat traced code) or reference (the generic model code on f64).
+    #[arg(long = "engine", default_value = "generated")]
+    kind: EngineKind,
+}
+
+impl EngineArg {
+    fn build(&self, model: Model, mode: BaseMode) -> Result<Box<dyn Engine + Send + Sync>, String> {
+        self.kind.build(model, mode).map_err(|e| e.to_string())
+    }
 }
 
 impl ModelArgs {
@@ -97,30 +145,47 @@ fn run(cmd: Command) -> Result<(), String> {
     match cmd {
         Command::Statics { model, json } => statics(&model, json),
         Command::Dynamics { model, q, qd, qdd, json } => dynamics(&model, q, qd, qdd, json),
-        Command::Simulate { scenario, out } => simulate_cmd(&scenario, &out),
+        Command::Simulate { scenario, out, engine } => simulate_cmd(&scenario, &out, engine),
+        Command::Reproduce { out, modes, engine } => {
+            let specs: Vec<RunSpec> = modes.iter().flat_map(|&m| all_runs(m)).collect();
+            experiments_cmd(&specs, &modes, &out, engine)
+        }
+        Command::Experiment { name, angle, tail, modes, out, engine } => {
+            let specs: Vec<RunSpec> = modes
+                .iter()
+                .flat_map(|&m| all_runs(m))
+                .filter(|s| s.experiment == name)
+                .filter(|s| angle.is_none_or(|a| name == Experiment::E3 || name == Experiment::E4 || (s.angle_deg - a).abs() < 1e-9))
+                .filter(|s| tail.is_none_or(|t| s.variant.tail() == t))
+                .collect();
+            if specs.is_empty() {
+                return Err(format!("no run of {} matches the filters (E1/E2 angles are 10, 20, …, 80°)", name.name()));
+            }
+            experiments_cmd(&specs, &modes, &out, engine)
+        }
     }
 }
 
 fn statics(args: &ModelArgs, as_json: bool) -> Result<(), String> {
     let mut all = Vec::new();
     for model in args.models()? {
-        let e = Reference::new(model, args.base);
-        let q = e.model.initial_q(&vec![0.0; e.model.n() - 6]);
-        let u = static_inputs(&e, &q).map_err(|e| e.to_string())?;
+        let e = args.engine.build(model, args.base)?;
+        let q = e.model().initial_q(&vec![0.0; e.model().n() - 6]);
+        let u = static_inputs(e.as_ref(), &q).map_err(|e| e.to_string())?;
         if as_json {
             all.push(json!({
-                "model": e.model.name(), "base": args.base.to_string(),
-                "q": q, "inputs": e.model.input_names(), "values": u.as_slice(),
+                "model": e.model().name(), "base": args.base.to_string(),
+                "q": q, "inputs": e.model().input_names(), "values": u.as_slice(),
             }));
         } else {
-            println!("{} — base {}, torso at p = {:?}, φ = 0, tail straight", e.model.name(), args.base, &q[..3]);
+            println!("{} — base {}, torso at p = {:?}, φ = 0, tail straight", e.model().name(), args.base, &q[..3]);
             for (leg, t) in u.as_slice()[..12].chunks(3).enumerate() {
                 println!("  leg {}   τ_ha {:>9.4}   τ_hb {:>9.4}   τ_k {:>9.4}   N·m", leg + 1, clean(t[0]), clean(t[1]), clean(t[2]));
             }
-            let names = e.model.input_names();
+            let names = e.model().input_names();
             let tail: Vec<String> = names[12..].iter().zip(&u.as_slice()[12..]).map(|(n, v)| format!("{n} = {:.4}", clean(*v))).collect();
             println!("  tail    {}", tail.join("   "));
-            if e.model.tail().kind() == TailKind::Usrt {
+            if e.model().tail().kind() == TailKind::Usrt {
                 println!("  (USRT: leg torques balance the robot with every tail coordinate held; cables slack)");
             }
         }
@@ -157,39 +222,40 @@ fn dynamics(args: &ModelArgs, q: Option<Vec<f64>>, qd: Option<Vec<f64>>, qdd: Op
     let q = vector_arg("q", q, model.initial_q(&vec![0.0; n - 6]))?;
     let qd = vector_arg("qd", qd, vec![0.0; n])?;
     let qdd = vector_arg("qdd", qdd, vec![0.0; n])?;
-    let e = Reference::new(model, args.base);
+    let e = args.engine.build(model, args.base)?;
     e.check_state(&q, &qd).map_err(|e| e.to_string())?;
     let id = e.inverse_dynamics(&q, &qd, &qdd);
     let m = e.mass_matrix(&q);
     let a = e.actuation(&q);
     let legs = e.leg_angles(&q);
-    let names = e.model.coordinate_names();
+    let names = e.model().coordinate_names();
     if as_json {
         let rows = |x: &nalgebra::DMatrix<f64>| (0..x.nrows()).map(|r| x.row(r).iter().copied().collect::<Vec<_>>()).collect::<Vec<_>>();
         let out = json!({
-            "model": e.model.name(), "base": args.base.to_string(), "coordinates": names,
+            "model": e.model().name(), "base": args.base.to_string(), "coordinates": names,
             "q": q, "qd": qd, "qdd": qdd,
             "inverse_dynamics": id.as_slice(), "mass_matrix": rows(&m),
-            "inputs": e.model.input_names(), "actuation": rows(&a), "leg_angles": legs,
+            "inputs": e.model().input_names(), "actuation": rows(&a), "leg_angles": legs,
         });
         println!("{}", serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?);
         return Ok(());
     }
-    println!("{} — base {}", e.model.name(), args.base);
+    println!("{} — base {}", e.model().name(), args.base);
     println!("{:>10} {:>14} {:>14} {:>14} {:>16}", "coord", "q", "q̇", "q̈", "ID (Eq. 3 rhs)");
     for k in 0..n {
         println!("{:>10} {:>14.6} {:>14.6} {:>14.6} {:>16.6}", names[k], q[k], qd[k], qdd[k], id[k]);
     }
     println!("\nmass matrix M (Eq. 80–83):\n{m:.6}");
-    println!("actuation [J_qaᵀ J_taᵀ], columns: {}\n{a:.6}", e.model.input_names().join(", "));
+    println!("actuation [J_qaᵀ J_taᵀ], columns: {}\n{a:.6}", e.model().input_names().join(", "));
     println!("leg joint angles (deg): {:?}", legs.iter().map(|x| (x.to_degrees() * 1e4).round() / 1e4).collect::<Vec<_>>());
     Ok(())
 }
 
-fn simulate_cmd(path: &Path, out: &Path) -> Result<(), String> {
+fn simulate_cmd(path: &Path, out: &Path, engine: EngineArg) -> Result<(), String> {
     let sc = Scenario::read(path).map_err(|e| e.to_string())?;
-    let e = Reference::new(sc.model.clone(), sc.mode);
-    let u = sc.constant_inputs(&e).map_err(|e| e.to_string())?;
+    let e = engine.build(sc.model.clone(), sc.mode)?;
+    let e = e.as_ref();
+    let u = sc.constant_inputs(e).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
     let csv = out.join("trajectory.csv");
     let q0 = sc.q0();
@@ -197,7 +263,7 @@ fn simulate_cmd(path: &Path, out: &Path) -> Result<(), String> {
     let times = sample_times(sc.duration, sc.sample);
     let names = sc.model.coordinate_names();
     let write = |tr| write_trajectory_csv(&csv, &names, tr).map_err(|e| format!("{}: {e}", csv.display()));
-    match simulate(&e, &q0, &qd0, &mut Constant(u), &times, &sc.opts) {
+    match simulate(e, &q0, &qd0, &mut Constant(u), &times, &sc.opts) {
         Ok(tr) => {
             write(&tr)?;
             let last = tr.q.last().unwrap();
@@ -216,4 +282,48 @@ fn simulate_cmd(path: &Path, out: &Path) -> Result<(), String> {
             Err(format!("{}: the run stopped {f}; the {} samples before it are in {}", path.display(), f.partial.t.len(), csv.display()))
         }
     }
+}
+
+fn experiments_cmd(specs: &[RunSpec], modes: &[BaseMode], out: &Path, engine: EngineArg) -> Result<(), String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
+    let start = std::time::Instant::now();
+    let bar = indicatif::ProgressBar::new(specs.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} runs {msg}")
+            .map_err(|e| e.to_string())?
+            .progress_chars("=> "),
+    );
+    let factory = move |v: quadtail::experiments::Variant, m: BaseMode| -> Result<Box<dyn Engine>, String> {
+        Ok(engine.build(quadtail::experiments::model_for(v), m)? as Box<dyn Engine>)
+    };
+    let outcomes = report::run_all(specs, &factory, &|s| {
+        bar.set_message(s.id());
+        bar.inc(1);
+    });
+    bar.finish_and_clear();
+    let runs_dir = out.join("runs");
+    std::fs::create_dir_all(&runs_dir).map_err(|e| format!("{}: cannot create: {e}", runs_dir.display()))?;
+    let mut failed = 0;
+    for o in &outcomes {
+        match o {
+            Ok(r) => {
+                report::write_run_csv(&runs_dir, r).map_err(|e| format!("{}: {e}", runs_dir.display()))?;
+                failed += usize::from(!r.completed());
+            }
+            Err(_) => failed += 1,
+        }
+    }
+    let summary = report::summary(&outcomes, modes);
+    let path = out.join("summary.md");
+    std::fs::write(&path, &summary).map_err(|e| format!("{}: {e}", path.display()))?;
+    println!(
+        "{} runs ({} stopped early) in {:.1} s with the {} engine → {}",
+        outcomes.len(),
+        failed,
+        start.elapsed().as_secs_f64(),
+        engine.kind,
+        out.display()
+    );
+    println!("summary: {}", path.display());
+    Ok(())
 }

@@ -18,6 +18,20 @@ pub struct ModelFile {
     pub gravity: f64,
     pub quadruped: QuadrupedParams,
     pub tail: TailParams,
+    /// The tail's tracking controller (Sect. 5; EXPERIMENTS.md), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control: Option<Control>,
+}
+
+/// PD gains of the tail controller `u = u_static + Kp·(q_d − q) + Kd·(q̇_d − q̇)`:
+/// one per tail input in its own units per rad (PT: N·m/rad on θ_ta, θ_tb;
+/// R3: N·m/rad on α, N/rad on each β_j), or for the USRT one per segment, on the
+/// segment's total bending (N·m/rad), turned into cable tensions by the cable law.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Control {
+    pub kp: Vec<f64>,
+    pub kd: Vec<f64>,
 }
 
 /// The three model files of the paper, built in.
@@ -65,6 +79,18 @@ impl ModelFile {
         c.finite_vec("quadruped.tail_base", &q.tail_base)?;
         c.finite_vec("quadruped.initial_position", &q.initial_position)?;
         crate::with_tail!(&self.tail, t => crate::tail::TailTopology::validate(t, &c))?;
+        if let Some(ctl) = &self.control {
+            let k = match &self.tail {
+                TailParams::Usrt(u) => u.segments().len(),
+                t => t.n_inputs(),
+            };
+            for (f, g) in [("control.kp", &ctl.kp), ("control.kd", &ctl.kd)] {
+                c.length(f, g.len(), k)?;
+                for (i, &x) in g.iter().enumerate() {
+                    c.nonnegative(&format!("{f}[{i}]"), x)?;
+                }
+            }
+        }
         let p0 = nalgebra::Vector3::from(q.initial_position);
         q.check_reach(&p0, &nalgebra::Matrix3::identity()).map_err(|e| {
             c.invalid("quadruped.initial_position", format!("{:?}", q.initial_position), &e.to_string())

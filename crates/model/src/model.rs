@@ -305,3 +305,43 @@ impl Model {
         Ok(())
     }
 }
+
+/// Points to draw the robot: torso corners, each leg's hip, knee and foot,
+/// and the tail's joint points from T to the tip.
+#[derive(Clone, Debug)]
+pub struct Skeleton {
+    pub torso: [Vector3<f64>; 4],
+    pub legs: [[Vector3<f64>; 3]; 4],
+    pub tail: Vec<Vector3<f64>>,
+}
+
+impl Model {
+    /// The robot's drawing points at q.
+    pub fn skeleton(&self, q: &[f64]) -> Skeleton {
+        let z = vec![0.0; q.len()];
+        let k = self.kinematics(q, &z, &z);
+        let quad = &self.file.quadruped;
+        let corner = |i: usize| k.p.p + k.torso.r * quad.hip(i);
+        Skeleton {
+            torso: [corner(0), corner(1), corner(2), corner(3)],
+            legs: std::array::from_fn(|i| [k.legs[i].hip.p, k.legs[i].knee.p, k.legs[i].foot.p]),
+            tail: k.tail.joints.iter().map(|j| j.p).collect(),
+        }
+    }
+
+    /// The tail's centre of mass (world frame).
+    pub fn tail_com(&self, q: &[f64]) -> Vector3<f64> {
+        let z = vec![0.0; q.len()];
+        let k = self.kinematics(q, &z, &z);
+        let (mut m, mut c) = (0.0, Vector3::zeros());
+        for b in &k.tail.bodies {
+            let (mb, p) = match b {
+                Body::Rigid(r) => (r.mass, r.com.p),
+                Body::Bar(b) => (b.mass, (b.ends[0].p + b.ends[1].p) * 0.5),
+            };
+            m += mb;
+            c += p * mb;
+        }
+        c / m
+    }
+}

@@ -1,1 +1,200 @@
-//! The generated engine (placeholder).
+//! The generated engine: the model's traced, flat functions from
+//! `quadtail-generated` (twist coordinates), mapped to q by the base mode
+//! with the model crate's own maps (`to_twist`, `base_map`, `force_to_q`).
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use nalgebra::{DMatrix, DVector};
+use quadtail_generated::{Module, MODULES};
+use quadtail_model::{BaseMode, Model, ModelFile};
+
+use crate::engine::{Engine, Reference};
+
+/// Why a model has no generated engine.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum GeneratedError {
+    #[error("no generated code for model `{name}`; add it to generated/models.toml or use --engine reference")]
+    NoCode { name: String },
+    #[error(
+        "the generated code for model `{name}` was made from another version of its model file \
+         (geometry or parameters differ); list this file in generated/models.toml and rebuild, \
+         or use --engine reference"
+    )]
+    Stale { name: String },
+}
+
+/// The model files the generated modules were made from, parsed once.
+fn generated_files() -> &'static [Option<ModelFile>] {
+    static FILES: OnceLock<Vec<Option<ModelFile>>> = OnceLock::new();
+    FILES.get_or_init(|| {
+        MODULES
+            .iter()
+            .map(|m| ModelFile::parse(m.model_file, Path::new(m.name)).ok())
+            .collect()
+    })
+}
+
+/// Whether two model files give the same dynamics: the parts that are
+/// traced (not, e.g., controller gains).
+fn same_dynamics(a: &ModelFile, b: &ModelFile) -> bool {
+    a.name == b.name && a.gravity == b.gravity && a.quadruped == b.quadruped && a.tail == b.tail
+}
+
+/// The generated module whose model file gives `model`'s dynamics.
+pub fn find_module(model: &Model) -> Result<&'static Module, GeneratedError> {
+    let files = generated_files();
+    let same = |f: &Option<ModelFile>| f.as_ref().is_some_and(|f| same_dynamics(f, &model.file));
+    if let Some(i) = files.iter().position(same) {
+        return Ok(&MODULES[i]);
+    }
+    let name = model.name().to_owned();
+    if MODULES.iter().any(|m| m.name == name) {
+        Err(GeneratedError::Stale { name })
+    } else {
+        Err(GeneratedError::NoCode { name })
+    }
+}
+
+/// Names of the models that have generated code.
+pub fn available() -> impl Iterator<Item = &'static str> {
+    MODULES.iter().map(|m| m.name)
+}
+
+/// The generated functions of one model in one base mode.
+#[derive(Clone, Debug)]
+pub struct Generated {
+    model: Model,
+    mode: BaseMode,
+    module: &'static Module,
+}
+
+impl Generated {
+    /// The engine for `model`, if its model file was generated.
+    pub fn new(model: Model, mode: BaseMode) -> Result<Generated, GeneratedError> {
+        let module = find_module(&model)?;
+        Ok(Generated {
+            model,
+            mode,
+            module,
+        })
+    }
+
+    /// The generated module (fixed-size functions through its `name`).
+    pub fn module(&self) -> &'static Module {
+        self.module
+    }
+
+    /// `E(φ)` of the mode (`q̇` only enters `Ė q̇`, unused here).
+    fn e(&self, q: &[f64]) -> nalgebra::Matrix3<f64> {
+        let zero = [0.0; 6];
+        Model::base_map(self.mode, q, &zero).0
+    }
+}
+
+impl Engine for Generated {
+    fn model(&self) -> &Model {
+        &self.model
+    }
+
+    fn mode(&self) -> BaseMode {
+        self.mode
+    }
+
+    fn inverse_dynamics(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
+        let (nu, nud) = Model::to_twist(self.mode, q, qd, qdd);
+        let mut f = vec![0.0; self.module.n];
+        (self.module.inverse_dynamics)(q, &nu, &nud, &mut f);
+        Model::force_to_q(&self.e(q), &mut f, 1);
+        DVector::from_vec(f)
+    }
+
+    fn bias(&self, q: &[f64], qd: &[f64]) -> DVector<f64> {
+        let n = self.module.n;
+        let mut f = vec![0.0; n];
+        match self.mode {
+            // ν̇ = 0 exactly: the traced bias
+            BaseMode::Paper => (self.module.bias)(q, qd, &mut f),
+            // ν̇ = Ė q̇ ≠ 0: the full inverse dynamics at q̈ = 0
+            BaseMode::Exact => {
+                let (nu, nud) = Model::to_twist(self.mode, q, qd, &vec![0.0; n]);
+                (self.module.inverse_dynamics)(q, &nu, &nud, &mut f);
+            }
+        }
+        Model::force_to_q(&self.e(q), &mut f, 1);
+        DVector::from_vec(f)
+    }
+
+    fn mass_matrix(&self, q: &[f64]) -> DMatrix<f64> {
+        let n = self.module.n;
+        let e = self.e(q);
+        let mut m = vec![0.0; n * n];
+        (self.module.mass_matrix)(q, &mut m);
+        // Bᵀ M B = (Bᵀ (Bᵀ M)ᵀ)ᵀ, each Bᵀ applied to rows by force_to_q
+        Model::force_to_q(&e, &mut m, n);
+        // column-major storage of X is row-major Xᵀ
+        let mut xt = DMatrix::from_row_slice(n, n, &m).as_slice().to_vec();
+        Model::force_to_q(&e, &mut xt, n);
+        DMatrix::from_column_slice(n, n, &xt)
+    }
+
+    fn actuation(&self, q: &[f64]) -> DMatrix<f64> {
+        let (n, c) = (self.module.n, self.module.n_inputs);
+        let mut a = vec![0.0; n * c];
+        (self.module.actuation)(q, &mut a);
+        Model::force_to_q(&self.e(q), &mut a, c);
+        DMatrix::from_row_slice(n, c, &a)
+    }
+
+    fn leg_angles(&self, q: &[f64]) -> Vec<f64> {
+        let mut a = vec![0.0; 12];
+        (self.module.leg_angles)(q, &mut a);
+        a
+    }
+}
+
+/// Which engine evaluates the dynamics (`--engine generated|reference`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum EngineKind {
+    /// The traced, flat code of `quadtail-generated` (the default).
+    #[default]
+    Generated,
+    /// The generic model code on `f64`.
+    Reference,
+}
+
+impl EngineKind {
+    /// The engine of this kind for `model` in `mode`.
+    pub fn build(
+        self,
+        model: Model,
+        mode: BaseMode,
+    ) -> Result<Box<dyn Engine + Send + Sync>, GeneratedError> {
+        Ok(match self {
+            EngineKind::Generated => Box::new(Generated::new(model, mode)?),
+            EngineKind::Reference => Box::new(Reference::new(model, mode)),
+        })
+    }
+}
+
+impl std::str::FromStr for EngineKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "generated" => Ok(EngineKind::Generated),
+            "reference" => Ok(EngineKind::Reference),
+            _ => Err(format!(
+                "unknown engine `{s}` (expected generated or reference)"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for EngineKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            EngineKind::Generated => "generated",
+            EngineKind::Reference => "reference",
+        })
+    }
+}

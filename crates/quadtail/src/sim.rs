@@ -30,6 +30,15 @@ pub fn forward_dynamics(engine: &dyn Engine, q: &[f64], qd: &[f64], u: &[f64]) -
     solve_spd(m, &tau).map_err(|e| diagnose_legs(engine, q).unwrap_or(e))
 }
 
+/// `q̈_t` with the torso held: the tail block of Eq. 79 (q̇ of the torso is 0).
+pub fn tail_dynamics(engine: &dyn Engine, q: &[f64], qd: &[f64], u: &[f64]) -> Result<DVector<f64>, ModelError> {
+    engine.check_state(q, qd)?;
+    let n = q.len();
+    let m = engine.mass_matrix(q).view((6, 6), (n - 6, n - 6)).into_owned();
+    let tau = engine.actuation(q) * DVector::from_column_slice(u) - engine.bias(q, qd);
+    solve_spd(m, &tau.rows(6, n - 6).into_owned())
+}
+
 /// Names the leg whose knee is (nearly) straight or folded: there the joint
 /// rates of Eq. 11–14 blow up and M with them.
 fn diagnose_legs(engine: &dyn Engine, q: &[f64]) -> Option<ModelError> {
@@ -69,6 +78,8 @@ struct Dynamics<'a> {
     engine: &'a dyn Engine,
     law: &'a mut dyn InputLaw,
     u: Vec<f64>,
+    /// Hold the torso (q[..6]) where it is: only the tail moves.
+    fixed_torso: bool,
 }
 
 impl OdeSystem for Dynamics<'_> {
@@ -80,9 +91,15 @@ impl OdeSystem for Dynamics<'_> {
         let n = self.engine.model().n();
         let (q, qd) = y.split_at(n);
         self.law.inputs(t, q, qd, &mut self.u);
-        let qdd = forward_dynamics(self.engine, q, qd, &self.u)?;
         dy[..n].copy_from_slice(qd);
-        dy[n..].copy_from_slice(qdd.as_slice());
+        if self.fixed_torso {
+            dy[n..n + 6].fill(0.0);
+            let qdd = tail_dynamics(self.engine, q, qd, &self.u)?;
+            dy[n + 6..].copy_from_slice(qdd.as_slice());
+        } else {
+            let qdd = forward_dynamics(self.engine, q, qd, &self.u)?;
+            dy[n..].copy_from_slice(qdd.as_slice());
+        }
         Ok(())
     }
 }
@@ -138,8 +155,32 @@ pub fn simulate(
     times: &[f64],
     opts: &OdeOptions,
 ) -> Result<Trajectory, Box<SimFailure>> {
+    run(engine, q0, qd0, law, times, opts, false)
+}
+
+/// As [`simulate`] with the torso held at `q0[..6]` (`q̇0[..6]` must be 0).
+pub fn simulate_fixed_torso(
+    engine: &dyn Engine,
+    q0: &[f64],
+    qd0: &[f64],
+    law: &mut dyn InputLaw,
+    times: &[f64],
+    opts: &OdeOptions,
+) -> Result<Trajectory, Box<SimFailure>> {
+    run(engine, q0, qd0, law, times, opts, true)
+}
+
+fn run(
+    engine: &dyn Engine,
+    q0: &[f64],
+    qd0: &[f64],
+    law: &mut dyn InputLaw,
+    times: &[f64],
+    opts: &OdeOptions,
+    fixed_torso: bool,
+) -> Result<Trajectory, Box<SimFailure>> {
     let n = engine.model().n();
-    let mut sys = Dynamics { engine, law, u: vec![0.0; engine.model().n_inputs()] };
+    let mut sys = Dynamics { engine, law, u: vec![0.0; engine.model().n_inputs()], fixed_torso };
     let y0: Vec<f64> = q0.iter().chain(qd0).copied().collect();
     let mut sol = Solution { t: vec![], y: vec![], dim: 2 * n, stats: Stats::default() };
     match ode::solve_into(&mut sys, 0.0, &y0, times, opts, &mut sol) {

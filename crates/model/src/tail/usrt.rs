@@ -104,6 +104,22 @@ impl Usrt {
             .collect()
     }
 
+    /// Segments as joint ranges, ended by the links the cables end on
+    /// (`[1..=3, 4..=6]` for the paper's USRT), 0-based joint indices.
+    pub fn segments(&self) -> Vec<std::ops::Range<usize>> {
+        let mut ends: Vec<usize> = self.cables.end_link.clone();
+        ends.sort_unstable();
+        ends.dedup();
+        let mut start = 0;
+        ends.into_iter()
+            .map(|e| {
+                let r = start..e;
+                start = e;
+                r
+            })
+            .collect()
+    }
+
     /// `σ_i` with `sin σ_i` and `sin²σ_i` from `cos σ = cos θ cos φ` (Eq. 48),
     /// in the form that keeps its digits near σ = 0.
     pub fn bending<S: Real>(theta: S, phi: S) -> (S, S, S) {

@@ -1,0 +1,118 @@
+//! The model traced: the five functions a controller needs, in twist
+//! coordinates `ν = [v; ω; q̇_t]`, from the model crate's own generic code.
+//!
+//! Twist coordinates make one set of functions serve both base modes: in
+//! `Paper` mode `B = I` so they are the q-space functions as they are, and
+//! in `Exact` mode the runtime applies the cheap 3×3 map `E(φ)`.
+
+use quadtail_model::{Model, Real};
+
+use crate::error::CodegenError;
+use crate::function::{FnSpec, Function, Output};
+use crate::sym::{Sym, Tracer};
+
+/// Names of the generated functions, in the order [`trace_model`] returns them.
+pub const FUNCTION_NAMES: [&str; 5] = [
+    "inverse_dynamics",
+    "mass_matrix",
+    "bias",
+    "actuation",
+    "leg_angles",
+];
+
+/// The traced functions of one model.
+#[derive(Clone, Debug)]
+pub struct ModelCode {
+    /// `n = 6 + m`
+    pub n: usize,
+    pub n_inputs: usize,
+    pub coordinate_names: Vec<String>,
+    pub input_names: Vec<String>,
+    /// In the order of [`FUNCTION_NAMES`].
+    pub functions: Vec<Function>,
+}
+
+impl ModelCode {
+    /// The function called `name` (one of [`FUNCTION_NAMES`]).
+    pub fn function(&self, name: &str) -> Option<&Function> {
+        self.functions.iter().find(|f| f.name() == name)
+    }
+}
+
+/// Element names of ν and ν̇ (`v_x`, `w_x`, `d_theta_1`; `dv_x`, `dd_theta_1`).
+fn twist_names(coords: &[String]) -> (Vec<String>, Vec<String>) {
+    let base = ["v_x", "v_y", "v_z", "w_x", "w_y", "w_z"];
+    let nu = base
+        .iter()
+        .map(|s| (*s).to_owned())
+        .chain(coords[6..].iter().map(|c| format!("d_{c}")))
+        .collect();
+    let nud = base
+        .iter()
+        .map(|s| format!("d{s}"))
+        .chain(coords[6..].iter().map(|c| format!("dd_{c}")))
+        .collect();
+    (nu, nud)
+}
+
+/// Traces the model: ID(q, ν, ν̇), the composite mass matrix (Eq. 80–83),
+/// the bias ID(q, ν, 0), the actuation `[J_qaᵀ J_taᵀ]` and the leg angles.
+/// One trace for all five, so they share the kinematics' nodes while
+/// tracing; each function keeps only what its outputs need.
+pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
+    let (n, c) = (model.n(), model.n_inputs());
+    let coords = model.coordinate_names();
+    let (nu_names, nud_names) = twist_names(&coords);
+    let mut t = Tracer::new();
+    let q = t.input("q", &coords);
+    let nu = t.input("nu", &nu_names);
+    let nud = t.input("nud", &nud_names);
+    let zero = vec![Sym::c(0.0); n];
+
+    let id = model.inverse_dynamics_twist(&q, &nu, &nud);
+    let mass = model.mass_matrix_twist(&q);
+    let bias = model.inverse_dynamics_twist(&q, &nu, &zero);
+    let act = model.actuation_twist(&q);
+    let legs = model.leg_angles(&q);
+    let specs = [
+        FnSpec::new("inverse_dynamics", &["q", "nu", "nud"], Output::Vector(id)).doc(
+            "Right-hand side of Eq. 3 in twist coordinates: `ID(q, ν, ν̇)`,\n\
+             `ν = [v; ω; q̇_t]`.",
+        ),
+        FnSpec::new(
+            "mass_matrix",
+            &["q"],
+            Output::Matrix {
+                rows: n,
+                cols: n,
+                data: mass,
+            },
+        )
+        .doc("Mass matrix w.r.t. the twist, composite form (Eq. 80–83)."),
+        FnSpec::new("bias", &["q", "nu"], Output::Vector(bias))
+            .doc("Bias `ID(q, ν, 0)`: gravity, velocity terms, springs and damping."),
+        FnSpec::new(
+            "actuation",
+            &["q"],
+            Output::Matrix {
+                rows: n,
+                cols: c,
+                data: act,
+            },
+        )
+        .doc("Generalized actuation `[J_qaᵀ J_taᵀ]` w.r.t. the twist (Eq. 68–78)."),
+        FnSpec::new("leg_angles", &["q"], Output::Vector(legs))
+            .doc("The 12 leg joint angles `[θ_ha,1, θ_hb,1, θ_k,1, …]` (Eq. 8–10)."),
+    ];
+    let functions = specs
+        .into_iter()
+        .map(|s| t.function(s))
+        .collect::<Result<_, _>>()?;
+    Ok(ModelCode {
+        n,
+        n_inputs: c,
+        coordinate_names: coords,
+        input_names: model.input_names(),
+        functions,
+    })
+}

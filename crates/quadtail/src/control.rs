@@ -1,0 +1,93 @@
+//! Tail controllers (Sect. 5, EXPERIMENTS.md): a PD law on the tail's own
+//! coordinates on top of the static inputs (PT, R3), and the USRT's
+//! tension-only cable law with the switching μ_j (Eq. 74).
+
+use crate::engine::Engine;
+use crate::sim::InputLaw;
+use std::ops::Range;
+
+/// A planned motion of the tail coordinates.
+pub trait Target: Send + Sync {
+    /// `q_t,d(t)` (rad)
+    fn at(&self, t: f64) -> Vec<f64>;
+    /// `q̇_t,d(t)`, by a 5-point central difference unless given in closed form.
+    fn rate(&self, t: f64) -> Vec<f64> {
+        let h = 1e-5;
+        let (a, b, c, d) = (self.at(t - 2.0 * h), self.at(t - h), self.at(t + h), self.at(t + 2.0 * h));
+        (0..a.len()).map(|k| (a[k] - d[k] + 8.0 * (c[k] - b[k])) / (12.0 * h)).collect()
+    }
+}
+
+/// `u = u_static + Kp·(q_d − q) + Kd·(q̇_d − q̇)` on the tail inputs, one input
+/// per tail coordinate (PT: τ_ta, τ_tb; R3: τ_α, T_β1, T_β2).
+pub struct TailPd<'a> {
+    pub u_static: Vec<f64>,
+    pub kp: Vec<f64>,
+    pub kd: Vec<f64>,
+    pub target: &'a dyn Target,
+}
+
+impl InputLaw for TailPd<'_> {
+    fn inputs(&mut self, t: f64, q: &[f64], qd: &[f64], u: &mut [f64]) {
+        u.copy_from_slice(&self.u_static);
+        let (qt, rt) = (self.target.at(t), self.target.rate(t));
+        for k in 0..qt.len() {
+            u[12 + k] += self.kp[k] * (qt[k] - q[6 + k]) + self.kd[k] * (rt[k] - qd[6 + k]);
+        }
+    }
+}
+
+/// The USRT's cable law. Each segment's pitch bending `b_s = Σ_{i∈s} φ_i` is
+/// driven by a PD law to a moment `M_s = Kp_s·(b_d − b) + Kd_s·(ḃ_d − ḃ)`.
+/// Segments are served from the tip inwards: the cables of the outer segment
+/// also load the inner ones, so their moment there is subtracted first. A
+/// positive moment (bend down) pulls the segment's bottom cable, a negative
+/// one its upper cables with equal tension (μ_j = 1 for those, 0 for the
+/// rest); tensions are never negative.
+pub struct UsrtCableLaw<'a> {
+    pub engine: &'a dyn Engine,
+    pub legs: Vec<f64>,
+    pub kp: Vec<f64>,
+    pub kd: Vec<f64>,
+    /// joint ranges of the segments (0-based)
+    pub segments: Vec<Range<usize>>,
+    /// for each segment, the cables that end on it
+    pub cables: Vec<Vec<usize>>,
+    pub target: &'a dyn Target,
+}
+
+impl UsrtCableLaw<'_> {
+    fn bending(&self, s: usize, x: &[f64]) -> f64 {
+        self.segments[s].clone().map(|i| x[2 * i + 1]).sum()
+    }
+}
+
+impl InputLaw for UsrtCableLaw<'_> {
+    fn inputs(&mut self, t: f64, q: &[f64], qd: &[f64], u: &mut [f64]) {
+        u.fill(0.0);
+        u[..12].copy_from_slice(&self.legs);
+        let (qt, rt) = (self.target.at(t), self.target.rate(t));
+        let a = self.engine.actuation(q);
+        // m(s, j): the moment of cable j per newton on segment s's bending
+        let m = |s: usize, j: usize| -> f64 { self.segments[s].clone().map(|i| a[(7 + 2 * i, 12 + j)]).sum() };
+        for s in (0..self.segments.len()).rev() {
+            let e = self.bending(s, &qt) - self.bending(s, &q[6..]);
+            let ed = self.bending(s, &rt) - self.bending(s, &qd[6..]);
+            let mut want = self.kp[s] * e + self.kd[s] * ed;
+            for (j, &tj) in u[12..].iter().enumerate() {
+                if tj > 0.0 {
+                    want -= m(s, j) * tj;
+                }
+            }
+            // μ_j: the cables of this segment that pull the way we need
+            let active: Vec<usize> = self.cables[s].iter().copied().filter(|&j| m(s, j) * want > 0.0).collect();
+            let arm: f64 = active.iter().map(|&j| m(s, j)).sum();
+            if arm != 0.0 {
+                let tension = (want / arm).max(0.0);
+                for j in active {
+                    u[12 + j] = tension;
+                }
+            }
+        }
+    }
+}

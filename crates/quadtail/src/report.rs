@@ -1,0 +1,341 @@
+//! `reproduce`: every run of E1–E4 in both base modes, in parallel, one CSV
+//! per run, and `summary.md` with each claim of the paper beside our numbers.
+
+use crate::engine::Engine;
+use crate::experiments::{curvatures, run, Experiment, RunResult, RunSpec, Variant};
+use quadtail_model::{BaseMode, Model};
+use rayon::prelude::*;
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::Path;
+
+/// Builds the engine for a run (reference or generated).
+pub type EngineFactory = dyn Fn(Variant, BaseMode) -> Result<Box<dyn Engine>, String> + Sync;
+
+/// A run that could not even start (bad model, no gains…), or its result.
+pub type Outcome = Result<RunResult, (RunSpec, String)>;
+
+/// Runs every spec on the cores, calling `done` after each.
+pub fn run_all(specs: &[RunSpec], engines: &EngineFactory, done: &(dyn Fn(&RunSpec) + Sync)) -> Vec<Outcome> {
+    specs
+        .par_iter()
+        .map(|s| {
+            let r = engines(s.variant, s.mode).and_then(|e| run(s, e.as_ref())).map_err(|e| (*s, e));
+            done(s);
+            r
+        })
+        .collect()
+}
+
+/// One CSV per run: `t`, q, then each tail target `<name>_d` and its error
+/// `<name>_err` (rad), the tail COM, and segment curvatures when the tail has them.
+pub fn write_run_csv(dir: &Path, r: &RunResult) -> std::io::Result<()> {
+    let model = Model::builtin(r.spec.variant.tail());
+    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join(format!("{}.csv", r.spec.id())))?);
+    let tail = &r.coordinates[6..];
+    let mut head = vec!["t".to_string()];
+    head.extend(r.coordinates.iter().cloned());
+    head.extend(tail.iter().map(|c| format!("{c}_d")));
+    head.extend(tail.iter().map(|c| format!("{c}_err")));
+    head.extend(["com_x", "com_y", "com_z"].map(String::from));
+    let nseg = curvatures(&model, &r.q[0][6..]).len();
+    head.extend((1..=nseg).flat_map(|s| [format!("kappa{s}"), format!("kappa{s}_d")]));
+    writeln!(w, "{}", head.join(","))?;
+    for i in 0..r.t.len() {
+        let (q, d) = (&r.q[i], &r.target[i]);
+        let mut row = vec![r.t[i]];
+        row.extend(q);
+        row.extend(d);
+        row.extend(d.iter().zip(&q[6..]).map(|(d, q)| d - q));
+        row.extend(r.tail_com[i]);
+        let (k, kd) = (curvatures(&model, &q[6..]), curvatures(&model, d));
+        row.extend(k.iter().zip(&kd).flat_map(|(a, b)| [*a, *b]));
+        writeln!(w, "{}", row.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(","))?;
+    }
+    w.flush()
+}
+
+fn find<'a>(rs: &'a [RunResult], e: Experiment, v: Variant, angle: f64, mode: BaseMode, fixed: bool) -> Option<&'a RunResult> {
+    rs.iter().find(|r| {
+        let s = &r.spec;
+        s.experiment == e
+            && s.variant == v
+            && s.mode == mode
+            && s.fixed_torso == fixed
+            && (e == Experiment::E3 || (s.angle_deg - angle).abs() < 1e-9)
+            && r.completed()
+    })
+}
+
+/// `(|b| − |a|)/|a|` in percent.
+fn pct(a: f64, b: f64) -> f64 {
+    100.0 * (b.abs() - a.abs()) / a.abs()
+}
+
+/// One claim of the paper with what each mode measured.
+pub struct Claim {
+    pub claim: String,
+    pub paper: String,
+    /// per mode: (measured, holds?)
+    pub measured: Vec<(BaseMode, String, Option<bool>)>,
+}
+
+const ROLL: usize = 4;
+const PITCH: usize = 3;
+const YAW: usize = 5;
+
+/// The smallest angle from which on `|b| < |a|` at every angle measured.
+fn crossover(rs: &[RunResult], e: Experiment, k: usize, v: Variant, mode: BaseMode) -> Option<f64> {
+    let mut from = None;
+    for i in (1..=8).rev() {
+        let a = 10.0 * i as f64;
+        let (p, r) = (find(rs, e, Variant::Pt, a, mode, false)?, find(rs, e, v, a, mode, false)?);
+        if r.net(k).abs() < p.net(k).abs() {
+            from = Some(a);
+        } else {
+            break;
+        }
+    }
+    from
+}
+
+/// Mean of `target − actual` curvature of each segment over a run.
+pub fn mean_curvature_errors(r: &RunResult) -> Vec<f64> {
+    let model = Model::builtin(r.spec.variant.tail());
+    let n = r.t.len() as f64;
+    let mut sum = vec![0.0; curvatures(&model, &r.q[0][6..]).len()];
+    for (q, d) in r.q.iter().zip(&r.target) {
+        for (s, (kd, k)) in sum.iter_mut().zip(curvatures(&model, d).iter().zip(curvatures(&model, &q[6..]))) {
+            *s += kd - k;
+        }
+    }
+    sum.iter().map(|s| s / n).collect()
+}
+
+/// Local extrema of a segment's curvature error: a count of oscillations.
+fn wiggles(r: &RunResult, seg: usize) -> usize {
+    let model = Model::builtin(r.spec.variant.tail());
+    let e: Vec<f64> = r
+        .q
+        .iter()
+        .zip(&r.target)
+        .map(|(q, d)| curvatures(&model, d)[seg] - curvatures(&model, &q[6..])[seg])
+        .collect();
+    e.windows(3).filter(|w| (w[1] - w[0]) * (w[2] - w[1]) < 0.0).count()
+}
+
+pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
+    type Measure<'a> = Box<dyn Fn(BaseMode) -> Option<(String, bool)> + 'a>;
+    let mut out: Vec<(String, String, Measure)> = Vec::new();
+    let f = |x: f64| format!("{x:+.2}°");
+    out.push((
+        "E1 θ_b = 80°: the torso roll is strongly affected, the pitch little (PT)".into(),
+        "strong roll, little pitch".into(),
+        Box::new(move |m| {
+            let p = find(rs, Experiment::E1, Variant::Pt, 80.0, m, false)?;
+            let (r, pi) = (p.net_deg(ROLL), p.net_deg(PITCH));
+            Some((format!("roll {}, pitch {}", f(r), f(pi)), r.abs() > 2.0 * pi.abs()))
+        }),
+    ));
+    out.push((
+        "E1 θ_b = 40°: PT and R3 are close (net yaw)".into(),
+        "close".into(),
+        Box::new(move |m| {
+            let (p, r) = (find(rs, Experiment::E1, Variant::Pt, 40.0, m, false)?, find(rs, Experiment::E1, Variant::R3, 40.0, m, false)?);
+            let d = find(rs, Experiment::E1, Variant::R3d, 40.0, m, false).map(|d| pct(p.net(YAW), d.net(YAW)));
+            let c = pct(p.net(YAW), r.net(YAW));
+            Some((
+                format!("PT {}, R3 {} ({c:+.1} %){}", f(p.net_deg(YAW)), f(r.net_deg(YAW)), d.map_or(String::new(), |d| format!("; R3d {d:+.1} %"))),
+                c.abs() < 20.0,
+            ))
+        }),
+    ));
+    for (e, k, what, paper) in [
+        (Experiment::E1, YAW, "E1: R3 gives less net yaw than PT above about 50°", "from ≈ 50° on"),
+        (Experiment::E2, ROLL, "E2: R3 gives more net roll up to about 50°, less beyond", "crossover ≈ 50°"),
+    ] {
+        out.push((
+            what.into(),
+            paper.into(),
+            Box::new(move |m| {
+                let c = crossover(rs, e, k, Variant::R3, m);
+                let d = crossover(rs, e, k, Variant::R3d, m);
+                let s = |x: Option<f64>| x.map_or("never (10–80°)".to_string(), |a| format!("from {a:.0}° on"));
+                Some((format!("R3 less {}; R3d less {}", s(c), s(d)), c.is_some_and(|a| (40.0..=70.0).contains(&a))))
+            }),
+        ));
+    }
+    for (angle, paper, more) in [(40.0, "+11.6 %", true), (80.0, "−41.4 %", false)] {
+        out.push((
+            format!("E2 θ_com = {angle:.0}°: R3 net roll vs PT"),
+            paper.into(),
+            Box::new(move |m| {
+                let (p, r) = (find(rs, Experiment::E2, Variant::Pt, angle, m, false)?, find(rs, Experiment::E2, Variant::R3, angle, m, false)?);
+                let c = pct(p.net(ROLL), r.net(ROLL));
+                let d = find(rs, Experiment::E2, Variant::R3d, angle, m, false).map(|d| pct(p.net(ROLL), d.net(ROLL)));
+                Some((
+                    format!("{c:+.1} % (PT {}, R3 {}){}", f(p.net_deg(ROLL)), f(r.net_deg(ROLL)), d.map_or(String::new(), |d| format!("; R3d {d:+.1} %"))),
+                    (c > 0.0) == more,
+                ))
+            }),
+        ));
+    }
+    out.push((
+        "E3: R3 gives more torso roll than PT".into(),
+        "+33.2 %".into(),
+        Box::new(move |m| {
+            let (p, r) = (find(rs, Experiment::E3, Variant::Pt, 0.0, m, false)?, find(rs, Experiment::E3, Variant::R3, 0.0, m, false)?);
+            let c = pct(p.net(ROLL), r.net(ROLL));
+            let d = find(rs, Experiment::E3, Variant::R3d, 0.0, m, false).map(|d| pct(p.net(ROLL), d.net(ROLL)));
+            Some((format!("{c:+.1} % (PT {}, R3 {}){}", f(p.net_deg(ROLL)), f(r.net_deg(ROLL)), d.map_or(String::new(), |d| format!("; R3d {d:+.1} %"))), c > 0.0))
+        }),
+    ));
+    out.push((
+        "E3: pitch and yaw of PT and R3 are close".into(),
+        "close".into(),
+        Box::new(move |m| {
+            let (p, r) = (find(rs, Experiment::E3, Variant::Pt, 0.0, m, false)?, find(rs, Experiment::E3, Variant::R3, 0.0, m, false)?);
+            let (cp, cy) = (pct(p.net(PITCH), r.net(PITCH)), pct(p.net(YAW), r.net(YAW)));
+            Some((format!("pitch {cp:+.1} %, yaw {cy:+.1} %"), cp.abs() < 25.0 && cy.abs() < 25.0))
+        }),
+    ));
+    out.push((
+        "E4: R3 gives more torso pitch than the USRT (0.3 s)".into(),
+        "≈ 4° more (+66.6 %)".into(),
+        Box::new(move |m| {
+            let (u, r) = (find(rs, Experiment::E4, Variant::Usrt, 20.0, m, false)?, find(rs, Experiment::E4, Variant::R3, 20.0, m, false)?);
+            let d = r.net_deg(PITCH).abs() - u.net_deg(PITCH).abs();
+            Some((format!("{d:+.2}° more ({:+.1} %; R3 {}, USRT {})", pct(u.net(PITCH), r.net(PITCH)), f(r.net_deg(PITCH)), f(u.net_deg(PITCH))), d > 0.0))
+        }),
+    ));
+    out.push((
+        "E4: the USRT oscillates (curvature error extrema, torso held, 1.2 s)".into(),
+        "noticeable oscillations".into(),
+        Box::new(move |m| {
+            let (u, r) = (find(rs, Experiment::E4, Variant::Usrt, 20.0, m, true)?, find(rs, Experiment::E4, Variant::R3, 20.0, m, true)?);
+            let (wu, wr) = (wiggles(u, 0) + wiggles(u, 1), wiggles(r, 0) + wiggles(r, 1));
+            Some((format!("USRT {wu} extrema, R3 {wr}"), wu > 2 * wr.max(1)))
+        }),
+    ));
+    out.push((
+        "E4: mean curvature tracking errors, R3 seg. 1, 2 / USRT seg. 1, 2 (m⁻¹, torso held, 1.2 s)".into(),
+        "0.07, 0.07 / −0.57, −0.69".into(),
+        Box::new(move |m| {
+            let (u, r) = (find(rs, Experiment::E4, Variant::Usrt, 20.0, m, true)?, find(rs, Experiment::E4, Variant::R3, 20.0, m, true)?);
+            let (eu, er) = (mean_curvature_errors(u), mean_curvature_errors(r));
+            let s = |v: &[f64]| v.iter().map(|x| format!("{x:+.3}")).collect::<Vec<_>>().join(", ");
+            Some((format!("{} / {}", s(&er), s(&eu)), eu.iter().zip(&er).all(|(a, b)| a.abs() > b.abs())))
+        }),
+    ));
+    out.into_iter()
+        .map(|(claim, paper, f)| Claim { claim, paper, measured: modes.iter().map(|&m| f(m).map_or((m, "run missing or failed".into(), None), |(s, h)| (m, s, Some(h)))).collect() })
+        .collect()
+}
+
+/// `summary.md`: the claims table, the tracking check, failures and flags, gains.
+pub fn summary(outcomes: &[Outcome], modes: &[BaseMode]) -> String {
+    let rs: Vec<RunResult> = outcomes.iter().filter_map(|o| o.as_ref().ok().cloned()).collect();
+    let mut s = String::new();
+    let _ = writeln!(s, "# quadtail — Sect. 5 reproduced\n");
+    let _ = writeln!(
+        s,
+        "Each row is one claim of the paper (EXPERIMENTS.md). Percentages compare magnitudes, R3 relative to PT (E1–E3) \
+         and R3 relative to USRT (E4). \"R3\" bends by Eq. 86 as the paper does; \"R3d\" matches the chain's actual COM angle exactly. \
+         Net rotation = value at the end of the run minus the value at t = 0.\n"
+    );
+    let mut head = "| claim | paper |".to_string();
+    let mut rule = "|---|---|".to_string();
+    for m in modes {
+        let _ = write!(head, " {m} | holds |");
+        rule += "---|---|";
+    }
+    let _ = writeln!(s, "{head}\n{rule}");
+    for c in claims(&rs, modes) {
+        let mut row = format!("| {} | {} |", c.claim, c.paper);
+        for (_, v, h) in &c.measured {
+            let _ = write!(row, " {v} | {} |", h.map_or("—", |h| if h { "yes" } else { "no" }));
+        }
+        let _ = writeln!(s, "{row}");
+    }
+    // tracking check of E1–E3
+    let _ = writeln!(s, "\n## Tracking (E1–E3: every actuated coordinate under 0.5°)\n");
+    let mut worst: Vec<(String, f64)> = rs
+        .iter()
+        .filter(|r| r.spec.experiment != Experiment::E4)
+        .map(|r| (r.spec.id(), r.max_tracking_error_deg().into_iter().fold(0.0, f64::max)))
+        .collect();
+    worst.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let over: Vec<&(String, f64)> = worst.iter().filter(|w| w.1 >= 0.5).collect();
+    if let Some(w) = worst.first() {
+        let _ = writeln!(
+            s,
+            "{} of {} runs under 0.5°; the largest error is {:.3}° ({}).",
+            worst.len() - over.len(),
+            worst.len(),
+            w.1,
+            w.0
+        );
+    }
+    for o in over {
+        let _ = writeln!(s, "- over: {} ({:.3}°)", o.0, o.1);
+    }
+    let seg: f64 = rs
+        .iter()
+        .filter(|r| r.spec.experiment != Experiment::E4 && r.spec.variant != Variant::Pt)
+        .map(|r| 6.0 * r.max_tracking_error_deg()[1..].iter().fold(0.0f64, |a, b| a.max(*b)))
+        .fold(0.0, f64::max);
+    let _ = writeln!(s, "The R3's largest segment bending error (6β) is {seg:.3}°.");
+    // failures and contact flags
+    let _ = writeln!(s, "\n## Runs that stopped or crossed what the model ignores\n");
+    let mut any = false;
+    for o in outcomes {
+        match o {
+            Err((spec, e)) => {
+                any = true;
+                let _ = writeln!(s, "- {}: did not run: {e}", spec.id());
+            }
+            Ok(r) => {
+                if let Some(f) = &r.failure {
+                    any = true;
+                    let _ = writeln!(s, "- {}: stopped {f}", r.spec.id());
+                }
+                for f in &r.flags {
+                    any = true;
+                    let _ = writeln!(s, "- {}: {f}", r.spec.id());
+                }
+            }
+        }
+    }
+    if !any {
+        let _ = writeln!(s, "None.");
+    }
+    let _ = writeln!(s, "\n## Controllers and gains (from the model files)\n");
+    let _ = writeln!(
+        s,
+        "PT and R3: `u = u_static + Kp·(q_d − q) + Kd·(q̇_d − q̇)` on the tail inputs, u_static the minimum-norm static \
+         solution at the initial state; the legs get their static torques, constant, no feedback.\n\n\
+         USRT: per segment, the pitch bending b = Σφ of its joints is driven to a moment M = Kp·(b_d − b) + Kd·(ḃ_d − ḃ); \
+         segment 2 first, then segment 1 less the moment of segment 2's cables on it; M > 0 pulls the segment's bottom cable, \
+         M < 0 its two upper cables with equal tension (the switching μ_j); tensions are never negative. The sine target \
+         starts with a non-zero rate while the tail is at rest, so the D term spikes at t = 0, and the USRT starts from its \
+         passive equilibrium (bent slightly) while the plan starts straight.\n"
+    );
+    let mut seen = std::collections::HashSet::new();
+    for r in &rs {
+        if seen.insert(r.spec.variant.tail()) {
+            let _ = writeln!(s, "- {}: Kp = {:?}, Kd = {:?}", r.spec.variant.tail(), r.gains.0, r.gains.1);
+        }
+    }
+    s
+}
+
+/// The chain's actual COM angle for Eq. 86's bending (R3 at 10°, for the report).
+pub fn r3_chain_angle_note() -> String {
+    let m = Model::builtin(quadtail_model::TailKind::R3);
+    let th = 10f64.to_radians();
+    let beta = crate::trajectory::arc_angle(th).unwrap_or(0.0) / 12.0;
+    format!(
+        "With β = α_c/12 from Eq. 86 the R3 chain's actual COM angle is {:.2}° for θ_com = 10°.",
+        crate::experiments::r3_chain_com_angle(&m, beta).to_degrees()
+    )
+}

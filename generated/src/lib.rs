@@ -1,0 +1,28 @@
+//! quadtail-generated: the whole-body dynamics of every model file listed in
+//! `models.toml`, traced from the model crate's own generic code by
+//! quadtail-codegen at build time: straight-line code over fixed-size
+//! arrays, every constant of the geometry folded in, no heap, no loops.
+//!
+//! One module per model (`pendulum`, `r3`, `usrt`, …) with `N`, `N_INPUTS`,
+//! `NAME`, `MODEL_FILE`, the functions in twist coordinates
+//! `ν = [v; ω; q̇_t]` — `inverse_dynamics`, `mass_matrix`, `bias`,
+//! `actuation`, `leg_angles` — their `_slice` forms, and its [`Module`]
+//! entry of [`MODULES`]. In the `Paper` base mode twist and q̇ coincide; in
+//! `Exact` mode map with `E(φ)` (the runtime's generated engine does).
+//!
+//! `no_std`: math goes through `libm`, or `f64`'s methods with `std`.
+//! [`REPORT`] holds the operation counts before and after simplification.
+
+#![no_std]
+
+// the `std` feature swaps libm for f64's own methods
+#[cfg(feature = "std")]
+extern crate std;
+
+/// The math the generated functions call.
+pub mod math {
+    include!(concat!(env!("OUT_DIR"), "/math.rs"));
+}
+
+include!(concat!(env!("OUT_DIR"), "/table.rs"));
+include!(concat!(env!("OUT_DIR"), "/models.rs"));
