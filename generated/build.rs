@@ -5,11 +5,23 @@
 
 use std::path::{Path, PathBuf};
 
+use quadtail_codegen::ModuleOptions;
+
+/// Overrides the statements per emitted function part (0: never split).
+const MAX_STATEMENTS_VAR: &str = "QUADTAIL_CODEGEN_MAX_STATEMENTS";
+
 fn main() {
     let out = PathBuf::from(std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
     let list = Path::new("models.toml");
     println!("cargo:rerun-if-changed={}", list.display());
-    match quadtail_codegen::generate_out_dir(list, &out) {
+    println!("cargo:rerun-if-env-changed={MAX_STATEMENTS_VAR}");
+    let mut opts = ModuleOptions::default();
+    if let Ok(v) = std::env::var(MAX_STATEMENTS_VAR) {
+        opts.max_statements = v
+            .parse()
+            .unwrap_or_else(|_| panic!("{MAX_STATEMENTS_VAR} = `{v}` is not a count"));
+    }
+    match quadtail_codegen::generate_out_dir(list, &out, &opts) {
         Ok(read) => {
             for path in read.iter().skip(1) {
                 println!("cargo:rerun-if-changed={}", path.display());

@@ -49,14 +49,19 @@ pub fn emit_module(fns: &[Function], opts: &EmitOptions) -> Result<String, Codeg
         return Err(CodegenError::BadMathPath(opts.math_path.clone()));
     }
     let mut out = HEADER.to_owned();
-    for (i, f) in fns.iter().enumerate() {
-        let file: syn::File = syn::parse2(function_tokens(f, &math, opts.max_statements))
+    let mut first = true;
+    for f in fns {
+        let mut file: syn::File = syn::parse2(function_tokens(f, &math, opts.max_statements))
             .map_err(|e| CodegenError::Unparsable(e.to_string()))?;
         // one item per unparse, so that items are separated by a blank line
-        if i > 0 {
-            out.push('\n');
+        for item in std::mem::take(&mut file.items) {
+            if !first {
+                out.push('\n');
+            }
+            first = false;
+            file.items = vec![item];
+            out.push_str(&prettyplease::unparse(&file));
         }
-        out.push_str(&prettyplease::unparse(&file));
     }
     Ok(out)
 }

@@ -126,7 +126,11 @@ pub fn read_model_list(list: &Path) -> Result<Vec<PathBuf>, GenerateError> {
 /// file, `OUT_DIR/<name>.rs`, then `models.rs` (the modules and `MODULES`),
 /// `math.rs`, `table.rs` and `report.txt`. Returns every file read, for
 /// `cargo:rerun-if-changed`.
-pub fn generate_out_dir(list: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, GenerateError> {
+pub fn generate_out_dir(
+    list: &Path,
+    out_dir: &Path,
+    opts: &ModuleOptions,
+) -> Result<Vec<PathBuf>, GenerateError> {
     let paths = read_model_list(list)?;
     let mut read = vec![list.to_owned()];
     read.extend(paths.iter().cloned());
@@ -135,12 +139,11 @@ pub fn generate_out_dir(list: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Gen
         .map(|p| ModelSource::read(p))
         .collect::<Result<Vec<_>, _>>()?;
     check_unique(&sources)?;
-    let opts = ModuleOptions::default();
     let mut models_rs = String::from(crate::HEADER);
     let mut report = String::new();
     let mut names = Vec::new();
     for s in &sources {
-        let (code, src) = s.emit(&opts)?;
+        let (code, src) = s.emit(opts)?;
         let name = s.module_name();
         write(&out_dir.join(format!("{name}.rs")), &src)?;
         models_rs.push_str(&format!(
@@ -189,8 +192,10 @@ fn check_unique(sources: &[ModelSource]) -> Result<(), GenerateError> {
 }
 
 fn file_name(path: &Path) -> String {
-    path.file_name()
-        .map_or_else(|| path.display().to_string(), |f| f.to_string_lossy().into_owned())
+    path.file_name().map_or_else(
+        || path.display().to_string(),
+        |f| f.to_string_lossy().into_owned(),
+    )
 }
 
 /// The version of `libm` a standalone crate asks for.
@@ -225,7 +230,8 @@ pub fn write_standalone_crate(model_file: &Path, out_dir: &Path) -> Result<Strin
         file = file_name(model_file),
         model = s.model.name(),
     );
-    let lib = format!(
+    let lib =
+        format!(
         "{header}//! Whole-body dynamics of the quadruped-tail model `{model}` (from `{file}`),\n\
          //! traced by quadtail-codegen into straight-line code: no heap, no loops,\n\
          //! no panics on valid input, `no_std` (math through `libm`, or `std` with\n\

@@ -8,7 +8,17 @@
 //! elimination); emission orders the `let`s, pairs `sin`/`cos` of one
 //! argument, and names variables.
 //! **Emit** — [`emit_module`] prints straight-line `fn`s over `&[f64; N]`,
-//! calling math through a configurable module ([`MATH_MODULE`]).
+//! calling math through a configurable module ([`MATH_MODULE`]); a function
+//! longer than [`EmitOptions::max_statements`] is cut into parts that pass
+//! their live values on in one array (rustc's debug info overflows its
+//! stack on ~10 000 nested `let`s).
+//!
+//! For the quadruped–tail model: [`trace_model`] traces the five functions
+//! of a model ([`FUNCTION_NAMES`], twist coordinates), [`emit_model_module`]
+//! writes one model's module (constants, functions, slice wrappers, its
+//! [`TABLE_MODULE`] entry), [`generate_out_dir`] is the generated crate's
+//! `build.rs`, and [`write_standalone_crate`] writes a `no_std` crate for a
+//! user's own model file (behind `quadtail codegen --model FILE --out DIR`).
 //!
 //! ```
 //! use quadtail_codegen::{emit_module, EmitOptions, FnSpec, Output, Tracer};
@@ -48,11 +58,12 @@ mod topology;
 
 pub use emit::{emit_module, EmitOptions, HEADER, MAX_STATEMENTS};
 pub use error::CodegenError;
+pub use function::{FnSpec, Function, InputArg, Output, Shape};
 pub use generate::{
-    generate_out_dir, read_model_list, write_standalone_crate, GenerateError, ModelSource, LIBM_VERSION,
+    generate_out_dir, read_model_list, write_standalone_crate, GenerateError, ModelSource,
+    LIBM_VERSION,
 };
 pub use module::{emit_model_module, report_text, ModuleOptions, TABLE_MODULE};
-pub use function::{FnSpec, Function, InputArg, Output, Shape};
 pub use report::{OpCounts, Report};
 pub use sym::{Sym, Tracer};
 pub use topology::{trace_model, ModelCode, FUNCTION_NAMES};

@@ -236,7 +236,11 @@ impl Graph {
                 let (l, r, add) = if sin {
                     (self.make(Op::Mul(sx, cy)), self.make(Op::Mul(cx, sy)), plus)
                 } else {
-                    (self.make(Op::Mul(cx, cy)), self.make(Op::Mul(sx, sy)), !plus)
+                    (
+                        self.make(Op::Mul(cx, cy)),
+                        self.make(Op::Mul(sx, sy)),
+                        !plus,
+                    )
                 };
                 Some(self.make(if add { Op::Add(l, r) } else { Op::Sub(l, r) }))
             }

@@ -35,13 +35,12 @@ pub(crate) fn split_tokens(e: &Emitter, math: &TokenStream, max: usize) -> Optio
     let f = e.f;
     let is_input = |id: NodeId| matches!(f.nodes[id as usize], Op::Input { .. });
     // inputs are not statements of a part: each part binds the ones it reads
-    let steps: Vec<Step> = e
-        .s
-        .steps
-        .iter()
-        .copied()
-        .filter(|&st| !matches!(st, Step::Let(id) if is_input(id)))
-        .collect();
+    let steps: Vec<Step> =
+        e.s.steps
+            .iter()
+            .copied()
+            .filter(|&st| !matches!(st, Step::Let(id) if is_input(id)))
+            .collect();
     if steps.len() <= max {
         return None;
     }
@@ -158,15 +157,14 @@ pub(crate) fn split_tokens(e: &Emitter, math: &TokenStream, max: usize) -> Optio
         });
     }
 
-    let args: Vec<TokenStream> = e
-        .s
-        .params
-        .iter()
-        .map(|p| {
-            let p = ident(p);
-            quote!(#p)
-        })
-        .collect();
+    let args: Vec<TokenStream> =
+        e.s.params
+            .iter()
+            .map(|p| {
+                let p = ident(p);
+                quote!(#p)
+            })
+            .collect();
     let calls = (0..last).map(|p| {
         let pn = part_name(p);
         quote!(#pn(#(#args,)* &mut w);)

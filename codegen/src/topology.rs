@@ -70,7 +70,16 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
     let zero = vec![Sym::c(0.0); n];
 
     let id = model.inverse_dynamics_twist(&q, &nu, &nud);
-    let mass = model.mass_matrix_twist(&q);
+    // M is symmetric, but its two triangles sum the bars' cross terms in
+    // different orders and so are different nodes: mirror the upper one
+    // (a fifth fewer operations for the USRT).
+    let m = model.mass_matrix_twist(&q);
+    let mass = (0..n * n)
+        .map(|i| {
+            let (r, c) = (i / n, i % n);
+            m[r.min(c) * n + r.max(c)]
+        })
+        .collect();
     let bias = model.inverse_dynamics_twist(&q, &nu, &zero);
     let act = model.actuation_twist(&q);
     let legs = model.leg_angles(&q);
@@ -88,7 +97,7 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
                 data: mass,
             },
         )
-        .doc("Mass matrix w.r.t. the twist, composite form (Eq. 80–83)."),
+        .doc("Mass matrix w.r.t. the twist, composite form (Eq. 80–83); exactly\nsymmetric (the upper triangle, mirrored)."),
         FnSpec::new("bias", &["q", "nu"], Output::Vector(bias))
             .doc("Bias `ID(q, ν, 0)`: gravity, velocity terms, springs and damping."),
         FnSpec::new(

@@ -4,6 +4,13 @@
 // at run time without generics. No inner attributes: the file can be
 // `include!`d.
 
+/// `(q, ν, ν̇, out)`, slice form of `inverse_dynamics`.
+pub type InverseDynamicsFn = fn(&[f64], &[f64], &[f64], &mut [f64]);
+/// `(q, ν, out)`, slice form of `bias`.
+pub type BiasFn = fn(&[f64], &[f64], &mut [f64]);
+/// `(q, out)`, slice form of a function of q alone.
+pub type OfQFn = fn(&[f64], &mut [f64]);
+
 /// One generated model: its constants and slice-based entry points.
 ///
 /// The slice functions take the lengths of the fixed-size functions
@@ -23,15 +30,15 @@ pub struct Module {
     /// Operation counts per function, before and after simplification.
     pub report: &'static str,
     /// `(q, ν, ν̇, out)`: `ID(q, ν, ν̇)` into `out` (n).
-    pub inverse_dynamics: fn(&[f64], &[f64], &[f64], &mut [f64]),
+    pub inverse_dynamics: InverseDynamicsFn,
     /// `(q, out)`: the mass matrix w.r.t. the twist, row-major (n × n).
-    pub mass_matrix: fn(&[f64], &mut [f64]),
+    pub mass_matrix: OfQFn,
     /// `(q, ν, out)`: `ID(q, ν, 0)` (n).
-    pub bias: fn(&[f64], &[f64], &mut [f64]),
+    pub bias: BiasFn,
     /// `(q, out)`: `[J_qaᵀ J_taᵀ]` w.r.t. the twist, row-major (n × n_inputs).
-    pub actuation: fn(&[f64], &mut [f64]),
+    pub actuation: OfQFn,
     /// `(q, out)`: the 12 leg joint angles.
-    pub leg_angles: fn(&[f64], &mut [f64]),
+    pub leg_angles: OfQFn,
 }
 
 /// `x` as a fixed-size array reference.

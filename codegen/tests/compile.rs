@@ -52,6 +52,13 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         t.function(ops).unwrap(),
     ];
     let src = emit_module(&fns, &EmitOptions::default()).unwrap();
+    // the same functions cut into parts of 3 statements must give the same bits
+    let split_opts = EmitOptions {
+        max_statements: 3,
+        ..EmitOptions::default()
+    };
+    let split = emit_module(&fns, &split_opts).unwrap();
+    assert!(split.contains("fn end_jacobian_part2("), "{split}");
 
     let dir = std::env::temp_dir().join(format!("quadtail-codegen-build-{}", std::process::id()));
     write(
@@ -62,13 +69,17 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
     );
     write(&dir, "src/math.rs", MATH_MODULE);
     write(&dir, "src/generated.rs", &src);
+    write(&dir, "src/split.rs", &split);
     let calls: String = QS
         .iter()
         .map(|q| {
             format!(
                 "    let q = {q:?};\n    show(&generated::end_position(&q));\n    \
                  show(&generated::end_jacobian(&q).concat());\n    \
-                 show(&generated::mixed_ops(&q));\n"
+                 show(&generated::mixed_ops(&q));\n    \
+                 show(&split::end_position(&q));\n    \
+                 show(&split::end_jacobian(&q).concat());\n    \
+                 show(&split::mixed_ops(&q));\n"
             )
         })
         .collect();
@@ -76,7 +87,7 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         &dir,
         "src/main.rs",
         &format!(
-            "mod generated;\nmod math;\n\nfn show(v: &[f64]) {{\n    for x in v {{\n        \
+            "mod generated;\nmod math;\nmod split;\n\nfn show(v: &[f64]) {{\n    for x in v {{\n        \
              println!(\"{{}}\", x.to_bits());\n    }}\n}}\n\nfn main() {{\n{calls}}}\n"
         ),
     );
@@ -118,6 +129,8 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
             let mut v = fns[0].eval(&[q]).unwrap();
             v.extend(fns[1].eval(&[q]).unwrap());
             v.extend(fns[2].eval(&[q]).unwrap());
+            let once = v.clone();
+            v.extend(once);
             v
         })
         .map(f64::to_bits)

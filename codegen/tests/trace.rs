@@ -306,3 +306,29 @@ fn bad_specs_are_errors() {
     };
     assert!(matches!(f.emit(&bad), Err(CodegenError::BadMathPath(_))));
 }
+
+#[test]
+fn sines_of_inverse_trig_and_of_cheap_sums_need_no_call() {
+    let mut t = Tracer::new();
+    let v = t.input("v", &["x", "y"]);
+    let (x, y) = (v[0], v[1]);
+    assert_eq!(x.acos().cos(), x);
+    assert_eq!(x.asin().sin(), x);
+    let (a, b) = (x.acos(), (Sym::c(0.5) * y).asin());
+    // leg-like: sin/cos of acos + asin, of acos − π, of their sum
+    let k = a - Sym::c(core::f64::consts::PI);
+    let out = vec![(a + b).sin(), (a + b).cos(), k.sin(), (a + b + k).cos()];
+    let f = vector_fn(&t, "legs", &["v"], out.clone());
+    assert_eq!(f.report().after.trig, 0, "{}", f.report());
+    assert!(f.report().after.sqrt >= 1);
+    let xy = [0.3, -0.7];
+    let want = {
+        let (a, b) = (xy[0].acos(), (0.5 * xy[1]).asin());
+        let k = a - core::f64::consts::PI;
+        vec![(a + b).sin(), (a + b).cos(), k.sin(), (a + b + k).cos()]
+    };
+    assert!(close(&f.eval(&[&xy]).unwrap(), &want));
+    // a sum of plain inputs keeps its one sin_cos call
+    let g = vector_fn(&t, "plain", &["v"], vec![(x + y).sin()]);
+    assert_eq!(g.report().after.trig, 1);
+}

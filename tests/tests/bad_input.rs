@@ -112,3 +112,15 @@ fn scenario_errors_name_the_field() {
     assert!(scenario_err(usrt).contains("inputs.cables[2] = -1: a cable only pulls"));
     assert!(scenario_err("model = \"nowhere.toml\"\nduration = 1\nsample = 0.1\n").contains("runs/nowhere.toml: cannot read"));
 }
+
+#[test]
+fn tracking_input_errors_name_the_field() {
+    let base = "tail = \"pendulum\"\nduration = 0.3\nsample = 0.01\n[inputs]\n";
+    let ok = format!("{base}[inputs.track]\nshape = \"cubic\"\nto_deg = [0, 40]\nover = 0.3\n");
+    assert!(Scenario::parse(&ok, Path::new("s.toml")).unwrap().track.is_some());
+    assert!(scenario_err(&format!("{base}[inputs.track]\nshape = \"cubic\"\nto_deg = [40]\nover = 0.3\n")).contains("inputs.track.to_deg"));
+    assert!(scenario_err(&format!("{base}[inputs.track]\nshape = \"sine\"\namplitude_deg = [0, 20]\nperiod = 0\n")).contains("inputs.track.period = 0"));
+    assert!(scenario_err(&format!("{base}[inputs.track]\nshape = \"zigzag\"\n")).contains("zigzag"));
+    let both = format!("{base}tail = [0, 0]\n[inputs.track]\nshape = \"cubic\"\nto_deg = [0, 40]\nover = 0.3\n");
+    assert!(scenario_err(&both).contains("a tracked tail takes no"));
+}

@@ -50,7 +50,10 @@ fn random_states_agree(kind: TailKind, mode: BaseMode, seed: u64) {
     for i in 0..STATES {
         let (q, qd, qdd) = random_state(&r.model, &mut rand);
         let e = compare(&g, &r, &q, &qd, &qdd);
-        assert!(e <= TOL, "{kind} {mode} state {i}: error {e:.2e}\nq = {q:?}\nqd = {qd:?}");
+        assert!(
+            e <= TOL,
+            "{kind} {mode} state {i}: error {e:.2e}\nq = {q:?}\nqd = {qd:?}"
+        );
         worst = worst.max(e);
     }
     println!("{kind} {mode}: worst error over {STATES} states {worst:.2e}");
@@ -119,12 +122,24 @@ fn a_model_without_generated_code_is_a_clear_error() {
     let mut model = Model::builtin(TailKind::Usrt);
     model.file.name = "my_tail".into();
     let e = Generated::new(model.clone(), BaseMode::Exact).unwrap_err();
-    assert_eq!(e, GeneratedError::NoCode { name: "my_tail".into() });
-    assert!(e.to_string().contains("add it to generated/models.toml or use --engine reference"));
+    assert_eq!(
+        e,
+        GeneratedError::NoCode {
+            name: "my_tail".into()
+        }
+    );
+    assert!(e
+        .to_string()
+        .contains("add it to generated/models.toml or use --engine reference"));
     model.file.name = "usrt".into();
     model.file.gravity = 9.81;
     let e = Generated::new(model, BaseMode::Exact).unwrap_err();
-    assert_eq!(e, GeneratedError::Stale { name: "usrt".into() });
+    assert_eq!(
+        e,
+        GeneratedError::Stale {
+            name: "usrt".into()
+        }
+    );
 }
 
 #[test]

@@ -41,8 +41,14 @@ fn check(model: &Model, code: &ModelCode, seed: u64) {
                 f("bias").eval(&[&q, &nu]).unwrap(),
                 model.inverse_dynamics_twist(&q, &nu, &zero),
             ),
-            (f("mass_matrix").eval(&[&q]).unwrap(), model.mass_matrix_twist(&q)),
-            (f("actuation").eval(&[&q]).unwrap(), model.actuation_twist(&q)),
+            (
+                f("mass_matrix").eval(&[&q]).unwrap(),
+                model.mass_matrix_twist(&q),
+            ),
+            (
+                f("actuation").eval(&[&q]).unwrap(),
+                model.actuation_twist(&q),
+            ),
             (f("leg_angles").eval(&[&q]).unwrap(), model.leg_angles(&q)),
         ];
         for (i, (g, want)) in pairs.iter().enumerate() {
@@ -56,7 +62,9 @@ fn check(model: &Model, code: &ModelCode, seed: u64) {
 fn r3_with_three_segments_of_four_links_traces_to_its_reference() {
     let (model, text) = modified(TailKind::R3, |f| {
         f.name = "r3_3x4".into();
-        let TailParams::R3(t) = &mut f.tail else { unreachable!() };
+        let TailParams::R3(t) = &mut f.tail else {
+            unreachable!()
+        };
         t.segments = 3;
         t.links_per_segment = 4;
         t.joint_spacing = 0.05;
@@ -65,7 +73,9 @@ fn r3_with_three_segments_of_four_links_traces_to_its_reference() {
     let code = trace_model(&model).unwrap();
     check(&model, &code, 400);
     let src = emit_model_module(model.name(), &text, &code, &ModuleOptions::default()).unwrap();
-    assert!(src.contains("pub fn inverse_dynamics(q: &[f64; 10], nu: &[f64; 10], nud: &[f64; 10]) -> [f64; 10]"));
+    assert!(src.contains(
+        "pub fn inverse_dynamics(q: &[f64; 10], nu: &[f64; 10], nud: &[f64; 10]) -> [f64; 10]"
+    ));
     assert!(src.contains("pub const N_INPUTS: usize = 16;"));
 }
 
@@ -73,7 +83,9 @@ fn r3_with_three_segments_of_four_links_traces_to_its_reference() {
 fn usrt_with_four_joints_traces_to_its_reference() {
     let (model, text) = modified(TailKind::Usrt, |f| {
         f.name = "usrt4".into();
-        let TailParams::Usrt(t) = &mut f.tail else { unreachable!() };
+        let TailParams::Usrt(t) = &mut f.tail else {
+            unreachable!()
+        };
         t.joints = 4;
         t.joint_spacing = 0.1;
         t.extension_springs.stiffness.truncate(4);

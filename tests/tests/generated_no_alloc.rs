@@ -64,7 +64,11 @@ macro_rules! call_all {
 
 #[test]
 fn generated_functions_do_not_allocate() {
-    assert_eq!(allocations_in(|| drop(black_box(vec![1.0]))), 1, "the counter counts");
+    assert_eq!(
+        allocations_in(|| drop(black_box(vec![1.0]))),
+        1,
+        "the counter counts"
+    );
     call_all!(pendulum, TailKind::Pendulum);
     call_all!(r3, TailKind::R3);
     call_all!(usrt, TailKind::Usrt);

@@ -9,7 +9,10 @@ use std::process::Command;
 use quadtail_codegen::write_standalone_crate;
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_owned()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_owned()
 }
 
 fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
@@ -22,7 +25,10 @@ fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
         if p.is_dir() {
             v.extend(files(&p));
         } else {
-            v.push((p.strip_prefix(dir).unwrap().to_owned(), std::fs::read(&p).unwrap()));
+            v.push((
+                p.strip_prefix(dir).unwrap().to_owned(),
+                std::fs::read(&p).unwrap(),
+            ));
         }
     }
     v.sort();
@@ -34,13 +40,19 @@ fn standalone_crate_builds_on_its_own_and_is_deterministic() {
     let base = std::env::temp_dir().join(format!("quadtail-standalone-{}", std::process::id()));
     let (a, b) = (base.join("a"), base.join("b"));
     let model = root().join("models/pendulum.toml");
-    assert_eq!(write_standalone_crate(&model, &a).unwrap(), "pendulum-dynamics");
+    assert_eq!(
+        write_standalone_crate(&model, &a).unwrap(),
+        "pendulum-dynamics"
+    );
     write_standalone_crate(&model, &b).unwrap();
     assert_eq!(files(&a), files(&b), "two runs wrote different bytes");
 
     let manifest = std::fs::read_to_string(a.join("Cargo.toml")).unwrap();
     assert!(manifest.contains("[dependencies]\nlibm = "), "{manifest}");
-    assert!(!manifest.contains("path ="), "depends on the workspace: {manifest}");
+    assert!(
+        !manifest.contains("path ="),
+        "depends on the workspace: {manifest}"
+    );
     let lib = std::fs::read_to_string(a.join("src/lib.rs")).unwrap();
     assert!(lib.contains("#![no_std]"));
 
@@ -53,7 +65,11 @@ fn standalone_crate_builds_on_its_own_and_is_deterministic() {
         .env("RUSTFLAGS", "-D warnings")
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let _ = std::fs::remove_dir_all(&base);
 }
 
@@ -63,10 +79,16 @@ fn generated_crate_is_no_std_by_default() {
     let lib = std::fs::read_to_string(dir.join("src/lib.rs")).unwrap();
     assert!(lib.contains("\n#![no_std]\n"), "{lib}");
     // std only behind the feature
-    let std_lines: Vec<&str> = lib.lines().filter(|l| l.contains("extern crate std")).collect();
+    let std_lines: Vec<&str> = lib
+        .lines()
+        .filter(|l| l.contains("extern crate std"))
+        .collect();
     assert_eq!(std_lines.len(), 1);
     assert!(lib.contains("#[cfg(feature = \"std\")]\nextern crate std;"));
-    let manifest: toml::Table = std::fs::read_to_string(dir.join("Cargo.toml")).unwrap().parse().unwrap();
+    let manifest: toml::Table = std::fs::read_to_string(dir.join("Cargo.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
     let default = manifest["features"]["default"].as_array().unwrap();
     assert!(default.is_empty(), "default features {default:?}");
     let deps = manifest["dependencies"].as_table().unwrap();

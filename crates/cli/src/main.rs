@@ -263,7 +263,11 @@ fn simulate_cmd(path: &Path, out: &Path, engine: EngineArg) -> Result<(), String
     let times = sample_times(sc.duration, sc.sample);
     let names = sc.model.coordinate_names();
     let write = |tr| write_trajectory_csv(&csv, &names, tr).map_err(|e| format!("{}: {e}", csv.display()));
-    match simulate(e, &q0, &qd0, &mut Constant(u), &times, &sc.opts) {
+    let mut law: Box<dyn quadtail::sim::InputLaw + '_> = match &sc.track {
+        None => Box::new(Constant(u)),
+        Some(track) => quadtail::experiments::tail_law(e, u, track)?,
+    };
+    match simulate(e, &q0, &qd0, law.as_mut(), &times, &sc.opts) {
         Ok(tr) => {
             write(&tr)?;
             let last = tr.q.last().unwrap();

@@ -89,3 +89,14 @@ fn simulate_reports_a_bad_scenario_and_keeps_partial_output() {
     let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
     assert!(csv.lines().count() > 10, "partial output kept");
 }
+
+#[test]
+fn simulate_tracks_a_planned_tail_motion_under_the_model_files_controller() {
+    let dir = tmp("track");
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/pendulum-track.toml");
+    let (ok, _, err) = quadtail(&["simulate", scenario, "--out", dir.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    let last: Vec<f64> = csv.lines().last().unwrap().split(',').map(|x| x.parse().unwrap()).collect();
+    assert!((last[8].to_degrees() - 40.0).abs() < 0.5, "θ_tb ends at the planned 40°: {}", last[8].to_degrees());
+}

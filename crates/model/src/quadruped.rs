@@ -105,9 +105,16 @@ impl QuadrupedParams {
         let th_k = (ck.acos() - S::c(std::f64::consts::PI)).named(&format!("theta_k_{}", i + 1));
         let chb = (S::c(lth * lth - lsh * lsh) + s2) / (S::c(2.0 * lth) * sn);
         let th_hb = (chb.acos() + (sy / sn).asin()).named(&format!("theta_hb_{}", i + 1));
-        let (s_k, c_k) = (th_k.sin(), th_k.cos());
-        let (s_hb, c_hb) = (th_hb.sin(), th_hb.cos());
-        let (s_khb, c_khb) = ((th_k + th_hb).sin(), (th_k + th_hb).cos());
+        // Their sines and cosines algebraically (no trig in the generated code):
+        // cos θ_k = −ck, sin θ_k = −√(1 − ck²); θ_hb = a + b with cos a = chb,
+        // sin b = s_y/‖s‖ and both square roots ≥ 0 on the branch.
+        let one = S::one();
+        let (s_k, c_k) = (-(one - ck * ck).sqrt(), -ck);
+        let (ca, sa) = (chb, (one - chb * chb).sqrt());
+        let sb = sy / sn;
+        let cb = (one - sb * sb).sqrt();
+        let (s_hb, c_hb) = (sa * cb + ca * sb, ca * cb - sa * sb);
+        let (s_khb, c_khb) = (s_k * c_hb + c_k * s_hb, c_k * c_hb - s_k * s_hb);
         // G = ∂θ/∂s: rows of Eq. 11, 12 and 14 before the factor j_s
         let rho2 = sx * sx + sz * sz;
         let g_ha = RowVector3::new(sz, S::zero(), -sx) / rho2;
@@ -136,7 +143,8 @@ impl QuadrupedParams {
         let hip = p.offset_local(frame, &a);
         // Knee K = H + R b (Eq. 20–23); b, ḃ, b̈ in P from the thigh's rates
         let ey: Vector3<S> = v3(0.0, 1.0, 0.0);
-        let (s_ha, c_ha) = (th_ha.sin(), th_ha.cos());
+        let rho = rho2.sqrt();
+        let (s_ha, c_ha) = (-sx / rho, -sz / rho);
         let xp = Vector3::new(c_ha, S::zero(), -s_ha); // Ry(θ_ha)·e_x, the hb and knee axis
         let b = Vector3::new(-s_ha * c_hb, s_hb, -c_ha * c_hb) * S::c(lth);
         let w1 = ey * th_d.x + xp * th_d.y;

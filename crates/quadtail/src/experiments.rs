@@ -345,25 +345,7 @@ pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
     let u0: Vec<f64> = static_inputs(engine, &q0).map_err(|e| e.to_string())?.iter().copied().collect();
     let times = sample_times(spec.duration, 0.002);
     let opts = OdeOptions::default();
-    let mut law: Box<dyn InputLaw + '_> = match &model.file.tail {
-        TailParams::Usrt(u) => {
-            let segments = u.segments();
-            let cables = segments
-                .iter()
-                .map(|s| (0..u.cables.end_link.len()).filter(|&j| u.cables.end_link[j] == s.end).collect())
-                .collect();
-            Box::new(UsrtCableLaw {
-                engine,
-                legs: u0[..12].to_vec(),
-                kp: ctl.kp.clone(),
-                kd: ctl.kd.clone(),
-                segments,
-                cables,
-                target: &plan,
-            })
-        }
-        _ => Box::new(TailPd { u_static: u0.clone(), kp: ctl.kp.clone(), kd: ctl.kd.clone(), target: &plan }),
-    };
+    let mut law = tail_law(engine, u0, &plan)?;
     let out = if spec.fixed_torso {
         simulate_fixed_torso(engine, &q0, &qd0, law.as_mut(), &times, &opts)
     } else {
@@ -391,6 +373,29 @@ pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
         failure,
         flags,
         gains: (ctl.kp, ctl.kd),
+    })
+}
+
+/// The model file's tail controller tracking `target` on top of the static
+/// inputs `u0` (legs and tail): the PD law for PT and R3, the cable law for
+/// the USRT (whose tail part of `u0` is unused: cables start slack).
+pub fn tail_law<'a>(engine: &'a dyn Engine, u0: Vec<f64>, target: &'a dyn Target) -> Result<Box<dyn InputLaw + 'a>, String> {
+    let model = engine.model();
+    let ctl = model
+        .file
+        .control
+        .clone()
+        .ok_or_else(|| format!("model `{}` has no [control] gains (see models/*.toml)", model.name()))?;
+    Ok(match &model.file.tail {
+        TailParams::Usrt(u) => {
+            let segments = u.segments();
+            let cables = segments
+                .iter()
+                .map(|s| (0..u.cables.end_link.len()).filter(|&j| u.cables.end_link[j] == s.end).collect())
+                .collect();
+            Box::new(UsrtCableLaw { engine, legs: u0[..12].to_vec(), kp: ctl.kp, kd: ctl.kd, segments, cables, target })
+        }
+        _ => Box::new(TailPd { u_static: u0, kp: ctl.kp, kd: ctl.kd, target }),
     })
 }
 

@@ -99,29 +99,31 @@ fn crossover(rs: &[RunResult], e: Experiment, k: usize, v: Variant, mode: BaseMo
     from
 }
 
-/// Mean of `target − actual` curvature of each segment over a run.
-pub fn mean_curvature_errors(r: &RunResult) -> Vec<f64> {
+/// A segment's curvature tracking error (target − actual, m⁻¹) over a run.
+fn curvature_error(r: &RunResult, seg: usize) -> Vec<f64> {
     let model = Model::builtin(r.spec.variant.tail());
-    let n = r.t.len() as f64;
-    let mut sum = vec![0.0; curvatures(&model, &r.q[0][6..]).len()];
-    for (q, d) in r.q.iter().zip(&r.target) {
-        for (s, (kd, k)) in sum.iter_mut().zip(curvatures(&model, d).iter().zip(curvatures(&model, &q[6..]))) {
-            *s += kd - k;
-        }
-    }
-    sum.iter().map(|s| s / n).collect()
+    r.q.iter().zip(&r.target).map(|(q, d)| curvatures(&model, d)[seg] - curvatures(&model, &q[6..])[seg]).collect()
 }
 
-/// Local extrema of a segment's curvature error: a count of oscillations.
-fn wiggles(r: &RunResult, seg: usize) -> usize {
-    let model = Model::builtin(r.spec.variant.tail());
-    let e: Vec<f64> = r
-        .q
-        .iter()
-        .zip(&r.target)
-        .map(|(q, d)| curvatures(&model, d)[seg] - curvatures(&model, &q[6..])[seg])
-        .collect();
-    e.windows(3).filter(|w| (w[1] - w[0]) * (w[2] - w[1]) < 0.0).count()
+/// Swings of a signal: reversals by more than 5 % of its largest magnitude
+/// (hysteresis, so that round-off wiggles do not count).
+fn swings(e: &[f64]) -> usize {
+    let tol = 0.05 * e.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let (mut n, mut dir, mut ext) = (0, 0.0f64, e.first().copied().unwrap_or(0.0));
+    for &x in e {
+        if dir >= 0.0 && x > ext || dir <= 0.0 && x < ext {
+            ext = x;
+        } else if (x - ext).abs() > tol {
+            n += usize::from(dir != 0.0);
+            dir = (x - ext).signum();
+            ext = x;
+        }
+    }
+    n
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
 }
 
 pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
@@ -209,22 +211,31 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
         }),
     ));
     out.push((
-        "E4: the USRT oscillates (curvature error extrema, torso held, 1.2 s)".into(),
+        "E4: the USRT oscillates (swings of the curvature error, torso held, 1.2 s)".into(),
         "noticeable oscillations".into(),
         Box::new(move |m| {
             let (u, r) = (find(rs, Experiment::E4, Variant::Usrt, 20.0, m, true)?, find(rs, Experiment::E4, Variant::R3, 20.0, m, true)?);
-            let (wu, wr) = (wiggles(u, 0) + wiggles(u, 1), wiggles(r, 0) + wiggles(r, 1));
-            Some((format!("USRT {wu} extrema, R3 {wr}"), wu > 2 * wr.max(1)))
+            let count = |x: &RunResult| (0..2).map(|s| swings(&curvature_error(x, s))).sum::<usize>();
+            let (wu, wr) = (count(u), count(r));
+            Some((format!("USRT {wu} swings, R3 {wr} (both segments)"), wu > 2 * wr.max(1)))
         }),
     ));
     out.push((
-        "E4: mean curvature tracking errors, R3 seg. 1, 2 / USRT seg. 1, 2 (m⁻¹, torso held, 1.2 s)".into(),
+        "E4: mean curvature tracking errors, R3 seg. 1, 2 / USRT seg. 1, 2 (m⁻¹, 0.3 s; mean |error| in brackets)".into(),
         "0.07, 0.07 / −0.57, −0.69".into(),
         Box::new(move |m| {
-            let (u, r) = (find(rs, Experiment::E4, Variant::Usrt, 20.0, m, true)?, find(rs, Experiment::E4, Variant::R3, 20.0, m, true)?);
-            let (eu, er) = (mean_curvature_errors(u), mean_curvature_errors(r));
-            let s = |v: &[f64]| v.iter().map(|x| format!("{x:+.3}")).collect::<Vec<_>>().join(", ");
-            Some((format!("{} / {}", s(&er), s(&eu)), eu.iter().zip(&er).all(|(a, b)| a.abs() > b.abs())))
+            let (u, r) = (find(rs, Experiment::E4, Variant::Usrt, 20.0, m, false)?, find(rs, Experiment::E4, Variant::R3, 20.0, m, false)?);
+            let stats = |x: &RunResult| -> Vec<(f64, f64)> {
+                (0..2)
+                    .map(|s| {
+                        let e = curvature_error(x, s);
+                        (mean(&e), mean(&e.iter().map(|v| v.abs()).collect::<Vec<_>>()))
+                    })
+                    .collect()
+            };
+            let (su, sr) = (stats(u), stats(r));
+            let f = |v: &[(f64, f64)]| v.iter().map(|(a, b)| format!("{a:+.3} [{b:.3}]")).collect::<Vec<_>>().join(", ");
+            Some((format!("{} / {}", f(&sr), f(&su)), su.iter().zip(&sr).all(|(a, b)| a.1 > 2.0 * b.1)))
         }),
     ));
     out.into_iter()

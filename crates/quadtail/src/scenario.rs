@@ -34,6 +34,41 @@ struct InputsFile {
     tail: Option<Values>,
     tail_add: Option<Vec<f64>>,
     cables: Option<Vec<f64>>,
+    track: Option<TrackFile>,
+}
+
+/// A planned tail motion tracked by the model file's tail controller.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, tag = "shape", rename_all = "lowercase")]
+enum TrackFile {
+    /// cubic point-to-point from `tail_initial_deg` to `to_deg` over `over` s
+    Cubic { to_deg: Vec<f64>, over: f64 },
+    /// `tail_initial_deg + amplitude_deg·sin(2π t / period)`
+    Sine { amplitude_deg: Vec<f64>, period: f64 },
+}
+
+/// A tracking input: the tail coordinates follow this plan under the model
+/// file's `[control]` law (PD for PT and R3, the cable law for the USRT).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Track {
+    pub sine: bool,
+    /// start (rad)
+    pub from: Vec<f64>,
+    /// cubic: end (rad); sine: amplitude (rad)
+    pub to: Vec<f64>,
+    /// cubic: duration; sine: period (s)
+    pub time: f64,
+}
+
+impl crate::control::Target for Track {
+    fn at(&self, t: f64) -> Vec<f64> {
+        use crate::trajectory::{cubic, sine};
+        self.from
+            .iter()
+            .zip(&self.to)
+            .map(|(&a, &b)| if self.sine { a + sine(b, self.time, t) } else { cubic(a, b, t, self.time) })
+            .collect()
+    }
 }
 
 /// `"static"` or a list of numbers.
@@ -65,6 +100,8 @@ pub struct Scenario {
     /// PT/R3 tail inputs, or the USRT's cable tensions.
     pub tail: InputSpec,
     pub tail_add: Vec<f64>,
+    /// Track a plan instead of holding the tail inputs constant.
+    pub track: Option<Track>,
 }
 
 impl Scenario {
@@ -112,6 +149,7 @@ impl Scenario {
         };
         let is_usrt = model.tail().kind() == TailKind::Usrt;
         let n_tail = model.tail().n_inputs();
+        let explicit_tail = f.inputs.tail.is_some() || f.inputs.tail_add.is_some() || f.inputs.cables.is_some();
         let legs = values(&c, "inputs.legs", f.inputs.legs, 12)?;
         let (tail, tail_add) = if is_usrt {
             if f.inputs.tail.is_some() || f.inputs.tail_add.is_some() {
@@ -135,11 +173,30 @@ impl Scenario {
             c.finite_vec("inputs.tail_add", &add)?;
             (tail, add)
         };
+        let track = match f.inputs.track {
+            None => None,
+            Some(tf) => {
+                if explicit_tail {
+                    return Err(c.invalid("inputs.track", "given", "a tracked tail takes no `tail`, `tail_add` or `cables` inputs"));
+                }
+                if model.file.control.is_none() {
+                    return Err(c.invalid("inputs.track", "given", "the model file has no [control] gains to track with"));
+                }
+                let (sine, field, v, time, tfield) = match tf {
+                    TrackFile::Cubic { to_deg, over } => (false, "inputs.track.to_deg", to_deg, over, "inputs.track.over"),
+                    TrackFile::Sine { amplitude_deg, period } => (true, "inputs.track.amplitude_deg", amplitude_deg, period, "inputs.track.period"),
+                };
+                c.length(field, v.len(), m)?;
+                c.finite_vec(field, &v)?;
+                c.positive(tfield, time)?;
+                Some(Track { sine, from: tail_initial.clone(), to: v.iter().map(|d| d.to_radians()).collect(), time })
+            }
+        };
         let q0 = model.initial_q(&tail_initial);
         model.check_state(f.base, &q0, &vec![0.0; q0.len()]).map_err(|e| {
             c.invalid("tail_initial_deg", format!("{:?}", tail_initial.iter().map(|x| x.to_degrees()).collect::<Vec<_>>()), &e.to_string())
         })?;
-        Ok(Scenario { model, mode: f.base, duration: f.duration, sample: f.sample, opts, tail_initial, legs, tail, tail_add })
+        Ok(Scenario { model, mode: f.base, duration: f.duration, sample: f.sample, opts, tail_initial, legs, tail, tail_add, track })
     }
 
     /// The initial state (at rest).
