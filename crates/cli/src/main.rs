@@ -56,6 +56,15 @@ enum Command {
         #[command(flatten)]
         engine: EngineArg,
     },
+    /// Writes the generated dynamics of a model file as a standalone no_std crate.
+    Codegen {
+        /// The model file (TOML).
+        #[arg(long)]
+        model: PathBuf,
+        /// Output folder of the crate (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Runs E1–E4 of Sect. 5 in both base modes: CSVs, figures and summary.md in DIR.
     Reproduce {
         /// Output folder (created if missing).
@@ -146,6 +155,11 @@ fn run(cmd: Command) -> Result<(), String> {
         Command::Statics { model, json } => statics(&model, json),
         Command::Dynamics { model, q, qd, qdd, json } => dynamics(&model, q, qd, qdd, json),
         Command::Simulate { scenario, out, engine } => simulate_cmd(&scenario, &out, engine),
+        Command::Codegen { model, out } => {
+            let package = quadtail_codegen::write_standalone_crate(&model, &out).map_err(|e| e.to_string())?;
+            println!("wrote crate `{package}` for {} → {} (build it with `cargo build --release` there)", model.display(), out.display());
+            Ok(())
+        }
         Command::Reproduce { out, modes, engine } => {
             let specs: Vec<RunSpec> = modes.iter().flat_map(|&m| all_runs(m)).collect();
             experiments_cmd(&specs, &modes, &out, engine)

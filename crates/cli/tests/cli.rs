@@ -100,3 +100,21 @@ fn simulate_tracks_a_planned_tail_motion_under_the_model_files_controller() {
     let last: Vec<f64> = csv.lines().last().unwrap().split(',').map(|x| x.parse().unwrap()).collect();
     assert!((last[8].to_degrees() - 40.0).abs() < 0.5, "θ_tb ends at the planned 40°: {}", last[8].to_degrees());
 }
+
+#[test]
+fn codegen_writes_a_standalone_crate_and_rejects_a_bad_model() {
+    let dir = tmp("codegen");
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/pendulum.toml");
+    let (ok, out, err) = quadtail(&["codegen", "--model", model, "--out", dir.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("pendulum-dynamics"), "{out}");
+    let cargo = std::fs::read_to_string(dir.join("Cargo.toml")).unwrap();
+    assert!(cargo.contains("libm"), "{cargo}");
+    let lib = std::fs::read_to_string(dir.join("src/lib.rs")).unwrap();
+    let code = std::fs::read_to_string(dir.join("src/pendulum.rs")).unwrap();
+    assert!(lib.contains("#![no_std]") && code.contains("pub fn inverse_dynamics("), "no_std crate with the dynamics");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "name = \"x\"\n").unwrap();
+    let (ok, _, err) = quadtail(&["codegen", "--model", bad.to_str().unwrap(), "--out", dir.join("b").to_str().unwrap()]);
+    assert!(!ok && err.contains("bad.toml"), "{err}");
+}
