@@ -331,7 +331,14 @@ fn experiments_cmd(specs: &[RunSpec], modes: &[BaseMode], out: &Path, engine: En
             Err(_) => failed += 1,
         }
     }
-    let summary = report::summary(&outcomes, modes);
+    let results: Vec<_> = outcomes.iter().filter_map(|o| o.as_ref().ok().cloned()).collect();
+    let figures_dir = out.join("figures");
+    let figs = quadtail::plots::write_figures_report(&results, &figures_dir).map_err(|e| e.to_string())?;
+    let mut summary = report::summary(&outcomes, modes);
+    summary += &format!("\n## Figures\n\n{} files in `figures/` (Fig. 9–16 as SVG and PNG, per base mode).\n", figs.written.len());
+    for s in figs.skipped.iter().chain(&figs.notes) {
+        summary += &format!("- {s}\n");
+    }
     let path = out.join("summary.md");
     std::fs::write(&path, &summary).map_err(|e| format!("{}: {e}", path.display()))?;
     println!(

@@ -236,13 +236,12 @@ impl<'a> Runs<'a> {
         let (r, what) = self.find(e, v, angle, fixed)?;
         if let Some(f) = &r.failure {
             let t = r.t.last().copied().unwrap_or(0.0);
-            let mut f = f.clone();
-            if f.chars().count() > 120 {
-                f = f.chars().take(119).collect::<String>() + "…";
-            }
-            self.partial
-                .borrow_mut()
-                .push(format!("the {what} run stopped at t = {t:.3} s: {f}"));
+            let msg = if f.starts_with("at t") {
+                format!("the {what} run stopped {f}")
+            } else {
+                format!("the {what} run stopped at t = {t:.3} s: {f}")
+            };
+            self.partial.borrow_mut().push(msg);
         }
         Ok(r)
     }
@@ -1042,8 +1041,17 @@ where
         let (body, foot) =
             body.split_vertically(h.saturating_sub(FOOTNOTE_H * plot.footnotes.len() as u32 + 6));
         let style = font(17).color(&RGBColor(170, 30, 30));
+        let (w, _) = foot.dim_in_pixel();
         for (i, f) in plot.footnotes.iter().enumerate() {
             let y = (FOOTNOTE_H * i as u32 + FOOTNOTE_H / 2) as i32;
+            // shortened to the figure's width (the report has it whole)
+            let mut f = f.clone();
+            while f.chars().count() > 20
+                && foot.estimate_text_size(&format!("Note: {f}"), &style)?.0 + 32 > w
+            {
+                f = f.chars().take(f.chars().count() - 4).collect::<String>() + "…";
+                f = f.replacen("……", "…", 1);
+            }
             foot.draw(&Text::new(
                 format!("Note: {f}"),
                 (16, y),
