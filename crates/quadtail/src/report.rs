@@ -105,17 +105,21 @@ fn curvature_error(r: &RunResult, seg: usize) -> Vec<f64> {
     r.q.iter().zip(&r.target).map(|(q, d)| curvatures(&model, d)[seg] - curvatures(&model, &q[6..])[seg]).collect()
 }
 
-/// Swings of a signal: reversals by more than 5 % of its largest magnitude
-/// (hysteresis, so that round-off wiggles do not count).
-fn swings(e: &[f64]) -> usize {
-    let tol = 0.05 * e.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+/// Reversals of a signal by more than `tol` (hysteresis, so that round-off
+/// wiggles do not count): a smooth sine over one period has two.
+fn swings(e: &[f64], tol: f64) -> usize {
     let (mut n, mut dir, mut ext) = (0, 0.0f64, e.first().copied().unwrap_or(0.0));
     for &x in e {
-        if dir >= 0.0 && x > ext || dir <= 0.0 && x < ext {
+        if dir == 0.0 {
+            if (x - ext).abs() > tol {
+                dir = (x - ext).signum();
+                ext = x;
+            }
+        } else if (x - ext) * dir > 0.0 {
             ext = x;
         } else if (x - ext).abs() > tol {
-            n += usize::from(dir != 0.0);
-            dir = (x - ext).signum();
+            n += 1;
+            dir = -dir;
             ext = x;
         }
     }
@@ -215,7 +219,10 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
         "noticeable oscillations".into(),
         Box::new(move |m| {
             let (u, r) = (find(rs, Experiment::E4, Variant::Usrt, 20.0, m, true)?, find(rs, Experiment::E4, Variant::R3, 20.0, m, true)?);
-            let count = |x: &RunResult| (0..2).map(|s| swings(&curvature_error(x, s))).sum::<usize>();
+            // the same threshold for both tails: 1 % of the planned curvature's amplitude
+            let model = Model::builtin(r.spec.variant.tail());
+            let tol = 0.01 * r.target.iter().map(|d| curvatures(&model, d)[0].abs()).fold(0.0, f64::max);
+            let count = |x: &RunResult| (0..2).map(|s| swings(&curvature_error(x, s), tol)).sum::<usize>();
             let (wu, wr) = (count(u), count(r));
             Some((format!("USRT {wu} swings, R3 {wr} (both segments)"), wu > 2 * wr.max(1)))
         }),
