@@ -11,9 +11,11 @@ use quadtail_generated as g;
 use quadtail_model::{BaseMode, Model, TailKind};
 use std::hint::black_box;
 
+type IdFn<const N: usize> = fn(&[f64; N], &[f64; N], &[f64; N]) -> [f64; N];
+
 /// The raw generated functions of one topology (fixed-size, twist coordinates).
 struct Raw<const N: usize> {
-    id: fn(&[f64; N], &[f64; N], &[f64; N]) -> [f64; N],
+    id: IdFn<N>,
     m: fn(&[f64; N]) -> [[f64; N]; N],
     bias: fn(&[f64; N], &[f64; N]) -> [f64; N],
 }
@@ -23,7 +25,12 @@ fn arr<const N: usize>(x: &[f64]) -> [f64; N] {
 }
 
 /// `q̈` (twist) from the generated M and bias: fixed-size Cholesky, no heap.
-fn fd_fixed<const N: usize>(raw: &Raw<N>, q: &[f64; N], nu: &[f64; N], tau: &SVector<f64, N>) -> SVector<f64, N> {
+fn fd_fixed<const N: usize>(
+    raw: &Raw<N>,
+    q: &[f64; N],
+    nu: &[f64; N],
+    tau: &SVector<f64, N>,
+) -> SVector<f64, N> {
     let rows = (raw.m)(q);
     let m = SMatrix::<f64, N, N>::from_fn(|r, c| rows[r][c]);
     let h = SVector::<f64, N>::from((raw.bias)(q, nu));
@@ -34,8 +41,14 @@ fn bench_tail<const N: usize>(c: &mut Criterion, tail: TailKind, raw: Raw<N>) {
     let name = tail.name();
     let xs = states(tail, 64, 7);
     let model = Model::builtin(tail);
-    let (gen, reference) = (engine(EngineKind::Generated, tail, BaseMode::Exact), engine(EngineKind::Reference, tail, BaseMode::Exact));
-    let fixed: Vec<([f64; N], [f64; N], [f64; N])> = xs.iter().map(|(q, qd, qdd)| (arr(q), arr(qd), arr(qdd))).collect();
+    let (gen, reference) = (
+        engine(EngineKind::Generated, tail, BaseMode::Exact),
+        engine(EngineKind::Reference, tail, BaseMode::Exact),
+    );
+    let fixed: Vec<([f64; N], [f64; N], [f64; N])> = xs
+        .iter()
+        .map(|(q, qd, qdd)| (arr(q), arr(qd), arr(qdd)))
+        .collect();
     let mut i = 0;
     let mut next = move || {
         i = (i + 1) % 64;
@@ -43,62 +56,111 @@ fn bench_tail<const N: usize>(c: &mut Criterion, tail: TailKind, raw: Raw<N>) {
     };
 
     let mut grp = c.benchmark_group(format!("inverse_dynamics/{name}"));
-    grp.bench_function("generated", |b| b.iter(|| {
-        let (q, v, a) = &fixed[next()];
-        (raw.id)(black_box(q), black_box(v), black_box(a))
-    }));
-    grp.bench_function("generated_exact", |b| b.iter(|| {
-        let (q, qd, qdd) = &xs[next()];
-        gen.inverse_dynamics(black_box(q), black_box(qd), black_box(qdd))
-    }));
-    grp.bench_function("reference_exact", |b| b.iter(|| {
-        let (q, qd, qdd) = &xs[next()];
-        reference.inverse_dynamics(black_box(q), black_box(qd), black_box(qdd))
-    }));
+    grp.bench_function("generated", |b| {
+        b.iter(|| {
+            let (q, v, a) = &fixed[next()];
+            (raw.id)(black_box(q), black_box(v), black_box(a))
+        })
+    });
+    grp.bench_function("generated_exact", |b| {
+        b.iter(|| {
+            let (q, qd, qdd) = &xs[next()];
+            gen.inverse_dynamics(black_box(q), black_box(qd), black_box(qdd))
+        })
+    });
+    grp.bench_function("reference_exact", |b| {
+        b.iter(|| {
+            let (q, qd, qdd) = &xs[next()];
+            reference.inverse_dynamics(black_box(q), black_box(qd), black_box(qdd))
+        })
+    });
     if tail == TailKind::Usrt {
-        let (gp, rp) = (engine(EngineKind::Generated, tail, BaseMode::Paper), engine(EngineKind::Reference, tail, BaseMode::Paper));
-        grp.bench_function("generated_paper", |b| b.iter(|| {
-            let (q, qd, qdd) = &xs[next()];
-            gp.inverse_dynamics(black_box(q), black_box(qd), black_box(qdd))
-        }));
-        grp.bench_function("reference_paper", |b| b.iter(|| {
-            let (q, qd, qdd) = &xs[next()];
-            rp.inverse_dynamics(black_box(q), black_box(qd), black_box(qdd))
-        }));
+        let (gp, rp) = (
+            engine(EngineKind::Generated, tail, BaseMode::Paper),
+            engine(EngineKind::Reference, tail, BaseMode::Paper),
+        );
+        grp.bench_function("generated_paper", |b| {
+            b.iter(|| {
+                let (q, qd, qdd) = &xs[next()];
+                gp.inverse_dynamics(black_box(q), black_box(qd), black_box(qdd))
+            })
+        });
+        grp.bench_function("reference_paper", |b| {
+            b.iter(|| {
+                let (q, qd, qdd) = &xs[next()];
+                rp.inverse_dynamics(black_box(q), black_box(qd), black_box(qdd))
+            })
+        });
     }
     grp.finish();
 
     let mut grp = c.benchmark_group(format!("mass_matrix/{name}"));
-    grp.bench_function("generated", |b| b.iter(|| (raw.m)(black_box(&fixed[next()].0))));
-    grp.bench_function("reference_eq80", |b| b.iter(|| model.mass_matrix(BaseMode::Exact, black_box(&xs[next()].0))));
-    grp.bench_function("reference_eq84", |b| b.iter(|| {
-        let (q, qd, _) = &xs[next()];
-        model.mass_matrix_eq84(BaseMode::Exact, black_box(q), black_box(qd))
-    }));
+    grp.bench_function("generated", |b| {
+        b.iter(|| (raw.m)(black_box(&fixed[next()].0)))
+    });
+    grp.bench_function("reference_eq80", |b| {
+        b.iter(|| model.mass_matrix(BaseMode::Exact, black_box(&xs[next()].0)))
+    });
+    grp.bench_function("reference_eq84", |b| {
+        b.iter(|| {
+            let (q, qd, _) = &xs[next()];
+            model.mass_matrix_eq84(BaseMode::Exact, black_box(q), black_box(qd))
+        })
+    });
     grp.finish();
 
     let u = vec![0.5; model.n_inputs()];
     let tau = SVector::<f64, N>::from_element(0.5);
     let mut grp = c.benchmark_group(format!("forward_dynamics/{name}"));
-    grp.bench_function("generated_fixed", |b| b.iter(|| {
-        let (q, v, _) = &fixed[next()];
-        fd_fixed(&raw, black_box(q), black_box(v), &tau)
-    }));
-    grp.bench_function("generated_exact", |b| b.iter(|| {
-        let (q, qd, _) = &xs[next()];
-        forward_dynamics(gen.as_ref(), black_box(q), black_box(qd), &u).unwrap()
-    }));
-    grp.bench_function("reference_exact", |b| b.iter(|| {
-        let (q, qd, _) = &xs[next()];
-        forward_dynamics(reference.as_ref(), black_box(q), black_box(qd), &u).unwrap()
-    }));
+    grp.bench_function("generated_fixed", |b| {
+        b.iter(|| {
+            let (q, v, _) = &fixed[next()];
+            fd_fixed(&raw, black_box(q), black_box(v), &tau)
+        })
+    });
+    grp.bench_function("generated_exact", |b| {
+        b.iter(|| {
+            let (q, qd, _) = &xs[next()];
+            forward_dynamics(gen.as_ref(), black_box(q), black_box(qd), &u).unwrap()
+        })
+    });
+    grp.bench_function("reference_exact", |b| {
+        b.iter(|| {
+            let (q, qd, _) = &xs[next()];
+            forward_dynamics(reference.as_ref(), black_box(q), black_box(qd), &u).unwrap()
+        })
+    });
     grp.finish();
 }
 
 fn dynamics(c: &mut Criterion) {
-    bench_tail(c, TailKind::Pendulum, Raw { id: g::pendulum::inverse_dynamics, m: g::pendulum::mass_matrix, bias: g::pendulum::bias });
-    bench_tail(c, TailKind::R3, Raw { id: g::r3::inverse_dynamics, m: g::r3::mass_matrix, bias: g::r3::bias });
-    bench_tail(c, TailKind::Usrt, Raw { id: g::usrt::inverse_dynamics, m: g::usrt::mass_matrix, bias: g::usrt::bias });
+    bench_tail(
+        c,
+        TailKind::Pendulum,
+        Raw {
+            id: g::pendulum::inverse_dynamics,
+            m: g::pendulum::mass_matrix,
+            bias: g::pendulum::bias,
+        },
+    );
+    bench_tail(
+        c,
+        TailKind::R3,
+        Raw {
+            id: g::r3::inverse_dynamics,
+            m: g::r3::mass_matrix,
+            bias: g::r3::bias,
+        },
+    );
+    bench_tail(
+        c,
+        TailKind::Usrt,
+        Raw {
+            id: g::usrt::inverse_dynamics,
+            m: g::usrt::mass_matrix,
+            bias: g::usrt::bias,
+        },
+    );
 }
 
 criterion_group!(benches, dynamics);

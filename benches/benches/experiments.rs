@@ -15,14 +15,28 @@ fn experiments(c: &mut Criterion) {
         ("e4_usrt_20", Experiment::E4, Variant::Usrt, 20.0),
     ];
     for (name, experiment, variant, angle_deg) in runs {
-        let spec = RunSpec { experiment, variant, mode: BaseMode::Exact, angle_deg, duration: 0.3, fixed_torso: false };
+        let spec = RunSpec {
+            experiment,
+            variant,
+            mode: BaseMode::Exact,
+            angle_deg,
+            duration: 0.3,
+            fixed_torso: false,
+        };
         let mut grp = c.benchmark_group(format!("experiment/{name}"));
-        grp.sample_size(10).measurement_time(Duration::from_secs(8)).warm_up_time(Duration::from_secs(1));
+        grp.sample_size(10)
+            .measurement_time(Duration::from_secs(8))
+            .warm_up_time(Duration::from_secs(1));
         for kind in [EngineKind::Generated, EngineKind::Reference] {
             let e = engine(kind, variant.tail(), BaseMode::Exact);
             let r = run(&spec, e.as_ref()).unwrap();
-            eprintln!("{name} {kind}: {} right-hand-side evaluations, {} steps", r.stats.rhs_evals, r.stats.accepted_steps);
-            grp.bench_function(kind.to_string(), |b| b.iter(|| run(&spec, e.as_ref()).unwrap()));
+            eprintln!(
+                "{name} {kind}: {} right-hand-side evaluations, {} steps",
+                r.stats.rhs_evals, r.stats.accepted_steps
+            );
+            grp.bench_function(kind.to_string(), |b| {
+                b.iter(|| run(&spec, e.as_ref()).unwrap())
+            });
         }
         grp.finish();
     }

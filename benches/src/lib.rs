@@ -11,9 +11,12 @@ pub const TAILS: [TailKind; 3] = [TailKind::Pendulum, TailKind::R3, TailKind::Us
 pub fn states(kind: TailKind, k: usize, seed: u64) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
     let m = Model::builtin(kind);
     let mut r = quadtail_tests::rng(seed);
-    (0..k).map(|_| quadtail_tests::random_state(&m, &mut r)).collect()
+    (0..k)
+        .map(|_| quadtail_tests::random_state(&m, &mut r))
+        .collect()
 }
 
 pub fn engine(kind: EngineKind, tail: TailKind, mode: BaseMode) -> Box<dyn Engine + Send + Sync> {
-    kind.build(Model::builtin(tail), mode).expect("built-in models have generated code")
+    kind.build(Model::builtin(tail), mode)
+        .expect("built-in models have generated code")
 }

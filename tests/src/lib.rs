@@ -18,8 +18,13 @@ pub fn rng(seed: u64) -> ChaCha8Rng {
 pub fn random_state(model: &Model, rng: &mut ChaCha8Rng) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     loop {
         let s = random_state_unchecked(model, rng);
-        let ok = model.check_state(quadtail_model::BaseMode::Exact, &s.0, &s.1).is_ok()
-            && model.leg_angles(&s.0).chunks(3).all(|l| l[2] < -30f64.to_radians());
+        let ok = model
+            .check_state(quadtail_model::BaseMode::Exact, &s.0, &s.1)
+            .is_ok()
+            && model
+                .leg_angles(&s.0)
+                .chunks(3)
+                .all(|l| l[2] < -30f64.to_radians());
         if ok {
             return s;
         }

@@ -11,8 +11,17 @@ use quadtail_model::{Model, TailParams};
 
 /// Positions of one body: a rigid body's COM and rotation, or a bar's ends.
 enum Pose {
-    Rigid { mass: f64, inertia: Matrix3<f64>, com: Vector3<f64>, r: Matrix3<f64> },
-    Bar { mass: f64, a: Vector3<f64>, b: Vector3<f64> },
+    Rigid {
+        mass: f64,
+        inertia: Matrix3<f64>,
+        com: Vector3<f64>,
+        r: Matrix3<f64>,
+    },
+    Bar {
+        mass: f64,
+        a: Vector3<f64>,
+        b: Vector3<f64>,
+    },
 }
 
 fn poses(model: &Model, q: &[f64]) -> Vec<Pose> {
@@ -22,8 +31,17 @@ fn poses(model: &Model, q: &[f64]) -> Vec<Pose> {
         .bodies(&k)
         .into_iter()
         .map(|b| match b {
-            Body::Rigid(b) => Pose::Rigid { mass: b.mass, inertia: b.inertia, com: b.com.p, r: b.frame.r },
-            Body::Bar(b) => Pose::Bar { mass: b.mass, a: b.ends[0].p, b: b.ends[1].p },
+            Body::Rigid(b) => Pose::Rigid {
+                mass: b.mass,
+                inertia: b.inertia,
+                com: b.com.p,
+                r: b.frame.r,
+            },
+            Body::Bar(b) => Pose::Bar {
+                mass: b.mass,
+                a: b.ends[0].p,
+                b: b.ends[1].p,
+            },
         })
         .collect()
 }
@@ -95,22 +113,34 @@ pub fn mass_matrix(model: &Model, q: &[f64]) -> DMatrix<f64> {
         }
         DVector::from_vec(v)
     };
-    let h: f64 = std::env::var("ORACLE_H1").ok().and_then(|s| s.parse().ok()).unwrap_or(1e-4);
+    let h: f64 = std::env::var("ORACLE_H1")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1e-4);
     let cols: Vec<DVector<f64>> = (0..n).map(|k| diff(&flat, q, &unit(n, k), h)).collect();
     let here = poses(model, q);
     let mut m = DMatrix::zeros(n, n);
     let mut off = 0;
     for p in &here {
         match p {
-            Pose::Rigid { mass, inertia, r, .. } => {
-                let jc: Vec<Vector3<f64>> = cols.iter().map(|c| c.fixed_rows::<3>(off).into_owned()).collect();
+            Pose::Rigid {
+                mass, inertia, r, ..
+            } => {
+                let jc: Vec<Vector3<f64>> = cols
+                    .iter()
+                    .map(|c| c.fixed_rows::<3>(off).into_owned())
+                    .collect();
                 // ω̃ = Ṙ Rᵀ
                 let jw: Vec<Vector3<f64>> = cols
                     .iter()
                     .map(|c| {
                         let dr = Matrix3::from_column_slice(c.rows(off + 3, 9).as_slice());
                         let w = dr * r.transpose();
-                        Vector3::new(w[(2, 1)] - w[(1, 2)], w[(0, 2)] - w[(2, 0)], w[(1, 0)] - w[(0, 1)]) * 0.5
+                        Vector3::new(
+                            w[(2, 1)] - w[(1, 2)],
+                            w[(0, 2)] - w[(2, 0)],
+                            w[(1, 0)] - w[(0, 1)],
+                        ) * 0.5
                     })
                     .collect();
                 let iw = r * inertia * r.transpose();
@@ -122,13 +152,22 @@ pub fn mass_matrix(model: &Model, q: &[f64]) -> DMatrix<f64> {
                 off += 12;
             }
             Pose::Bar { mass, .. } => {
-                let ja: Vec<Vector3<f64>> = cols.iter().map(|c| c.fixed_rows::<3>(off).into_owned()).collect();
-                let jb: Vec<Vector3<f64>> = cols.iter().map(|c| c.fixed_rows::<3>(off + 3).into_owned()).collect();
+                let ja: Vec<Vector3<f64>> = cols
+                    .iter()
+                    .map(|c| c.fixed_rows::<3>(off).into_owned())
+                    .collect();
+                let jb: Vec<Vector3<f64>> = cols
+                    .iter()
+                    .map(|c| c.fixed_rows::<3>(off + 3).into_owned())
+                    .collect();
                 // T = m/6 (v_a² + v_a·v_b + v_b²)
                 for a in 0..n {
                     for b in 0..n {
                         m[(a, b)] += mass / 6.0
-                            * (2.0 * ja[a].dot(&ja[b]) + 2.0 * jb[a].dot(&jb[b]) + ja[a].dot(&jb[b]) + jb[a].dot(&ja[b]));
+                            * (2.0 * ja[a].dot(&ja[b])
+                                + 2.0 * jb[a].dot(&jb[b])
+                                + ja[a].dot(&jb[b])
+                                + jb[a].dot(&ja[b]));
                     }
                 }
                 off += 6;
@@ -143,7 +182,10 @@ pub fn euler_lagrange(model: &Model, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVec
     let n = q.len();
     let qdv = DVector::from_column_slice(qd);
     let m = mass_matrix(model, q);
-    let h: f64 = std::env::var("ORACLE_H").ok().and_then(|s| s.parse().ok()).unwrap_or(2e-4);
+    let h: f64 = std::env::var("ORACLE_H")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2e-4);
     let mflat = |x: &[f64]| {
         let m = mass_matrix(model, x);
         DVector::from_column_slice(m.as_slice())

@@ -6,7 +6,10 @@ use quadtail_model::{BaseMode, Model, ModelError, ModelFile, TailKind};
 use std::path::Path;
 
 fn model_err(base: &str, from: &str, to: &str) -> String {
-    assert!(base.contains(from), "test setup: `{from}` not in the model file");
+    assert!(
+        base.contains(from),
+        "test setup: `{from}` not in the model file"
+    );
     let text = base.replacen(from, to, 1);
     let e = ModelFile::parse(&text, Path::new("my/model.toml")).unwrap_err();
     let msg = e.to_string();
@@ -23,53 +26,101 @@ fn missing_field_is_named() {
 #[test]
 fn negative_or_zero_length_and_mass_are_named_with_their_value() {
     let msg = model_err(builtin::PENDULUM, "length = 0.48", "length = -0.48");
-    assert!(msg.contains("tail.length = -0.48: must be positive"), "{msg}");
+    assert!(
+        msg.contains("tail.length = -0.48: must be positive"),
+        "{msg}"
+    );
     let msg = model_err(builtin::R3, "mass = 0.0759", "mass = 0.0");
-    assert!(msg.contains("tail.link.mass = 0: must be positive"), "{msg}");
+    assert!(
+        msg.contains("tail.link.mass = 0: must be positive"),
+        "{msg}"
+    );
     let msg = model_err(builtin::USRT, "thigh_length = 0.25", "thigh_length = 0");
-    assert!(msg.contains("quadruped.thigh_length = 0: must be positive"), "{msg}");
+    assert!(
+        msg.contains("quadruped.thigh_length = 0: must be positive"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn non_positive_definite_inertia_is_named() {
-    let msg = model_err(builtin::USRT, "inertia = [17.41e-5, 8.3e-5, 16.6e-5]", "inertia = [17.41e-5, -8.3e-5, 16.6e-5]");
-    assert!(msg.contains("tail.link.inertia") && msg.contains("positive definite"), "{msg}");
+    let msg = model_err(
+        builtin::USRT,
+        "inertia = [17.41e-5, 8.3e-5, 16.6e-5]",
+        "inertia = [17.41e-5, -8.3e-5, 16.6e-5]",
+    );
+    assert!(
+        msg.contains("tail.link.inertia") && msg.contains("positive definite"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn nan_is_rejected() {
     let msg = model_err(builtin::R3, "joint_spacing = 0.04", "joint_spacing = nan");
-    assert!(msg.contains("tail.joint_spacing = NaN: must be a finite number"), "{msg}");
+    assert!(
+        msg.contains("tail.joint_spacing = NaN: must be a finite number"),
+        "{msg}"
+    );
     let msg = model_err(builtin::USRT, "stiffness = [2921.2,", "stiffness = [nan,");
-    assert!(msg.contains("tail.extension_springs.stiffness[0] = NaN"), "{msg}");
+    assert!(
+        msg.contains("tail.extension_springs.stiffness[0] = NaN"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn unknown_key_is_named() {
-    let msg = model_err(builtin::PENDULUM, "mass = 1.0 ", "mass = 1.0\nlenght = 0.5 ");
+    let msg = model_err(
+        builtin::PENDULUM,
+        "mass = 1.0 ",
+        "mass = 1.0\nlenght = 0.5 ",
+    );
     assert!(msg.contains("unknown field `lenght`"), "{msg}");
-    let msg = model_err(builtin::PENDULUM, "kind = \"pendulum\"", "kind = \"pendulm\"");
+    let msg = model_err(
+        builtin::PENDULUM,
+        "kind = \"pendulum\"",
+        "kind = \"pendulm\"",
+    );
     assert!(msg.contains("pendulm"), "{msg}");
 }
 
 #[test]
 fn wrong_list_lengths_and_cable_links_are_named() {
     let msg = model_err(builtin::USRT, "245.2, 245.2]", "245.2]");
-    assert!(msg.contains("tail.extension_springs.stiffness") && msg.contains("must have 6 entries"), "{msg}");
-    let msg = model_err(builtin::USRT, "end_link = [3, 3, 3, 6, 6, 6]", "end_link = [3, 3, 3, 6, 6, 7]");
+    assert!(
+        msg.contains("tail.extension_springs.stiffness") && msg.contains("must have 6 entries"),
+        "{msg}"
+    );
+    let msg = model_err(
+        builtin::USRT,
+        "end_link = [3, 3, 3, 6, 6, 6]",
+        "end_link = [3, 3, 3, 6, 6, 7]",
+    );
     assert!(msg.contains("tail.cables.end_link[5] = 7"), "{msg}");
 }
 
 #[test]
 fn foot_out_of_reach_at_the_initial_pose_is_named() {
-    let msg = model_err(builtin::PENDULUM, "initial_position = [0.0, 0.0, 0.4]", "initial_position = [0.0, 0.0, 0.6]");
-    assert!(msg.contains("quadruped.initial_position") && msg.contains("leg 1"), "{msg}");
+    let msg = model_err(
+        builtin::PENDULUM,
+        "initial_position = [0.0, 0.0, 0.4]",
+        "initial_position = [0.0, 0.0, 0.6]",
+    );
+    assert!(
+        msg.contains("quadruped.initial_position") && msg.contains("leg 1"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn unreadable_file_is_named() {
     let e = ModelFile::read(Path::new("/nonexistent/model.toml")).unwrap_err();
-    assert!(e.to_string().starts_with("/nonexistent/model.toml: cannot read"), "{e}");
+    assert!(
+        e.to_string()
+            .starts_with("/nonexistent/model.toml: cannot read"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -79,12 +130,17 @@ fn unreachable_pose_is_an_error_value_not_nan() {
     q[2] = 0.55; // legs would have to stretch beyond 0.5 m
     let z = vec![0.0; q.len()];
     match m.check_state(BaseMode::Exact, &q, &z) {
-        Err(ModelError::Unreachable { leg, reason }) => assert!(leg >= 1 && reason.contains("L_th + L_sh"), "{reason}"),
+        Err(ModelError::Unreachable { leg, reason }) => {
+            assert!(leg >= 1 && reason.contains("L_th + L_sh"), "{reason}")
+        }
         other => panic!("expected Unreachable, got {other:?}"),
     }
     q[2] = 0.4;
     q[4] = f64::NAN;
-    assert!(matches!(m.check_state(BaseMode::Exact, &q, &z), Err(ModelError::NotFinite { index: 4, .. })));
+    assert!(matches!(
+        m.check_state(BaseMode::Exact, &q, &z),
+        Err(ModelError::NotFinite { index: 4, .. })
+    ));
 }
 
 fn scenario_err(text: &str) -> String {
@@ -99,28 +155,58 @@ fn scenario_errors_name_the_field() {
     let ok = "tail = \"pendulum\"\nduration = 0.3\nsample = 0.01\n";
     assert!(Scenario::parse(ok, Path::new("s.toml")).is_ok());
     assert!(scenario_err("duration = 0.3\nsample = 0.01\n").contains("tail"));
-    assert!(scenario_err("tail = \"pendulum\"\nsample = 0.01\n").contains("missing field `duration`"));
+    assert!(
+        scenario_err("tail = \"pendulum\"\nsample = 0.01\n").contains("missing field `duration`")
+    );
     assert!(scenario_err(&format!("{ok}durtion = 1\n")).contains("unknown field `durtion`"));
-    assert!(scenario_err("tail = \"pendulum\"\nduration = -1\nsample = 0.01\n").contains("duration = -1: must be positive"));
-    assert!(scenario_err("tail = \"pendulum\"\nduration = nan\nsample = 0.01\n").contains("duration = NaN"));
+    assert!(
+        scenario_err("tail = \"pendulum\"\nduration = -1\nsample = 0.01\n")
+            .contains("duration = -1: must be positive")
+    );
+    assert!(
+        scenario_err("tail = \"pendulum\"\nduration = nan\nsample = 0.01\n")
+            .contains("duration = NaN")
+    );
     assert!(scenario_err("tail = \"dragon\"\nduration = 1\nsample = 0.01\n").contains("dragon"));
     assert!(scenario_err(&format!("{ok}tail_initial_deg = [1.0]\n")).contains("tail_initial_deg"));
-    assert!(scenario_err(&format!("{ok}[inputs]\nlegs = \"statik\"\n")).contains("inputs.legs = \"statik\""));
-    assert!(scenario_err(&format!("{ok}[inputs]\nlegs = [1.0, 2.0]\n")).contains("must have 12 entries"));
-    assert!(scenario_err(&format!("{ok}[inputs]\ncables = [1, 1, 1, 1, 1, 1]\n")).contains("only the USRT has cables"));
-    let usrt = "tail = \"usrt\"\nduration = 0.3\nsample = 0.01\n[inputs]\ncables = [0, 0, -1, 0, 0, 0]\n";
+    assert!(scenario_err(&format!("{ok}[inputs]\nlegs = \"statik\"\n"))
+        .contains("inputs.legs = \"statik\""));
+    assert!(scenario_err(&format!("{ok}[inputs]\nlegs = [1.0, 2.0]\n"))
+        .contains("must have 12 entries"));
+    assert!(
+        scenario_err(&format!("{ok}[inputs]\ncables = [1, 1, 1, 1, 1, 1]\n"))
+            .contains("only the USRT has cables")
+    );
+    let usrt =
+        "tail = \"usrt\"\nduration = 0.3\nsample = 0.01\n[inputs]\ncables = [0, 0, -1, 0, 0, 0]\n";
     assert!(scenario_err(usrt).contains("inputs.cables[2] = -1: a cable only pulls"));
-    assert!(scenario_err("model = \"nowhere.toml\"\nduration = 1\nsample = 0.1\n").contains("runs/nowhere.toml: cannot read"));
+    assert!(
+        scenario_err("model = \"nowhere.toml\"\nduration = 1\nsample = 0.1\n")
+            .contains("runs/nowhere.toml: cannot read")
+    );
 }
 
 #[test]
 fn tracking_input_errors_name_the_field() {
     let base = "tail = \"pendulum\"\nduration = 0.3\nsample = 0.01\n[inputs]\n";
     let ok = format!("{base}[inputs.track]\nshape = \"cubic\"\nto_deg = [0, 40]\nover = 0.3\n");
-    assert!(Scenario::parse(&ok, Path::new("s.toml")).unwrap().track.is_some());
-    assert!(scenario_err(&format!("{base}[inputs.track]\nshape = \"cubic\"\nto_deg = [40]\nover = 0.3\n")).contains("inputs.track.to_deg"));
-    assert!(scenario_err(&format!("{base}[inputs.track]\nshape = \"sine\"\namplitude_deg = [0, 20]\nperiod = 0\n")).contains("inputs.track.period = 0"));
-    assert!(scenario_err(&format!("{base}[inputs.track]\nshape = \"zigzag\"\n")).contains("zigzag"));
-    let both = format!("{base}tail = [0, 0]\n[inputs.track]\nshape = \"cubic\"\nto_deg = [0, 40]\nover = 0.3\n");
+    assert!(Scenario::parse(&ok, Path::new("s.toml"))
+        .unwrap()
+        .track
+        .is_some());
+    assert!(scenario_err(&format!(
+        "{base}[inputs.track]\nshape = \"cubic\"\nto_deg = [40]\nover = 0.3\n"
+    ))
+    .contains("inputs.track.to_deg"));
+    assert!(scenario_err(&format!(
+        "{base}[inputs.track]\nshape = \"sine\"\namplitude_deg = [0, 20]\nperiod = 0\n"
+    ))
+    .contains("inputs.track.period = 0"));
+    assert!(
+        scenario_err(&format!("{base}[inputs.track]\nshape = \"zigzag\"\n")).contains("zigzag")
+    );
+    let both = format!(
+        "{base}tail = [0, 0]\n[inputs.track]\nshape = \"cubic\"\nto_deg = [0, 40]\nover = 0.3\n"
+    );
     assert!(scenario_err(&both).contains("a tracked tail takes no"));
 }

@@ -41,7 +41,10 @@ fn mass_matrix_is_symmetric_positive_definite_in_both_modes() {
                 let asym = (&m - m.transpose()).amax() / m.amax();
                 assert!(asym < 1e-14, "{kind} {mode}: asymmetry {asym:e}");
                 let min_eig = m.clone().symmetric_eigenvalues().min();
-                assert!(min_eig > 0.0, "{kind} {mode}: smallest eigenvalue {min_eig:e}");
+                assert!(
+                    min_eig > 0.0,
+                    "{kind} {mode}: smallest eigenvalue {min_eig:e}"
+                );
             }
         }
     }
@@ -76,7 +79,8 @@ fn inverse_dynamics_is_affine_in_acceleration_with_slope_m() {
                 let (q, qd, qdd) = random_state(&model, &mut r);
                 let z = vec![0.0; q.len()];
                 let lhs = id(&model, mode, &q, &qd, &qdd) - id(&model, mode, &q, &qd, &z);
-                let rhs = matrix(&model, model.mass_matrix(mode, &q)) * DVector::from_column_slice(&qdd);
+                let rhs =
+                    matrix(&model, model.mass_matrix(mode, &q)) * DVector::from_column_slice(&qdd);
                 let err = (&lhs - &rhs).amax() / rhs.amax();
                 assert!(err < 1e-10, "{kind} {mode}: {err:e}");
             }
@@ -89,9 +93,14 @@ fn usrt_damping_is_the_smooth_joint_law_by_default() {
     let damped = Model::builtin(quadtail_model::TailKind::Usrt);
     let undamped = undamped(quadtail_model::TailKind::Usrt);
     let (q, qd, qdd) = random_state(&damped, &mut rng(50));
-    let d = id(&damped, BaseMode::Exact, &q, &qd, &qdd) - id(&undamped, BaseMode::Exact, &q, &qd, &qdd);
+    let d =
+        id(&damped, BaseMode::Exact, &q, &qd, &qdd) - id(&undamped, BaseMode::Exact, &q, &qd, &qdd);
     for k in 0..q.len() {
         let expected = if k < 6 { 0.0 } else { qd[k] };
-        assert!((d[k] - expected).abs() < 1e-12, "row {k}: {} vs {expected}", d[k]);
+        assert!(
+            (d[k] - expected).abs() < 1e-12,
+            "row {k}: {} vs {expected}",
+            d[k]
+        );
     }
 }

@@ -1,16 +1,27 @@
 //! Sect. 5's experiments: tracking within 0.5°, and the pieces of E1–E4.
 
-use quadtail::experiments::{all_runs, r3_chain_com_angle, r3_exact_beta, run, Experiment, RunSpec, Variant};
+use quadtail::experiments::{
+    all_runs, r3_chain_com_angle, r3_exact_beta, run, Experiment, RunSpec, Variant,
+};
 use quadtail::generated::EngineKind;
 use quadtail::trajectory::arc_angle;
 use quadtail_model::{BaseMode, Model, TailKind};
 
 fn spec(experiment: Experiment, variant: Variant, angle_deg: f64) -> RunSpec {
-    RunSpec { experiment, variant, mode: BaseMode::Exact, angle_deg, duration: 0.3, fixed_torso: false }
+    RunSpec {
+        experiment,
+        variant,
+        mode: BaseMode::Exact,
+        angle_deg,
+        duration: 0.3,
+        fixed_torso: false,
+    }
 }
 
 fn go(s: &RunSpec) -> quadtail::experiments::RunResult {
-    let e = EngineKind::Generated.build(Model::builtin(s.variant.tail()), s.mode).unwrap();
+    let e = EngineKind::Generated
+        .build(Model::builtin(s.variant.tail()), s.mode)
+        .unwrap();
     run(s, e.as_ref()).unwrap()
 }
 
@@ -35,7 +46,10 @@ fn pd_tracking_error_stays_under_half_a_degree_on_a_subset_of_e1_to_e3() {
 #[test]
 fn r3_and_pt_reach_the_same_com_direction_in_e2() {
     // The PT's tail and the R3's COM point the same way at the end of E2 (θ_com = 40°).
-    let (p, r) = (go(&spec(Experiment::E2, Variant::Pt, 40.0)), go(&spec(Experiment::E2, Variant::R3d, 40.0)));
+    let (p, r) = (
+        go(&spec(Experiment::E2, Variant::Pt, 40.0)),
+        go(&spec(Experiment::E2, Variant::R3d, 40.0)),
+    );
     let dir = |res: &quadtail::experiments::RunResult| {
         let m = Model::builtin(res.spec.variant.tail());
         let q = res.q.last().unwrap();
@@ -52,7 +66,10 @@ fn r3d_matches_the_chain_com_angle_exactly_and_eq86_overshoots() {
     let m = Model::builtin(TailKind::R3);
     let th = 10f64.to_radians();
     let eq86 = r3_chain_com_angle(&m, arc_angle(th).unwrap() / 12.0).to_degrees();
-    assert!((eq86 - 11.5).abs() < 0.3, "EXPERIMENTS.md: about 11.5° for 10°, got {eq86}");
+    assert!(
+        (eq86 - 11.5).abs() < 0.3,
+        "EXPERIMENTS.md: about 11.5° for 10°, got {eq86}"
+    );
     let b = r3_exact_beta(&m, th).unwrap();
     assert!((r3_chain_com_angle(&m, b) - th).abs() < 1e-12);
 }
@@ -61,11 +78,23 @@ fn r3d_matches_the_chain_com_angle_exactly_and_eq86_overshoots() {
 fn reproduce_lists_every_run_of_e1_to_e4() {
     let runs = all_runs(BaseMode::Exact);
     let count = |e| runs.iter().filter(|s| s.experiment == e).count();
-    assert_eq!((count(Experiment::E1), count(Experiment::E2), count(Experiment::E3), count(Experiment::E4)), (24, 24, 3, 4));
+    assert_eq!(
+        (
+            count(Experiment::E1),
+            count(Experiment::E2),
+            count(Experiment::E3),
+            count(Experiment::E4)
+        ),
+        (24, 24, 3, 4)
+    );
     let mut ids: Vec<String> = runs.iter().map(|s| s.id()).collect();
     ids.sort();
     ids.dedup();
-    assert_eq!(ids.len(), runs.len(), "run ids are unique (they name the CSVs)");
+    assert_eq!(
+        ids.len(),
+        runs.len(),
+        "run ids are unique (they name the CSVs)"
+    );
 }
 
 #[test]
@@ -74,6 +103,13 @@ fn usrt_e4_starts_at_its_passive_equilibrium_and_cables_only_pull() {
     s.duration = 0.05;
     let r = go(&s);
     assert!(r.completed(), "{:?}", r.failure);
-    assert!((r.q[0][7].to_degrees() - 1.825).abs() < 0.05, "φ1 at t = 0: {}", r.q[0][7].to_degrees());
-    assert!(r.net_deg(3) < 0.0, "bending the tail down pitches the torso nose-down");
+    assert!(
+        (r.q[0][7].to_degrees() - 1.825).abs() < 0.05,
+        "φ1 at t = 0: {}",
+        r.q[0][7].to_degrees()
+    );
+    assert!(
+        r.net_deg(3) < 0.0,
+        "bending the tail down pitches the torso nose-down"
+    );
 }

@@ -18,7 +18,11 @@ fn input_coordinates(model: &Model, q: &[f64]) -> Vec<f64> {
         TailParams::Pendulum(_) => c.extend_from_slice(qt),
         TailParams::R3(r) => {
             c.push(qt[0]);
-            c.extend(qt[1..].iter().map(|b| b * r.links_per_segment as f64 * r.cable_radius));
+            c.extend(
+                qt[1..]
+                    .iter()
+                    .map(|b| b * r.links_per_segment as f64 * r.cable_radius),
+            );
         }
         TailParams::Usrt(u) => {
             let z = vec![0.0; q.len()];
@@ -35,14 +39,23 @@ fn total_energy(e: &Reference, u: &[f64], q0: &[f64], q: &[f64], qd: &[f64]) -> 
     let m = DMatrix::from_row_slice(n, n, &e.model.mass_matrix(e.mode, q));
     let v = nalgebra::DVector::from_column_slice(qd);
     let kinetic = 0.5 * v.dot(&(m * &v));
-    let (c, c0) = (input_coordinates(&e.model, q), input_coordinates(&e.model, q0));
-    let work: f64 = u.iter().zip(c.iter().zip(&c0)).map(|(u, (c, c0))| u * (c - c0)).sum();
+    let (c, c0) = (
+        input_coordinates(&e.model, q),
+        input_coordinates(&e.model, q0),
+    );
+    let work: f64 = u
+        .iter()
+        .zip(c.iter().zip(&c0))
+        .map(|(u, (c, c0))| u * (c - c0))
+        .sum();
     kinetic + oracle::potential(&e.model, q) - work
 }
 
 fn passive_run(kind: TailKind, mode: BaseMode) -> (Reference, Vec<f64>, Trajectory) {
     let e = Reference::new(undamped(kind), mode);
-    let tail0: Vec<f64> = (0..e.model.n() - 6).map(|k| 0.15 * (1.0 + k as f64).sin()).collect();
+    let tail0: Vec<f64> = (0..e.model.n() - 6)
+        .map(|k| 0.15 * (1.0 + k as f64).sin())
+        .collect();
     let q0 = e.model.initial_q(&tail0);
     let mut u: Vec<f64> = static_inputs(&e, &q0).unwrap().iter().copied().collect();
     if kind == TailKind::Usrt {
@@ -52,9 +65,21 @@ fn passive_run(kind: TailKind, mode: BaseMode) -> (Reference, Vec<f64>, Trajecto
     for x in u[12..].iter_mut() {
         *x *= 1.1;
     }
-    let opts = OdeOptions { rtol: 1e-11, atol: 1e-13, ..Default::default() };
+    let opts = OdeOptions {
+        rtol: 1e-11,
+        atol: 1e-13,
+        ..Default::default()
+    };
     let qd0 = vec![0.0; q0.len()];
-    let tr = simulate(&e, &q0, &qd0, &mut Constant(u.clone()), &sample_times(0.3, 0.01), &opts).unwrap();
+    let tr = simulate(
+        &e,
+        &q0,
+        &qd0,
+        &mut Constant(u.clone()),
+        &sample_times(0.3, 0.01),
+        &opts,
+    )
+    .unwrap();
     (e, u, tr)
 }
 
@@ -64,16 +89,26 @@ fn exact_mode_conserves_energy_of_passive_runs() {
         let (e, u, tr) = passive_run(kind, BaseMode::Exact);
         let q0 = &tr.q[0];
         let h0 = total_energy(&e, &u, q0, q0, &tr.qd[0]);
-        let drift = tr
-            .q
+        let drift =
+            tr.q.iter()
+                .zip(&tr.qd)
+                .map(|(q, qd)| (total_energy(&e, &u, q0, q, qd) - h0).abs())
+                .fold(0.0, f64::max);
+        let moved = (tr.q.last().unwrap()[3..6]
             .iter()
-            .zip(&tr.qd)
-            .map(|(q, qd)| (total_energy(&e, &u, q0, q, qd) - h0).abs())
-            .fold(0.0, f64::max);
-        let moved = (tr.q.last().unwrap()[3..6].iter().map(|x| x * x).sum::<f64>()).sqrt().to_degrees();
+            .map(|x| x * x)
+            .sum::<f64>())
+        .sqrt()
+        .to_degrees();
         println!("{kind} exact: energy drift {:.2e} relative ({drift:.2e} J of {h0:.3} J), torso turned {moved:.2}°", drift / h0.abs());
-        assert!(drift / h0.abs() < 1e-6, "{kind}: drift {drift:e} J of {h0} J");
-        assert!(moved > 0.01, "{kind}: the run must move the torso to mean something");
+        assert!(
+            drift / h0.abs() < 1e-6,
+            "{kind}: drift {drift:e} J of {h0} J"
+        );
+        assert!(
+            moved > 0.01,
+            "{kind}: the run must move the torso to mean something"
+        );
     }
 }
 
@@ -83,13 +118,15 @@ fn paper_mode_energy_drift_is_reported() {
         let (e, u, tr) = passive_run(kind, BaseMode::Paper);
         let q0 = &tr.q[0];
         let h0 = total_energy(&e, &u, q0, q0, &tr.qd[0]);
-        let drift = tr
-            .q
-            .iter()
-            .zip(&tr.qd)
-            .map(|(q, qd)| (total_energy(&e, &u, q0, q, qd) - h0).abs())
-            .fold(0.0, f64::max);
-        println!("{kind} paper: energy drift {:.2e} relative ({drift:.2e} J)", drift / h0.abs());
+        let drift =
+            tr.q.iter()
+                .zip(&tr.qd)
+                .map(|(q, qd)| (total_energy(&e, &u, q0, q, qd) - h0).abs())
+                .fold(0.0, f64::max);
+        println!(
+            "{kind} paper: energy drift {:.2e} relative ({drift:.2e} J)",
+            drift / h0.abs()
+        );
         assert!(drift.is_finite());
     }
 }
@@ -102,8 +139,19 @@ fn static_inputs_keep_pendulum_and_r3_at_rest() {
             let q0 = e.model.initial_q(&vec![0.0; e.model.n() - 6]);
             let u: Vec<f64> = static_inputs(&e, &q0).unwrap().iter().copied().collect();
             let qd0 = vec![0.0; q0.len()];
-            let tr = simulate(&e, &q0, &qd0, &mut Constant(u), &sample_times(0.3, 0.01), &OdeOptions::default()).unwrap();
-            let moved = tr.q.iter().map(|q| (0..3).map(|k| (q[k] - q0[k]).powi(2)).sum::<f64>().sqrt()).fold(0.0, f64::max);
+            let tr = simulate(
+                &e,
+                &q0,
+                &qd0,
+                &mut Constant(u),
+                &sample_times(0.3, 0.01),
+                &OdeOptions::default(),
+            )
+            .unwrap();
+            let moved =
+                tr.q.iter()
+                    .map(|q| (0..3).map(|k| (q[k] - q0[k]).powi(2)).sum::<f64>().sqrt())
+                    .fold(0.0, f64::max);
             println!("{kind} {mode}: torso moved {moved:.2e} m");
             assert!(moved < 1e-9, "{kind} {mode}: torso moved {moved:e} m");
         }
@@ -117,11 +165,25 @@ fn leaving_the_workspace_is_an_error_with_the_time_and_the_partial_run() {
     // no leg torques: the robot falls until a leg straightens or folds
     let u = vec![0.0; e.model.n_inputs()];
     let qd0 = vec![0.0; q0.len()];
-    let err = simulate(&e, &q0, &qd0, &mut Constant(u), &sample_times(2.0, 0.01), &OdeOptions::default()).unwrap_err();
+    let err = simulate(
+        &e,
+        &q0,
+        &qd0,
+        &mut Constant(u),
+        &sample_times(2.0, 0.01),
+        &OdeOptions::default(),
+    )
+    .unwrap_err();
     let msg = err.to_string();
     println!("{msg}");
     let last = err.partial.q.last().unwrap();
-    println!("last q {last:?} legs {:?}", e.leg_angles(last).iter().map(|x| x.to_degrees()).collect::<Vec<_>>());
+    println!(
+        "last q {last:?} legs {:?}",
+        e.leg_angles(last)
+            .iter()
+            .map(|x| x.to_degrees())
+            .collect::<Vec<_>>()
+    );
     assert!(msg.contains("leg") && msg.contains("t = "), "{msg}");
     assert!(!err.partial.t.is_empty() && *err.partial.t.last().unwrap() < 2.0);
     assert!(err.partial.q.iter().flatten().all(|x| x.is_finite()));

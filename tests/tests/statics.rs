@@ -8,7 +8,9 @@ fn pendulum_static_leg_torques_match_model_md() {
     let e = Reference::new(Model::builtin(TailKind::Pendulum), BaseMode::Exact);
     let q = e.model.initial_q(&[0.0, 0.0]);
     let u = static_inputs(&e, &q).unwrap();
-    let expected = [0.0, 1.629, 7.694, 0.0, 1.629, 7.694, 0.0, 1.899, 7.153, 0.0, 1.899, 7.153];
+    let expected = [
+        0.0, 1.629, 7.694, 0.0, 1.629, 7.694, 0.0, 1.899, 7.153, 0.0, 1.899, 7.153,
+    ];
     println!("{u}");
     for (i, x) in expected.iter().enumerate() {
         assert!((u[i] - x).abs() < 1e-3, "leg torque {i}: {} vs {x}", u[i]);
@@ -47,6 +49,10 @@ fn usrt_static_leg_torques_balance_the_torso_rows() {
     use quadtail::Engine;
     let z = vec![0.0; q.len()];
     let resid = e.actuation(&q) * &u - e.inverse_dynamics(&q, &z, &z);
-    assert!(resid.rows(0, 6).amax() < 1e-9, "torso rows: {}", resid.rows(0, 6));
+    assert!(
+        resid.rows(0, 6).amax() < 1e-9,
+        "torso rows: {}",
+        resid.rows(0, 6)
+    );
     assert!(u.rows(12, 6).amax() == 0.0, "cables stay slack");
 }

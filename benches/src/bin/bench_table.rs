@@ -6,7 +6,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(rd) = std::fs::read_dir(dir) else { return };
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
+    };
     for e in rd.flatten() {
         let p = e.path();
         if p.is_dir() {
@@ -25,7 +27,9 @@ fn read(p: &Path) -> Option<serde_json::Value> {
 
 /// Operation count after simplification of `function` of `model`, from the generator's report.
 fn ops(model: &str, function: &str) -> Option<f64> {
-    let m = quadtail_generated::MODULES.iter().find(|m| m.name == model)?;
+    let m = quadtail_generated::MODULES
+        .iter()
+        .find(|m| m.name == model)?;
     let mut in_fn = false;
     for line in m.report.lines() {
         if let Some(f) = line.strip_prefix("fn ") {
@@ -39,9 +43,17 @@ fn ops(model: &str, function: &str) -> Option<f64> {
 
 fn cpu() -> (String, f64) {
     let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let field = |k: &str| info.lines().find(|l| l.starts_with(k)).and_then(|l| l.split(':').nth(1)).map(|s| s.trim().to_string());
+    let field = |k: &str| {
+        info.lines()
+            .find(|l| l.starts_with(k))
+            .and_then(|l| l.split(':').nth(1))
+            .map(|s| s.trim().to_string())
+    };
     let mhz = field("cpu MHz").and_then(|s| s.parse().ok()).unwrap_or(0.0);
-    (field("model name").unwrap_or_else(|| "unknown CPU".into()), mhz)
+    (
+        field("model name").unwrap_or_else(|| "unknown CPU".into()),
+        mhz,
+    )
 }
 
 fn fmt_ns(ns: f64) -> String {
@@ -55,21 +67,39 @@ fn fmt_ns(ns: f64) -> String {
 }
 
 fn main() {
-    let root = std::env::args().nth(1).map(PathBuf::from).unwrap_or_else(|| PathBuf::from("target/criterion"));
+    let root = std::env::args()
+        .nth(1)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("target/criterion"));
     let mut dirs = vec![];
     walk(&root, &mut dirs);
     if dirs.is_empty() {
-        eprintln!("error: no criterion results under {} (run `cargo bench -p quadtail-benches` first)", root.display());
+        eprintln!(
+            "error: no criterion results under {} (run `cargo bench -p quadtail-benches` first)",
+            root.display()
+        );
         std::process::exit(1);
     }
     // group → function → median (ns)
     let mut groups: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
     for d in dirs {
-        let (Some(b), Some(e)) = (read(&d.join("benchmark.json")), read(&d.join("estimates.json"))) else { continue };
-        let (Some(g), Some(f), Some(m)) = (b["group_id"].as_str(), b["function_id"].as_str(), e["median"]["point_estimate"].as_f64()) else {
+        let (Some(b), Some(e)) = (
+            read(&d.join("benchmark.json")),
+            read(&d.join("estimates.json")),
+        ) else {
             continue;
         };
-        groups.entry(g.to_string()).or_default().insert(f.to_string(), m);
+        let (Some(g), Some(f), Some(m)) = (
+            b["group_id"].as_str(),
+            b["function_id"].as_str(),
+            e["median"]["point_estimate"].as_f64(),
+        ) else {
+            continue;
+        };
+        groups
+            .entry(g.to_string())
+            .or_default()
+            .insert(f.to_string(), m);
     }
     let (name, mhz) = cpu();
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
@@ -78,7 +108,10 @@ fn main() {
     println!("| group | engine | median | reference ÷ this | ops | lower limit |");
     println!("|---|---|---|---|---|---|");
     for (g, fs) in &groups {
-        let reference = fs.iter().find(|(k, _)| k.starts_with("reference")).map(|(_, v)| *v);
+        let reference = fs
+            .iter()
+            .find(|(k, _)| k.starts_with("reference"))
+            .map(|(_, v)| *v);
         let (kind, tail) = g.split_once('/').unwrap_or((g, ""));
         for (f, m) in fs {
             let ratio = reference.map_or(String::new(), |r| format!("{:.1}×", r / m));
@@ -91,8 +124,14 @@ fn main() {
             } else {
                 None
             };
-            let limit = op.filter(|_| mhz > 0.0).map_or(String::new(), |o| fmt_ns(o / (2.0 * mhz * 1e-3)));
-            println!("| {g} | {f} | {} | {ratio} | {} | {limit} |", fmt_ns(*m), op.map_or(String::new(), |o| format!("{o:.0}")));
+            let limit = op
+                .filter(|_| mhz > 0.0)
+                .map_or(String::new(), |o| fmt_ns(o / (2.0 * mhz * 1e-3)));
+            println!(
+                "| {g} | {f} | {} | {ratio} | {} | {limit} |",
+                fmt_ns(*m),
+                op.map_or(String::new(), |o| format!("{o:.0}"))
+            );
         }
     }
 }

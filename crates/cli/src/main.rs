@@ -14,7 +14,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "quadtail", version, about = "Whole-body dynamics of a quadruped with a robotic tail")]
+#[command(
+    name = "quadtail",
+    version,
+    about = "Whole-body dynamics of a quadruped with a robotic tail"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -126,9 +130,14 @@ impl EngineArg {
 impl ModelArgs {
     fn models(&self) -> Result<Vec<Model>, String> {
         match (&self.model, self.tail) {
-            (Some(p), _) => Ok(vec![Model::new(ModelFile::read(p).map_err(|e| e.to_string())?)]),
+            (Some(p), _) => Ok(vec![Model::new(
+                ModelFile::read(p).map_err(|e| e.to_string())?,
+            )]),
             (None, Some(t)) => Ok(vec![Model::builtin(t)]),
-            (None, None) => Ok([TailKind::Pendulum, TailKind::R3, TailKind::Usrt].into_iter().map(Model::builtin).collect()),
+            (None, None) => Ok([TailKind::Pendulum, TailKind::R3, TailKind::Usrt]
+                .into_iter()
+                .map(Model::builtin)
+                .collect()),
         }
     }
     fn one(&self) -> Result<Model, String> {
@@ -153,27 +162,58 @@ fn main() -> ExitCode {
 fn run(cmd: Command) -> Result<(), String> {
     match cmd {
         Command::Statics { model, json } => statics(&model, json),
-        Command::Dynamics { model, q, qd, qdd, json } => dynamics(&model, q, qd, qdd, json),
-        Command::Simulate { scenario, out, engine } => simulate_cmd(&scenario, &out, engine),
+        Command::Dynamics {
+            model,
+            q,
+            qd,
+            qdd,
+            json,
+        } => dynamics(&model, q, qd, qdd, json),
+        Command::Simulate {
+            scenario,
+            out,
+            engine,
+        } => simulate_cmd(&scenario, &out, engine),
         Command::Codegen { model, out } => {
-            let package = quadtail_codegen::write_standalone_crate(&model, &out).map_err(|e| e.to_string())?;
-            println!("wrote crate `{package}` for {} → {} (build it with `cargo build --release` there)", model.display(), out.display());
+            let package = quadtail_codegen::write_standalone_crate(&model, &out)
+                .map_err(|e| e.to_string())?;
+            println!(
+                "wrote crate `{package}` for {} → {} (build it with `cargo build --release` there)",
+                model.display(),
+                out.display()
+            );
             Ok(())
         }
         Command::Reproduce { out, modes, engine } => {
             let specs: Vec<RunSpec> = modes.iter().flat_map(|&m| all_runs(m)).collect();
             experiments_cmd(&specs, &modes, &out, engine)
         }
-        Command::Experiment { name, angle, tail, modes, out, engine } => {
+        Command::Experiment {
+            name,
+            angle,
+            tail,
+            modes,
+            out,
+            engine,
+        } => {
             let specs: Vec<RunSpec> = modes
                 .iter()
                 .flat_map(|&m| all_runs(m))
                 .filter(|s| s.experiment == name)
-                .filter(|s| angle.is_none_or(|a| name == Experiment::E3 || name == Experiment::E4 || (s.angle_deg - a).abs() < 1e-9))
+                .filter(|s| {
+                    angle.is_none_or(|a| {
+                        name == Experiment::E3
+                            || name == Experiment::E4
+                            || (s.angle_deg - a).abs() < 1e-9
+                    })
+                })
                 .filter(|s| tail.is_none_or(|t| s.variant.tail() == t))
                 .collect();
             if specs.is_empty() {
-                return Err(format!("no run of {} matches the filters (E1/E2 angles are 10, 20, …, 80°)", name.name()));
+                return Err(format!(
+                    "no run of {} matches the filters (E1/E2 angles are 10, 20, …, 80°)",
+                    name.name()
+                ));
             }
             experiments_cmd(&specs, &modes, &out, engine)
         }
@@ -192,12 +232,27 @@ fn statics(args: &ModelArgs, as_json: bool) -> Result<(), String> {
                 "q": q, "inputs": e.model().input_names(), "values": u.as_slice(),
             }));
         } else {
-            println!("{} — base {}, torso at p = {:?}, φ = 0, tail straight", e.model().name(), args.base, &q[..3]);
+            println!(
+                "{} — base {}, torso at p = {:?}, φ = 0, tail straight",
+                e.model().name(),
+                args.base,
+                &q[..3]
+            );
             for (leg, t) in u.as_slice()[..12].chunks(3).enumerate() {
-                println!("  leg {}   τ_ha {:>9.4}   τ_hb {:>9.4}   τ_k {:>9.4}   N·m", leg + 1, clean(t[0]), clean(t[1]), clean(t[2]));
+                println!(
+                    "  leg {}   τ_ha {:>9.4}   τ_hb {:>9.4}   τ_k {:>9.4}   N·m",
+                    leg + 1,
+                    clean(t[0]),
+                    clean(t[1]),
+                    clean(t[2])
+                );
             }
             let names = e.model().input_names();
-            let tail: Vec<String> = names[12..].iter().zip(&u.as_slice()[12..]).map(|(n, v)| format!("{n} = {:.4}", clean(*v))).collect();
+            let tail: Vec<String> = names[12..]
+                .iter()
+                .zip(&u.as_slice()[12..])
+                .map(|(n, v)| format!("{n} = {:.4}", clean(*v)))
+                .collect();
             println!("  tail    {}", tail.join("   "));
             if e.model().tail().kind() == TailKind::Usrt {
                 println!("  (USRT: leg torques balance the robot with every tail coordinate held; cables slack)");
@@ -205,7 +260,10 @@ fn statics(args: &ModelArgs, as_json: bool) -> Result<(), String> {
         }
     }
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&all).map_err(|e| e.to_string())?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&all).map_err(|e| e.to_string())?
+        );
     }
     Ok(())
 }
@@ -222,7 +280,11 @@ fn clean(x: f64) -> f64 {
 fn vector_arg(name: &str, v: Option<Vec<f64>>, default: Vec<f64>) -> Result<Vec<f64>, String> {
     let v = v.unwrap_or(default.clone());
     if v.len() != default.len() {
-        return Err(format!("--{name} has {} numbers, the model has {} coordinates", v.len(), default.len()));
+        return Err(format!(
+            "--{name} has {} numbers, the model has {} coordinates",
+            v.len(),
+            default.len()
+        ));
     }
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
         return Err(format!("--{name}: entry {i} is not a finite number"));
@@ -230,7 +292,13 @@ fn vector_arg(name: &str, v: Option<Vec<f64>>, default: Vec<f64>) -> Result<Vec<
     Ok(v)
 }
 
-fn dynamics(args: &ModelArgs, q: Option<Vec<f64>>, qd: Option<Vec<f64>>, qdd: Option<Vec<f64>>, as_json: bool) -> Result<(), String> {
+fn dynamics(
+    args: &ModelArgs,
+    q: Option<Vec<f64>>,
+    qd: Option<Vec<f64>>,
+    qdd: Option<Vec<f64>>,
+    as_json: bool,
+) -> Result<(), String> {
     let model = args.one()?;
     let n = model.n();
     let q = vector_arg("q", q, model.initial_q(&vec![0.0; n - 6]))?;
@@ -244,24 +312,45 @@ fn dynamics(args: &ModelArgs, q: Option<Vec<f64>>, qd: Option<Vec<f64>>, qdd: Op
     let legs = e.leg_angles(&q);
     let names = e.model().coordinate_names();
     if as_json {
-        let rows = |x: &nalgebra::DMatrix<f64>| (0..x.nrows()).map(|r| x.row(r).iter().copied().collect::<Vec<_>>()).collect::<Vec<_>>();
+        let rows = |x: &nalgebra::DMatrix<f64>| {
+            (0..x.nrows())
+                .map(|r| x.row(r).iter().copied().collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        };
         let out = json!({
             "model": e.model().name(), "base": args.base.to_string(), "coordinates": names,
             "q": q, "qd": qd, "qdd": qdd,
             "inverse_dynamics": id.as_slice(), "mass_matrix": rows(&m),
             "inputs": e.model().input_names(), "actuation": rows(&a), "leg_angles": legs,
         });
-        println!("{}", serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
+        );
         return Ok(());
     }
     println!("{} — base {}", e.model().name(), args.base);
-    println!("{:>10} {:>14} {:>14} {:>14} {:>16}", "coord", "q", "q̇", "q̈", "ID (Eq. 3 rhs)");
+    println!(
+        "{:>10} {:>14} {:>14} {:>14} {:>16}",
+        "coord", "q", "q̇", "q̈", "ID (Eq. 3 rhs)"
+    );
     for k in 0..n {
-        println!("{:>10} {:>14.6} {:>14.6} {:>14.6} {:>16.6}", names[k], q[k], qd[k], qdd[k], id[k]);
+        println!(
+            "{:>10} {:>14.6} {:>14.6} {:>14.6} {:>16.6}",
+            names[k], q[k], qd[k], qdd[k], id[k]
+        );
     }
     println!("\nmass matrix M (Eq. 80–83):\n{m:.6}");
-    println!("actuation [J_qaᵀ J_taᵀ], columns: {}\n{a:.6}", e.model().input_names().join(", "));
-    println!("leg joint angles (deg): {:?}", legs.iter().map(|x| (x.to_degrees() * 1e4).round() / 1e4).collect::<Vec<_>>());
+    println!(
+        "actuation [J_qaᵀ J_taᵀ], columns: {}\n{a:.6}",
+        e.model().input_names().join(", ")
+    );
+    println!(
+        "leg joint angles (deg): {:?}",
+        legs.iter()
+            .map(|x| (x.to_degrees() * 1e4).round() / 1e4)
+            .collect::<Vec<_>>()
+    );
     Ok(())
 }
 
@@ -276,7 +365,8 @@ fn simulate_cmd(path: &Path, out: &Path, engine: EngineArg) -> Result<(), String
     let qd0 = vec![0.0; q0.len()];
     let times = sample_times(sc.duration, sc.sample);
     let names = sc.model.coordinate_names();
-    let write = |tr| write_trajectory_csv(&csv, &names, tr).map_err(|e| format!("{}: {e}", csv.display()));
+    let write =
+        |tr| write_trajectory_csv(&csv, &names, tr).map_err(|e| format!("{}: {e}", csv.display()));
     let mut law: Box<dyn quadtail::sim::InputLaw + '_> = match &sc.track {
         None => Box::new(Constant(u)),
         Some(track) => quadtail::experiments::tail_law(e, u, track)?,
@@ -287,55 +377,87 @@ fn simulate_cmd(path: &Path, out: &Path, engine: EngineArg) -> Result<(), String
             let last = tr.q.last().unwrap();
             println!(
                 "{} ({}): {} samples to t = {} s in {} steps ({} rejected, {} evaluations) → {}",
-                sc.model.name(), sc.mode, tr.t.len(), sc.duration, tr.stats.accepted_steps, tr.stats.rejected_steps, tr.stats.rhs_evals, csv.display()
+                sc.model.name(),
+                sc.mode,
+                tr.t.len(),
+                sc.duration,
+                tr.stats.accepted_steps,
+                tr.stats.rejected_steps,
+                tr.stats.rhs_evals,
+                csv.display()
             );
             println!(
                 "torso at t = {} s: pitch φx = {:.4}°, roll φy = {:.4}°, yaw φz = {:.4}°",
-                sc.duration, last[3].to_degrees(), last[4].to_degrees(), last[5].to_degrees()
+                sc.duration,
+                last[3].to_degrees(),
+                last[4].to_degrees(),
+                last[5].to_degrees()
             );
             Ok(())
         }
         Err(f) => {
             write(&f.partial)?;
-            Err(format!("{}: the run stopped {f}; the {} samples before it are in {}", path.display(), f.partial.t.len(), csv.display()))
+            Err(format!(
+                "{}: the run stopped {f}; the {} samples before it are in {}",
+                path.display(),
+                f.partial.t.len(),
+                csv.display()
+            ))
         }
     }
 }
 
-fn experiments_cmd(specs: &[RunSpec], modes: &[BaseMode], out: &Path, engine: EngineArg) -> Result<(), String> {
+fn experiments_cmd(
+    specs: &[RunSpec],
+    modes: &[BaseMode],
+    out: &Path,
+    engine: EngineArg,
+) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
     let start = std::time::Instant::now();
     let bar = indicatif::ProgressBar::new(specs.len() as u64);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} runs {msg}")
-            .map_err(|e| e.to_string())?
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} runs {msg}",
+        )
+        .map_err(|e| e.to_string())?
+        .progress_chars("=> "),
     );
-    let factory = move |v: quadtail::experiments::Variant, m: BaseMode| -> Result<Box<dyn Engine>, String> {
-        Ok(engine.build(quadtail::experiments::model_for(v), m)? as Box<dyn Engine>)
-    };
+    let factory =
+        move |v: quadtail::experiments::Variant, m: BaseMode| -> Result<Box<dyn Engine>, String> {
+            Ok(engine.build(quadtail::experiments::model_for(v), m)? as Box<dyn Engine>)
+        };
     let outcomes = report::run_all(specs, &factory, &|s| {
         bar.set_message(s.id());
         bar.inc(1);
     });
     bar.finish_and_clear();
     let runs_dir = out.join("runs");
-    std::fs::create_dir_all(&runs_dir).map_err(|e| format!("{}: cannot create: {e}", runs_dir.display()))?;
+    std::fs::create_dir_all(&runs_dir)
+        .map_err(|e| format!("{}: cannot create: {e}", runs_dir.display()))?;
     let mut failed = 0;
     for o in &outcomes {
         match o {
             Ok(r) => {
-                report::write_run_csv(&runs_dir, r).map_err(|e| format!("{}: {e}", runs_dir.display()))?;
+                report::write_run_csv(&runs_dir, r)
+                    .map_err(|e| format!("{}: {e}", runs_dir.display()))?;
                 failed += usize::from(!r.completed());
             }
             Err(_) => failed += 1,
         }
     }
-    let results: Vec<_> = outcomes.iter().filter_map(|o| o.as_ref().ok().cloned()).collect();
+    let results: Vec<_> = outcomes
+        .iter()
+        .filter_map(|o| o.as_ref().ok().cloned())
+        .collect();
     let figures_dir = out.join("figures");
-    let figs = quadtail::plots::write_figures_report(&results, &figures_dir).map_err(|e| e.to_string())?;
+    let figs =
+        quadtail::plots::write_figures_report(&results, &figures_dir).map_err(|e| e.to_string())?;
     let mut summary = report::summary(&outcomes, modes);
-    summary += &format!("\n## Figures\n\n{} files in `figures/` (Fig. 9–16 as SVG and PNG, per base mode).\n", figs.written.len());
+    summary += &format!(
+        "\n## Figures\n\n{} files in `figures/` (Fig. 9–16 as SVG and PNG, per base mode).\n",
+        figs.written.len()
+    );
     for s in figs.skipped.iter().chain(&figs.notes) {
         summary += &format!("- {s}\n");
     }

@@ -4,8 +4,15 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn quadtail(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_quadtail")).args(args).output().unwrap();
-    (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+    let out = Command::new(env!("CARGO_BIN_EXE_quadtail"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -19,8 +26,15 @@ fn statics_prints_eq85_for_the_pendulum() {
     let (ok, out, err) = quadtail(&["statics", "--tail", "pendulum", "--json"]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-    let u: Vec<f64> = v[0]["values"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-    let eq85 = [0.0, 1.629, 7.694, 0.0, 1.629, 7.694, 0.0, 1.899, 7.153, 0.0, 1.899, 7.153];
+    let u: Vec<f64> = v[0]["values"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let eq85 = [
+        0.0, 1.629, 7.694, 0.0, 1.629, 7.694, 0.0, 1.899, 7.153, 0.0, 1.899, 7.153,
+    ];
     for (a, b) in u.iter().zip(eq85) {
         assert!((a - b).abs() < 1e-3, "{a} vs {b}");
     }
@@ -51,7 +65,10 @@ fn dynamics_at_rest_is_the_static_load() {
 #[test]
 fn dynamics_rejects_a_wrong_length_and_an_unreachable_pose() {
     let (ok, _, err) = quadtail(&["dynamics", "--tail", "r3", "--q", "0,0,0.4"]);
-    assert!(!ok && err.contains("--q has 3 numbers, the model has 9"), "{err}");
+    assert!(
+        !ok && err.contains("--q has 3 numbers, the model has 9"),
+        "{err}"
+    );
     let (ok, _, err) = quadtail(&["dynamics", "--tail", "pendulum", "--q", "0,0,0.7,0,0,0,0,0"]);
     assert!(!ok && err.contains("cannot reach"), "{err}");
     let (ok, _, err) = quadtail(&["statics", "--tail", "dragon"]);
@@ -61,17 +78,28 @@ fn dynamics_rejects_a_wrong_length_and_an_unreachable_pose() {
 #[test]
 fn simulate_writes_the_trajectory_csv() {
     let dir = tmp("sim");
-    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/pendulum-yaw.toml");
+    let scenario = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/pendulum-yaw.toml"
+    );
     let (ok, out, err) = quadtail(&["simulate", scenario, "--out", dir.to_str().unwrap()]);
     assert!(ok, "{err}");
     assert!(out.contains("yaw φz"), "{out}");
     let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
     let mut lines = csv.lines();
-    assert_eq!(lines.next().unwrap(), "t,px,py,pz,phi_x,phi_y,phi_z,theta_ta,theta_tb");
-    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    assert_eq!(
+        lines.next().unwrap(),
+        "t,px,py,pz,phi_x,phi_y,phi_z,theta_ta,theta_tb"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
     assert_eq!(rows.len(), 61);
     assert_eq!(rows.last().unwrap()[0], 0.3);
-    assert!(rows.last().unwrap()[8] > 0.0, "the yaw torque swings the tail to the right");
+    assert!(
+        rows.last().unwrap()[8] > 0.0,
+        "the yaw torque swings the tail to the right"
+    );
 }
 
 #[test]
@@ -80,12 +108,28 @@ fn simulate_reports_a_bad_scenario_and_keeps_partial_output() {
     std::fs::create_dir_all(&dir).unwrap();
     let s = dir.join("s.toml");
     std::fs::write(&s, "tail = \"pendulum\"\nduration = 0.3\nsample = 0.01\n[inputs]\nlegs = [0,0,0,0,0,0,0,0,0,0,0]\n").unwrap();
-    let (ok, _, err) = quadtail(&["simulate", s.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
-    assert!(!ok && err.contains("inputs.legs") && err.contains("12 entries"), "{err}");
+    let (ok, _, err) = quadtail(&[
+        "simulate",
+        s.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        !ok && err.contains("inputs.legs") && err.contains("12 entries"),
+        "{err}"
+    );
     // no leg torques: the robot collapses; the run stops with the samples before
     std::fs::write(&s, "tail = \"pendulum\"\nduration = 2.0\nsample = 0.01\n[inputs]\nlegs = [0,0,0,0,0,0,0,0,0,0,0,0]\n").unwrap();
-    let (ok, _, err) = quadtail(&["simulate", s.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
-    assert!(!ok && err.contains("leg") && err.contains("samples before it"), "{err}");
+    let (ok, _, err) = quadtail(&[
+        "simulate",
+        s.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        !ok && err.contains("leg") && err.contains("samples before it"),
+        "{err}"
+    );
     let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
     assert!(csv.lines().count() > 10, "partial output kept");
 }
@@ -93,12 +137,25 @@ fn simulate_reports_a_bad_scenario_and_keeps_partial_output() {
 #[test]
 fn simulate_tracks_a_planned_tail_motion_under_the_model_files_controller() {
     let dir = tmp("track");
-    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/pendulum-track.toml");
+    let scenario = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/pendulum-track.toml"
+    );
     let (ok, _, err) = quadtail(&["simulate", scenario, "--out", dir.to_str().unwrap()]);
     assert!(ok, "{err}");
     let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
-    let last: Vec<f64> = csv.lines().last().unwrap().split(',').map(|x| x.parse().unwrap()).collect();
-    assert!((last[8].to_degrees() - 40.0).abs() < 0.5, "θ_tb ends at the planned 40°: {}", last[8].to_degrees());
+    let last: Vec<f64> = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert!(
+        (last[8].to_degrees() - 40.0).abs() < 0.5,
+        "θ_tb ends at the planned 40°: {}",
+        last[8].to_degrees()
+    );
 }
 
 #[test]
@@ -112,9 +169,18 @@ fn codegen_writes_a_standalone_crate_and_rejects_a_bad_model() {
     assert!(cargo.contains("libm"), "{cargo}");
     let lib = std::fs::read_to_string(dir.join("src/lib.rs")).unwrap();
     let code = std::fs::read_to_string(dir.join("src/pendulum.rs")).unwrap();
-    assert!(lib.contains("#![no_std]") && code.contains("pub fn inverse_dynamics("), "no_std crate with the dynamics");
+    assert!(
+        lib.contains("#![no_std]") && code.contains("pub fn inverse_dynamics("),
+        "no_std crate with the dynamics"
+    );
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "name = \"x\"\n").unwrap();
-    let (ok, _, err) = quadtail(&["codegen", "--model", bad.to_str().unwrap(), "--out", dir.join("b").to_str().unwrap()]);
+    let (ok, _, err) = quadtail(&[
+        "codegen",
+        "--model",
+        bad.to_str().unwrap(),
+        "--out",
+        dir.join("b").to_str().unwrap(),
+    ]);
     assert!(!ok && err.contains("bad.toml"), "{err}");
 }

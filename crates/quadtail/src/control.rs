@@ -13,8 +13,15 @@ pub trait Target: Send + Sync {
     /// `q̇_t,d(t)`, by a 5-point central difference unless given in closed form.
     fn rate(&self, t: f64) -> Vec<f64> {
         let h = 1e-5;
-        let (a, b, c, d) = (self.at(t - 2.0 * h), self.at(t - h), self.at(t + h), self.at(t + 2.0 * h));
-        (0..a.len()).map(|k| (a[k] - d[k] + 8.0 * (c[k] - b[k])) / (12.0 * h)).collect()
+        let (a, b, c, d) = (
+            self.at(t - 2.0 * h),
+            self.at(t - h),
+            self.at(t + h),
+            self.at(t + 2.0 * h),
+        );
+        (0..a.len())
+            .map(|k| (a[k] - d[k] + 8.0 * (c[k] - b[k])) / (12.0 * h))
+            .collect()
     }
 }
 
@@ -69,7 +76,12 @@ impl InputLaw for UsrtCableLaw<'_> {
         let (qt, rt) = (self.target.at(t), self.target.rate(t));
         let a = self.engine.actuation(q);
         // m(s, j): the moment of cable j per newton on segment s's bending
-        let m = |s: usize, j: usize| -> f64 { self.segments[s].clone().map(|i| a[(7 + 2 * i, 12 + j)]).sum() };
+        let m = |s: usize, j: usize| -> f64 {
+            self.segments[s]
+                .clone()
+                .map(|i| a[(7 + 2 * i, 12 + j)])
+                .sum()
+        };
         for s in (0..self.segments.len()).rev() {
             let e = self.bending(s, &qt) - self.bending(s, &q[6..]);
             let ed = self.bending(s, &rt) - self.bending(s, &qd[6..]);
@@ -80,7 +92,11 @@ impl InputLaw for UsrtCableLaw<'_> {
                 }
             }
             // μ_j: the cables of this segment that pull the way we need
-            let active: Vec<usize> = self.cables[s].iter().copied().filter(|&j| m(s, j) * want > 0.0).collect();
+            let active: Vec<usize> = self.cables[s]
+                .iter()
+                .copied()
+                .filter(|&j| m(s, j) * want > 0.0)
+                .collect();
             let arm: f64 = active.iter().map(|&j| m(s, j)).sum();
             if arm != 0.0 {
                 let tension = (want / arm).max(0.0);

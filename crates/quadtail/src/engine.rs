@@ -56,7 +56,11 @@ impl Engine for Reference {
         DMatrix::from_row_slice(n, n, &self.model.mass_matrix(self.mode, q))
     }
     fn actuation(&self, q: &[f64]) -> DMatrix<f64> {
-        DMatrix::from_row_slice(self.model.n(), self.model.n_inputs(), &self.model.actuation(self.mode, q))
+        DMatrix::from_row_slice(
+            self.model.n(),
+            self.model.n_inputs(),
+            &self.model.actuation(self.mode, q),
+        )
     }
     fn leg_angles(&self, q: &[f64]) -> Vec<f64> {
         self.model.leg_angles(q)

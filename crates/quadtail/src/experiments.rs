@@ -1,12 +1,14 @@
 //! The numerical experiments of Sect. 5 (EXPERIMENTS.md): E1 yaw bending,
 //! E2 pure rolling, E3 coupled rolling (PT vs R3), E4 rigid R3 vs flexible USRT.
 
-use crate::control::{Target, TailPd, UsrtCableLaw};
+use crate::control::{TailPd, Target, UsrtCableLaw};
 use crate::engine::Engine;
 use crate::ode::{OdeOptions, Stats};
 use crate::sim::{sample_times, simulate, simulate_fixed_torso, InputLaw, Trajectory};
 use crate::statics::{passive_equilibrium, static_inputs};
-use crate::trajectory::{arc_angle, cubic, pendulum_direction, pendulum_for_roll, r3_for_direction, sine};
+use crate::trajectory::{
+    arc_angle, cubic, pendulum_direction, pendulum_for_roll, r3_for_direction, sine,
+};
 use quadtail_model::{BaseMode, Model, TailKind, TailParams};
 use std::f64::consts::FRAC_PI_2;
 
@@ -23,7 +25,12 @@ impl Experiment {
         ["e1", "e2", "e3", "e4"][self as usize]
     }
     pub fn title(self) -> &'static str {
-        ["E1 yaw bending", "E2 pure rolling", "E3 coupled rolling", "E4 pitch bending, R3 vs USRT"][self as usize]
+        [
+            "E1 yaw bending",
+            "E2 pure rolling",
+            "E3 coupled rolling",
+            "E4 pitch bending, R3 vs USRT",
+        ][self as usize]
     }
 }
 
@@ -35,7 +42,9 @@ impl std::str::FromStr for Experiment {
             "e2" => Ok(Experiment::E2),
             "e3" => Ok(Experiment::E3),
             "e4" => Ok(Experiment::E4),
-            _ => Err(format!("unknown experiment `{s}` (expected e1, e2, e3 or e4)")),
+            _ => Err(format!(
+                "unknown experiment `{s}` (expected e1, e2, e3 or e4)"
+            )),
         }
     }
 }
@@ -143,7 +152,10 @@ pub fn r3_exact_beta(model: &Model, theta: f64) -> Result<f64, String> {
     }
     let (mut lo, mut hi) = (0.0, arc_angle(t)? / 12.0 * 1.05);
     if r3_chain_com_angle(model, hi) < t {
-        return Err(format!("no R3 bending reaches a COM angle of {:.2}°", t.to_degrees()));
+        return Err(format!(
+            "no R3 bending reaches a COM angle of {:.2}°",
+            t.to_degrees()
+        ));
     }
     for _ in 0..80 {
         let mid = 0.5 * (lo + hi);
@@ -176,7 +188,9 @@ impl BetaTable {
     fn new(model: &Model, max: f64) -> Result<Self, String> {
         let k = 400;
         let step = max / k as f64;
-        let beta = (0..=k).map(|i| r3_exact_beta(model, i as f64 * step)).collect::<Result<_, _>>()?;
+        let beta = (0..=k)
+            .map(|i| r3_exact_beta(model, i as f64 * step))
+            .collect::<Result<_, _>>()?;
         Ok(BetaTable { step, beta })
     }
     /// β at θ by Catmull–Rom interpolation of the table (smooth enough for the D term).
@@ -186,8 +200,17 @@ impl BetaTable {
         let i = (x.floor() as usize).min(self.beta.len() - 2);
         let f = x - i as f64;
         let b = |j: isize| self.beta[(j.max(0) as usize).min(self.beta.len() - 1)];
-        let (p0, p1, p2, p3) = (b(i as isize - 1), b(i as isize), b(i as isize + 1), b(i as isize + 2));
-        let v = p1 + 0.5 * f * (p2 - p0 + f * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3 + f * (3.0 * (p1 - p2) + p3 - p0)));
+        let (p0, p1, p2, p3) = (
+            b(i as isize - 1),
+            b(i as isize),
+            b(i as isize + 1),
+            b(i as isize + 2),
+        );
+        let v = p1
+            + 0.5
+                * f
+                * (p2 - p0
+                    + f * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3 + f * (3.0 * (p1 - p2) + p3 - p0)));
         s * v
     }
 }
@@ -208,7 +231,14 @@ impl Plan {
             TailParams::Usrt(u) => u.joints,
             _ => 0,
         };
-        Ok(Plan { variant: spec.variant, experiment: spec.experiment, angle, duration: 0.3, beta_table, usrt_joints })
+        Ok(Plan {
+            variant: spec.variant,
+            experiment: spec.experiment,
+            angle,
+            duration: 0.3,
+            beta_table,
+            usrt_joints,
+        })
     }
 
     /// R3 joint bending for a COM angle (Eq. 86, or exact for R3d).
@@ -238,7 +268,8 @@ impl Target for Plan {
                 vec![-FRAC_PI_2, b, b]
             }
             (Experiment::E2, Variant::Pt) => {
-                let (ta, tb) = pendulum_for_roll(self.angle, cubic(0.0, 45f64.to_radians(), t, dur));
+                let (ta, tb) =
+                    pendulum_for_roll(self.angle, cubic(0.0, 45f64.to_radians(), t, dur));
                 vec![ta, tb]
             }
             (Experiment::E2, _) => {
@@ -246,7 +277,10 @@ impl Target for Plan {
                 vec![cubic(0.0, 45f64.to_radians(), t, dur), b, b]
             }
             (Experiment::E3, v) => {
-                let (ta, tb) = (cubic(20f64.to_radians(), 0.0, t, dur), cubic(0.0, -50f64.to_radians(), t, dur));
+                let (ta, tb) = (
+                    cubic(20f64.to_radians(), 0.0, t, dur),
+                    cubic(0.0, -50f64.to_radians(), t, dur),
+                );
                 if v == Variant::Pt {
                     vec![ta, tb]
                 } else {
@@ -256,7 +290,8 @@ impl Target for Plan {
                 }
             }
             (Experiment::E4, Variant::Usrt) => {
-                let phi = arc_angle(self.theta_com(t)).unwrap_or(f64::NAN) / self.usrt_joints as f64;
+                let phi =
+                    arc_angle(self.theta_com(t)).unwrap_or(f64::NAN) / self.usrt_joints as f64;
                 (0..self.usrt_joints).flat_map(|_| [0.0, phi]).collect()
             }
             (Experiment::E4, _) => {
@@ -299,7 +334,12 @@ impl RunResult {
         let m = self.coordinates.len() - 6;
         (0..m)
             .map(|k| {
-                self.q.iter().zip(&self.target).map(|(q, d)| (d[k] - q[6 + k]).abs()).fold(0.0, f64::max).to_degrees()
+                self.q
+                    .iter()
+                    .zip(&self.target)
+                    .map(|(q, d)| (d[k] - q[6 + k]).abs())
+                    .fold(0.0, f64::max)
+                    .to_degrees()
             })
             .collect()
     }
@@ -313,12 +353,16 @@ pub fn curvatures(model: &Model, qt: &[f64]) -> Vec<f64> {
     match &model.file.tail {
         TailParams::R3(r) => {
             let len = r.links_per_segment as f64 * r.joint_spacing;
-            (0..r.segments).map(|s| r.links_per_segment as f64 * qt[1 + s] / len).collect()
+            (0..r.segments)
+                .map(|s| r.links_per_segment as f64 * qt[1 + s] / len)
+                .collect()
         }
         TailParams::Usrt(u) => u
             .segments()
             .iter()
-            .map(|s| s.clone().map(|i| qt[2 * i + 1]).sum::<f64>() / (s.len() as f64 * u.joint_spacing))
+            .map(|s| {
+                s.clone().map(|i| qt[2 * i + 1]).sum::<f64>() / (s.len() as f64 * u.joint_spacing)
+            })
             .collect(),
         TailParams::Pendulum(_) => vec![],
     }
@@ -328,21 +372,32 @@ pub fn curvatures(model: &Model, qt: &[f64]) -> Vec<f64> {
 pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
     let model = engine.model();
     if model.tail().kind() != spec.variant.tail() {
-        return Err(format!("run {} needs the {} tail, the engine has {}", spec.id(), spec.variant.tail(), model.name()));
+        return Err(format!(
+            "run {} needs the {} tail, the engine has {}",
+            spec.id(),
+            spec.variant.tail(),
+            model.name()
+        ));
     }
-    let ctl = model
-        .file
-        .control
-        .clone()
-        .ok_or_else(|| format!("model `{}` has no [control] gains (see models/*.toml)", model.name()))?;
+    let ctl = model.file.control.clone().ok_or_else(|| {
+        format!(
+            "model `{}` has no [control] gains (see models/*.toml)",
+            model.name()
+        )
+    })?;
     let plan = Plan::new(spec, model)?;
     let mut q0 = model.initial_q(&plan.at(0.0));
     if spec.variant == Variant::Usrt {
         // E4: the USRT starts at its passive equilibrium, cables slack
-        q0 = passive_equilibrium(engine, &model.initial_q(&vec![0.0; model.n() - 6])).map_err(|e| e.to_string())?;
+        q0 = passive_equilibrium(engine, &model.initial_q(&vec![0.0; model.n() - 6]))
+            .map_err(|e| e.to_string())?;
     }
     let qd0 = vec![0.0; q0.len()];
-    let u0: Vec<f64> = static_inputs(engine, &q0).map_err(|e| e.to_string())?.iter().copied().collect();
+    let u0: Vec<f64> = static_inputs(engine, &q0)
+        .map_err(|e| e.to_string())?
+        .iter()
+        .copied()
+        .collect();
     let times = sample_times(spec.duration, 0.002);
     let opts = OdeOptions::default();
     let mut law = tail_law(engine, u0, &plan)?;
@@ -379,23 +434,45 @@ pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
 /// The model file's tail controller tracking `target` on top of the static
 /// inputs `u0` (legs and tail): the PD law for PT and R3, the cable law for
 /// the USRT (whose tail part of `u0` is unused: cables start slack).
-pub fn tail_law<'a>(engine: &'a dyn Engine, u0: Vec<f64>, target: &'a dyn Target) -> Result<Box<dyn InputLaw + 'a>, String> {
+pub fn tail_law<'a>(
+    engine: &'a dyn Engine,
+    u0: Vec<f64>,
+    target: &'a dyn Target,
+) -> Result<Box<dyn InputLaw + 'a>, String> {
     let model = engine.model();
-    let ctl = model
-        .file
-        .control
-        .clone()
-        .ok_or_else(|| format!("model `{}` has no [control] gains (see models/*.toml)", model.name()))?;
+    let ctl = model.file.control.clone().ok_or_else(|| {
+        format!(
+            "model `{}` has no [control] gains (see models/*.toml)",
+            model.name()
+        )
+    })?;
     Ok(match &model.file.tail {
         TailParams::Usrt(u) => {
             let segments = u.segments();
             let cables = segments
                 .iter()
-                .map(|s| (0..u.cables.end_link.len()).filter(|&j| u.cables.end_link[j] == s.end).collect())
+                .map(|s| {
+                    (0..u.cables.end_link.len())
+                        .filter(|&j| u.cables.end_link[j] == s.end)
+                        .collect()
+                })
                 .collect();
-            Box::new(UsrtCableLaw { engine, legs: u0[..12].to_vec(), kp: ctl.kp, kd: ctl.kd, segments, cables, target })
+            Box::new(UsrtCableLaw {
+                engine,
+                legs: u0[..12].to_vec(),
+                kp: ctl.kp,
+                kd: ctl.kd,
+                segments,
+                cables,
+                target,
+            })
         }
-        _ => Box::new(TailPd { u_static: u0, kp: ctl.kp, kd: ctl.kd, target }),
+        _ => Box::new(TailPd {
+            u_static: u0,
+            kp: ctl.kp,
+            kd: ctl.kd,
+            target,
+        }),
     })
 }
 
@@ -406,14 +483,18 @@ fn contact_flags(model: &Model, tr: &Trajectory) -> Vec<String> {
     let (mut ground, mut torso) = (None, None);
     for (t, q) in tr.t.iter().zip(&tr.q) {
         let sk = model.skeleton(q);
-        let r = quadtail_model::kin::rot_z(q[5]) * quadtail_model::kin::rot_y(q[4]) * quadtail_model::kin::rot_x(q[3]);
+        let r = quadtail_model::kin::rot_z(q[5])
+            * quadtail_model::kin::rot_y(q[4])
+            * quadtail_model::kin::rot_x(q[3]);
         let p = nalgebra::Vector3::new(q[0], q[1], q[2]);
         for x in &sk.tail[1..] {
             if ground.is_none() && x.z < 0.0 {
                 ground = Some(*t);
             }
             let l = r.transpose() * (x - p);
-            let inside = l.x.abs() < quad.torso_width / 2.0 && l.y.abs() < quad.torso_length / 2.0 - 1e-6 && l.z.abs() < 0.05;
+            let inside = l.x.abs() < quad.torso_width / 2.0
+                && l.y.abs() < quad.torso_length / 2.0 - 1e-6
+                && l.z.abs() < 0.05;
             if torso.is_none() && inside {
                 torso = Some(*t);
             }
@@ -421,10 +502,14 @@ fn contact_flags(model: &Model, tr: &Trajectory) -> Vec<String> {
     }
     let mut flags = vec![];
     if let Some(t) = ground {
-        flags.push(format!("the tail passes below the ground from t = {t:.3} s (no ground contact in the model)"));
+        flags.push(format!(
+            "the tail passes below the ground from t = {t:.3} s (no ground contact in the model)"
+        ));
     }
     if let Some(t) = torso {
-        flags.push(format!("the tail passes through the torso from t = {t:.3} s (no collisions in the model)"));
+        flags.push(format!(
+            "the tail passes through the torso from t = {t:.3} s (no collisions in the model)"
+        ));
     }
     flags
 }

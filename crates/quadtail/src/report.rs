@@ -16,11 +16,17 @@ pub type EngineFactory = dyn Fn(Variant, BaseMode) -> Result<Box<dyn Engine>, St
 pub type Outcome = Result<RunResult, (RunSpec, String)>;
 
 /// Runs every spec on the cores, calling `done` after each.
-pub fn run_all(specs: &[RunSpec], engines: &EngineFactory, done: &(dyn Fn(&RunSpec) + Sync)) -> Vec<Outcome> {
+pub fn run_all(
+    specs: &[RunSpec],
+    engines: &EngineFactory,
+    done: &(dyn Fn(&RunSpec) + Sync),
+) -> Vec<Outcome> {
     specs
         .par_iter()
         .map(|s| {
-            let r = engines(s.variant, s.mode).and_then(|e| run(s, e.as_ref())).map_err(|e| (*s, e));
+            let r = engines(s.variant, s.mode)
+                .and_then(|e| run(s, e.as_ref()))
+                .map_err(|e| (*s, e));
             done(s);
             r
         })
@@ -31,7 +37,9 @@ pub fn run_all(specs: &[RunSpec], engines: &EngineFactory, done: &(dyn Fn(&RunSp
 /// `<name>_err` (rad), the tail COM, and segment curvatures when the tail has them.
 pub fn write_run_csv(dir: &Path, r: &RunResult) -> std::io::Result<()> {
     let model = Model::builtin(r.spec.variant.tail());
-    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join(format!("{}.csv", r.spec.id())))?);
+    let mut w = std::io::BufWriter::new(std::fs::File::create(
+        dir.join(format!("{}.csv", r.spec.id())),
+    )?);
     let tail = &r.coordinates[6..];
     let mut head = vec!["t".to_string()];
     head.extend(r.coordinates.iter().cloned());
@@ -50,12 +58,26 @@ pub fn write_run_csv(dir: &Path, r: &RunResult) -> std::io::Result<()> {
         row.extend(r.tail_com[i]);
         let (k, kd) = (curvatures(&model, &q[6..]), curvatures(&model, d));
         row.extend(k.iter().zip(&kd).flat_map(|(a, b)| [*a, *b]));
-        writeln!(w, "{}", row.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(","))?;
+        writeln!(
+            w,
+            "{}",
+            row.iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        )?;
     }
     w.flush()
 }
 
-fn find<'a>(rs: &'a [RunResult], e: Experiment, v: Variant, angle: f64, mode: BaseMode, fixed: bool) -> Option<&'a RunResult> {
+fn find(
+    rs: &[RunResult],
+    e: Experiment,
+    v: Variant,
+    angle: f64,
+    mode: BaseMode,
+    fixed: bool,
+) -> Option<&RunResult> {
     rs.iter().find(|r| {
         let s = &r.spec;
         s.experiment == e
@@ -89,7 +111,10 @@ fn crossover(rs: &[RunResult], e: Experiment, k: usize, v: Variant, mode: BaseMo
     let mut from = None;
     for i in (1..=8).rev() {
         let a = 10.0 * i as f64;
-        let (p, r) = (find(rs, e, Variant::Pt, a, mode, false)?, find(rs, e, v, a, mode, false)?);
+        let (p, r) = (
+            find(rs, e, Variant::Pt, a, mode, false)?,
+            find(rs, e, v, a, mode, false)?,
+        );
         if r.net(k).abs() < p.net(k).abs() {
             from = Some(a);
         } else {
@@ -102,7 +127,10 @@ fn crossover(rs: &[RunResult], e: Experiment, k: usize, v: Variant, mode: BaseMo
 /// A segment's curvature tracking error (target − actual, m⁻¹) over a run.
 fn curvature_error(r: &RunResult, seg: usize) -> Vec<f64> {
     let model = Model::builtin(r.spec.variant.tail());
-    r.q.iter().zip(&r.target).map(|(q, d)| curvatures(&model, d)[seg] - curvatures(&model, &q[6..])[seg]).collect()
+    r.q.iter()
+        .zip(&r.target)
+        .map(|(q, d)| curvatures(&model, d)[seg] - curvatures(&model, &q[6..])[seg])
+        .collect()
 }
 
 /// Reversals of a signal by more than `tol` (hysteresis, so that round-off
@@ -140,25 +168,47 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
         Box::new(move |m| {
             let p = find(rs, Experiment::E1, Variant::Pt, 80.0, m, false)?;
             let (r, pi) = (p.net_deg(ROLL), p.net_deg(PITCH));
-            Some((format!("roll {}, pitch {}", f(r), f(pi)), r.abs() > 2.0 * pi.abs()))
+            Some((
+                format!("roll {}, pitch {}", f(r), f(pi)),
+                r.abs() > 2.0 * pi.abs(),
+            ))
         }),
     ));
     out.push((
         "E1 θ_b = 40°: PT and R3 are close (net yaw)".into(),
         "close".into(),
         Box::new(move |m| {
-            let (p, r) = (find(rs, Experiment::E1, Variant::Pt, 40.0, m, false)?, find(rs, Experiment::E1, Variant::R3, 40.0, m, false)?);
-            let d = find(rs, Experiment::E1, Variant::R3d, 40.0, m, false).map(|d| pct(p.net(YAW), d.net(YAW)));
+            let (p, r) = (
+                find(rs, Experiment::E1, Variant::Pt, 40.0, m, false)?,
+                find(rs, Experiment::E1, Variant::R3, 40.0, m, false)?,
+            );
+            let d = find(rs, Experiment::E1, Variant::R3d, 40.0, m, false)
+                .map(|d| pct(p.net(YAW), d.net(YAW)));
             let c = pct(p.net(YAW), r.net(YAW));
             Some((
-                format!("PT {}, R3 {} ({c:+.1} %){}", f(p.net_deg(YAW)), f(r.net_deg(YAW)), d.map_or(String::new(), |d| format!("; R3d {d:+.1} %"))),
+                format!(
+                    "PT {}, R3 {} ({c:+.1} %){}",
+                    f(p.net_deg(YAW)),
+                    f(r.net_deg(YAW)),
+                    d.map_or(String::new(), |d| format!("; R3d {d:+.1} %"))
+                ),
                 c.abs() < 20.0,
             ))
         }),
     ));
     for (e, k, what, paper) in [
-        (Experiment::E1, YAW, "E1: R3 gives less net yaw than PT above about 50°", "from ≈ 50° on"),
-        (Experiment::E2, ROLL, "E2: R3 gives more net roll up to about 50°, less beyond", "crossover ≈ 50°"),
+        (
+            Experiment::E1,
+            YAW,
+            "E1: R3 gives less net yaw than PT above about 50°",
+            "from ≈ 50° on",
+        ),
+        (
+            Experiment::E2,
+            ROLL,
+            "E2: R3 gives more net roll up to about 50°, less beyond",
+            "crossover ≈ 50°",
+        ),
     ] {
         out.push((
             what.into(),
@@ -166,8 +216,15 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
             Box::new(move |m| {
                 let c = crossover(rs, e, k, Variant::R3, m);
                 let d = crossover(rs, e, k, Variant::R3d, m);
-                let s = |x: Option<f64>| x.map_or("never (10–80°)".to_string(), |a| format!("from {a:.0}° on"));
-                Some((format!("R3 less {}; R3d less {}", s(c), s(d)), c.is_some_and(|a| (40.0..=70.0).contains(&a))))
+                let s = |x: Option<f64>| {
+                    x.map_or("never (10–80°)".to_string(), |a| {
+                        format!("from {a:.0}° on")
+                    })
+                };
+                Some((
+                    format!("R3 less {}; R3d less {}", s(c), s(d)),
+                    c.is_some_and(|a| (40.0..=70.0).contains(&a)),
+                ))
             }),
         ));
     }
@@ -176,11 +233,20 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
             format!("E2 θ_com = {angle:.0}°: R3 net roll vs PT"),
             paper.into(),
             Box::new(move |m| {
-                let (p, r) = (find(rs, Experiment::E2, Variant::Pt, angle, m, false)?, find(rs, Experiment::E2, Variant::R3, angle, m, false)?);
+                let (p, r) = (
+                    find(rs, Experiment::E2, Variant::Pt, angle, m, false)?,
+                    find(rs, Experiment::E2, Variant::R3, angle, m, false)?,
+                );
                 let c = pct(p.net(ROLL), r.net(ROLL));
-                let d = find(rs, Experiment::E2, Variant::R3d, angle, m, false).map(|d| pct(p.net(ROLL), d.net(ROLL)));
+                let d = find(rs, Experiment::E2, Variant::R3d, angle, m, false)
+                    .map(|d| pct(p.net(ROLL), d.net(ROLL)));
                 Some((
-                    format!("{c:+.1} % (PT {}, R3 {}){}", f(p.net_deg(ROLL)), f(r.net_deg(ROLL)), d.map_or(String::new(), |d| format!("; R3d {d:+.1} %"))),
+                    format!(
+                        "{c:+.1} % (PT {}, R3 {}){}",
+                        f(p.net_deg(ROLL)),
+                        f(r.net_deg(ROLL)),
+                        d.map_or(String::new(), |d| format!("; R3d {d:+.1} %"))
+                    ),
                     (c > 0.0) == more,
                 ))
             }),
@@ -190,41 +256,84 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
         "E3: R3 gives more torso roll than PT".into(),
         "+33.2 %".into(),
         Box::new(move |m| {
-            let (p, r) = (find(rs, Experiment::E3, Variant::Pt, 0.0, m, false)?, find(rs, Experiment::E3, Variant::R3, 0.0, m, false)?);
+            let (p, r) = (
+                find(rs, Experiment::E3, Variant::Pt, 0.0, m, false)?,
+                find(rs, Experiment::E3, Variant::R3, 0.0, m, false)?,
+            );
             let c = pct(p.net(ROLL), r.net(ROLL));
-            let d = find(rs, Experiment::E3, Variant::R3d, 0.0, m, false).map(|d| pct(p.net(ROLL), d.net(ROLL)));
-            Some((format!("{c:+.1} % (PT {}, R3 {}){}", f(p.net_deg(ROLL)), f(r.net_deg(ROLL)), d.map_or(String::new(), |d| format!("; R3d {d:+.1} %"))), c > 0.0))
+            let d = find(rs, Experiment::E3, Variant::R3d, 0.0, m, false)
+                .map(|d| pct(p.net(ROLL), d.net(ROLL)));
+            Some((
+                format!(
+                    "{c:+.1} % (PT {}, R3 {}){}",
+                    f(p.net_deg(ROLL)),
+                    f(r.net_deg(ROLL)),
+                    d.map_or(String::new(), |d| format!("; R3d {d:+.1} %"))
+                ),
+                c > 0.0,
+            ))
         }),
     ));
     out.push((
         "E3: pitch and yaw of PT and R3 are close".into(),
         "close".into(),
         Box::new(move |m| {
-            let (p, r) = (find(rs, Experiment::E3, Variant::Pt, 0.0, m, false)?, find(rs, Experiment::E3, Variant::R3, 0.0, m, false)?);
+            let (p, r) = (
+                find(rs, Experiment::E3, Variant::Pt, 0.0, m, false)?,
+                find(rs, Experiment::E3, Variant::R3, 0.0, m, false)?,
+            );
             let (cp, cy) = (pct(p.net(PITCH), r.net(PITCH)), pct(p.net(YAW), r.net(YAW)));
-            Some((format!("pitch {cp:+.1} %, yaw {cy:+.1} %"), cp.abs() < 25.0 && cy.abs() < 25.0))
+            Some((
+                format!("pitch {cp:+.1} %, yaw {cy:+.1} %"),
+                cp.abs() < 25.0 && cy.abs() < 25.0,
+            ))
         }),
     ));
     out.push((
         "E4: R3 gives more torso pitch than the USRT (0.3 s)".into(),
         "≈ 4° more (+66.6 %)".into(),
         Box::new(move |m| {
-            let (u, r) = (find(rs, Experiment::E4, Variant::Usrt, 20.0, m, false)?, find(rs, Experiment::E4, Variant::R3, 20.0, m, false)?);
+            let (u, r) = (
+                find(rs, Experiment::E4, Variant::Usrt, 20.0, m, false)?,
+                find(rs, Experiment::E4, Variant::R3, 20.0, m, false)?,
+            );
             let d = r.net_deg(PITCH).abs() - u.net_deg(PITCH).abs();
-            Some((format!("{d:+.2}° more ({:+.1} %; R3 {}, USRT {})", pct(u.net(PITCH), r.net(PITCH)), f(r.net_deg(PITCH)), f(u.net_deg(PITCH))), d > 0.0))
+            Some((
+                format!(
+                    "{d:+.2}° more ({:+.1} %; R3 {}, USRT {})",
+                    pct(u.net(PITCH), r.net(PITCH)),
+                    f(r.net_deg(PITCH)),
+                    f(u.net_deg(PITCH))
+                ),
+                d > 0.0,
+            ))
         }),
     ));
     out.push((
         "E4: the USRT oscillates (swings of the curvature error, torso held, 1.2 s)".into(),
         "noticeable oscillations".into(),
         Box::new(move |m| {
-            let (u, r) = (find(rs, Experiment::E4, Variant::Usrt, 20.0, m, true)?, find(rs, Experiment::E4, Variant::R3, 20.0, m, true)?);
+            let (u, r) = (
+                find(rs, Experiment::E4, Variant::Usrt, 20.0, m, true)?,
+                find(rs, Experiment::E4, Variant::R3, 20.0, m, true)?,
+            );
             // the same threshold for both tails: 1 % of the planned curvature's amplitude
             let model = Model::builtin(r.spec.variant.tail());
-            let tol = 0.01 * r.target.iter().map(|d| curvatures(&model, d)[0].abs()).fold(0.0, f64::max);
-            let count = |x: &RunResult| (0..2).map(|s| swings(&curvature_error(x, s), tol)).sum::<usize>();
+            let tol = 0.01
+                * r.target
+                    .iter()
+                    .map(|d| curvatures(&model, d)[0].abs())
+                    .fold(0.0, f64::max);
+            let count = |x: &RunResult| {
+                (0..2)
+                    .map(|s| swings(&curvature_error(x, s), tol))
+                    .sum::<usize>()
+            };
             let (wu, wr) = (count(u), count(r));
-            Some((format!("USRT {wu} swings, R3 {wr} (both segments)"), wu > 2 * wr.max(1)))
+            Some((
+                format!("USRT {wu} swings, R3 {wr} (both segments)"),
+                wu > 2 * wr.max(1),
+            ))
         }),
     ));
     out.push((
@@ -246,13 +355,27 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
         }),
     ));
     out.into_iter()
-        .map(|(claim, paper, f)| Claim { claim, paper, measured: modes.iter().map(|&m| f(m).map_or((m, "run missing or failed".into(), None), |(s, h)| (m, s, Some(h)))).collect() })
+        .map(|(claim, paper, f)| Claim {
+            claim,
+            paper,
+            measured: modes
+                .iter()
+                .map(|&m| {
+                    f(m).map_or((m, "run missing or failed".into(), None), |(s, h)| {
+                        (m, s, Some(h))
+                    })
+                })
+                .collect(),
+        })
         .collect()
 }
 
 /// `summary.md`: the claims table, the tracking check, failures and flags, gains.
 pub fn summary(outcomes: &[Outcome], modes: &[BaseMode]) -> String {
-    let rs: Vec<RunResult> = outcomes.iter().filter_map(|o| o.as_ref().ok().cloned()).collect();
+    let rs: Vec<RunResult> = outcomes
+        .iter()
+        .filter_map(|o| o.as_ref().ok().cloned())
+        .collect();
     let mut s = String::new();
     let _ = writeln!(s, "# quadtail — Sect. 5 reproduced\n");
     let _ = writeln!(
@@ -271,16 +394,28 @@ pub fn summary(outcomes: &[Outcome], modes: &[BaseMode]) -> String {
     for c in claims(&rs, modes) {
         let mut row = format!("| {} | {} |", c.claim, c.paper);
         for (_, v, h) in &c.measured {
-            let _ = write!(row, " {v} | {} |", h.map_or("—", |h| if h { "yes" } else { "no" }));
+            let _ = write!(
+                row,
+                " {v} | {} |",
+                h.map_or("—", |h| if h { "yes" } else { "no" })
+            );
         }
         let _ = writeln!(s, "{row}");
     }
     // tracking check of E1–E3
-    let _ = writeln!(s, "\n## Tracking (E1–E3: every actuated coordinate under 0.5°)\n");
+    let _ = writeln!(
+        s,
+        "\n## Tracking (E1–E3: every actuated coordinate under 0.5°)\n"
+    );
     let mut worst: Vec<(String, f64)> = rs
         .iter()
         .filter(|r| r.spec.experiment != Experiment::E4)
-        .map(|r| (r.spec.id(), r.max_tracking_error_deg().into_iter().fold(0.0, f64::max)))
+        .map(|r| {
+            (
+                r.spec.id(),
+                r.max_tracking_error_deg().into_iter().fold(0.0, f64::max),
+            )
+        })
         .collect();
     worst.sort_by(|a, b| b.1.total_cmp(&a.1));
     let over: Vec<&(String, f64)> = worst.iter().filter(|w| w.1 >= 0.5).collect();
@@ -300,11 +435,21 @@ pub fn summary(outcomes: &[Outcome], modes: &[BaseMode]) -> String {
     let seg: f64 = rs
         .iter()
         .filter(|r| r.spec.experiment != Experiment::E4 && r.spec.variant != Variant::Pt)
-        .map(|r| 6.0 * r.max_tracking_error_deg()[1..].iter().fold(0.0f64, |a, b| a.max(*b)))
+        .map(|r| {
+            6.0 * r.max_tracking_error_deg()[1..]
+                .iter()
+                .fold(0.0f64, |a, b| a.max(*b))
+        })
         .fold(0.0, f64::max);
-    let _ = writeln!(s, "The R3's largest segment bending error (6β) is {seg:.3}°.");
+    let _ = writeln!(
+        s,
+        "The R3's largest segment bending error (6β) is {seg:.3}°."
+    );
     // failures and contact flags
-    let _ = writeln!(s, "\n## Runs that stopped or crossed what the model ignores\n");
+    let _ = writeln!(
+        s,
+        "\n## Runs that stopped or crossed what the model ignores\n"
+    );
     let mut any = false;
     for o in outcomes {
         match o {
@@ -341,7 +486,13 @@ pub fn summary(outcomes: &[Outcome], modes: &[BaseMode]) -> String {
     let mut seen = std::collections::HashSet::new();
     for r in &rs {
         if seen.insert(r.spec.variant.tail()) {
-            let _ = writeln!(s, "- {}: Kp = {:?}, Kd = {:?}", r.spec.variant.tail(), r.gains.0, r.gains.1);
+            let _ = writeln!(
+                s,
+                "- {}: Kp = {:?}, Kd = {:?}",
+                r.spec.variant.tail(),
+                r.gains.0,
+                r.gains.1
+            );
         }
     }
     s

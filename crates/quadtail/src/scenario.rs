@@ -44,7 +44,10 @@ enum TrackFile {
     /// cubic point-to-point from `tail_initial_deg` to `to_deg` over `over` s
     Cubic { to_deg: Vec<f64>, over: f64 },
     /// `tail_initial_deg + amplitude_deg·sin(2π t / period)`
-    Sine { amplitude_deg: Vec<f64>, period: f64 },
+    Sine {
+        amplitude_deg: Vec<f64>,
+        period: f64,
+    },
 }
 
 /// A tracking input: the tail coordinates follow this plan under the model
@@ -66,7 +69,13 @@ impl crate::control::Target for Track {
         self.from
             .iter()
             .zip(&self.to)
-            .map(|(&a, &b)| if self.sine { a + sine(b, self.time, t) } else { cubic(a, b, t, self.time) })
+            .map(|(&a, &b)| {
+                if self.sine {
+                    a + sine(b, self.time, t)
+                } else {
+                    cubic(a, b, t, self.time)
+                }
+            })
             .collect()
     }
 }
@@ -106,23 +115,42 @@ pub struct Scenario {
 
 impl Scenario {
     pub fn read(path: &Path) -> Result<Scenario, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.into(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+            path: path.into(),
+            source,
+        })?;
         Self::parse(&text, path)
     }
 
     /// Parses scenario text; `path` names it in errors and anchors `model = "…"`.
     pub fn parse(text: &str, path: &Path) -> Result<Scenario, ModelError> {
-        let f: ScenarioFile = toml::from_str(text)
-            .map_err(|e| ModelError::Parse { path: path.into(), message: e.to_string().trim_end().replace('\n', " ") })?;
+        let f: ScenarioFile = toml::from_str(text).map_err(|e| ModelError::Parse {
+            path: path.into(),
+            message: e.to_string().trim_end().replace('\n', " "),
+        })?;
         let c = Check { path: path.into() };
         let model = match (&f.tail, &f.model) {
             (Some(kind), None) => Model::builtin(*kind),
             (None, Some(file)) => {
                 let p = path.parent().unwrap_or(Path::new(".")).join(file);
-                Model::new(ModelFile::read(&p).map_err(|e| c.invalid("model", format!("\"{}\"", file.display()), &e.to_string()))?)
+                Model::new(ModelFile::read(&p).map_err(|e| {
+                    c.invalid("model", format!("\"{}\"", file.display()), &e.to_string())
+                })?)
             }
-            (Some(_), Some(_)) => return Err(c.invalid("tail", "and model", "give either `tail` or `model`, not both")),
-            (None, None) => return Err(c.invalid("tail", "missing", "give `tail = \"pendulum\"|\"r3\"|\"usrt\"` or `model = \"FILE\"`")),
+            (Some(_), Some(_)) => {
+                return Err(c.invalid(
+                    "tail",
+                    "and model",
+                    "give either `tail` or `model`, not both",
+                ))
+            }
+            (None, None) => {
+                return Err(c.invalid(
+                    "tail",
+                    "missing",
+                    "give `tail = \"pendulum\"|\"r3\"|\"usrt\"` or `model = \"FILE\"`",
+                ))
+            }
         };
         c.positive("duration", f.duration)?;
         c.positive("sample", f.sample)?;
@@ -149,23 +177,37 @@ impl Scenario {
         };
         let is_usrt = model.tail().kind() == TailKind::Usrt;
         let n_tail = model.tail().n_inputs();
-        let explicit_tail = f.inputs.tail.is_some() || f.inputs.tail_add.is_some() || f.inputs.cables.is_some();
+        let explicit_tail =
+            f.inputs.tail.is_some() || f.inputs.tail_add.is_some() || f.inputs.cables.is_some();
         let legs = values(&c, "inputs.legs", f.inputs.legs, 12)?;
         let (tail, tail_add) = if is_usrt {
             if f.inputs.tail.is_some() || f.inputs.tail_add.is_some() {
-                return Err(c.invalid("inputs.tail", "given", "the USRT is driven by `inputs.cables` (six tensions, N)"));
+                return Err(c.invalid(
+                    "inputs.tail",
+                    "given",
+                    "the USRT is driven by `inputs.cables` (six tensions, N)",
+                ));
             }
             let cables = f.inputs.cables.unwrap_or_else(|| vec![0.0; n_tail]);
             c.length("inputs.cables", cables.len(), n_tail)?;
             for (j, &t) in cables.iter().enumerate() {
-                c.nonnegative(&format!("inputs.cables[{j}]"), t).map_err(|_| {
-                    c.invalid(&format!("inputs.cables[{j}]"), t, "a cable only pulls: tension must be ≥ 0 and finite")
-                })?;
+                c.nonnegative(&format!("inputs.cables[{j}]"), t)
+                    .map_err(|_| {
+                        c.invalid(
+                            &format!("inputs.cables[{j}]"),
+                            t,
+                            "a cable only pulls: tension must be ≥ 0 and finite",
+                        )
+                    })?;
             }
             (InputSpec::Given(cables), vec![0.0; n_tail])
         } else {
             if f.inputs.cables.is_some() {
-                return Err(c.invalid("inputs.cables", "given", "only the USRT has cables; use `inputs.tail`"));
+                return Err(c.invalid(
+                    "inputs.cables",
+                    "given",
+                    "only the USRT has cables; use `inputs.tail`",
+                ));
             }
             let tail = values(&c, "inputs.tail", f.inputs.tail, n_tail)?;
             let add = f.inputs.tail_add.unwrap_or_else(|| vec![0.0; n_tail]);
@@ -177,26 +219,77 @@ impl Scenario {
             None => None,
             Some(tf) => {
                 if explicit_tail {
-                    return Err(c.invalid("inputs.track", "given", "a tracked tail takes no `tail`, `tail_add` or `cables` inputs"));
+                    return Err(c.invalid(
+                        "inputs.track",
+                        "given",
+                        "a tracked tail takes no `tail`, `tail_add` or `cables` inputs",
+                    ));
                 }
                 if model.file.control.is_none() {
-                    return Err(c.invalid("inputs.track", "given", "the model file has no [control] gains to track with"));
+                    return Err(c.invalid(
+                        "inputs.track",
+                        "given",
+                        "the model file has no [control] gains to track with",
+                    ));
                 }
                 let (sine, field, v, time, tfield) = match tf {
-                    TrackFile::Cubic { to_deg, over } => (false, "inputs.track.to_deg", to_deg, over, "inputs.track.over"),
-                    TrackFile::Sine { amplitude_deg, period } => (true, "inputs.track.amplitude_deg", amplitude_deg, period, "inputs.track.period"),
+                    TrackFile::Cubic { to_deg, over } => (
+                        false,
+                        "inputs.track.to_deg",
+                        to_deg,
+                        over,
+                        "inputs.track.over",
+                    ),
+                    TrackFile::Sine {
+                        amplitude_deg,
+                        period,
+                    } => (
+                        true,
+                        "inputs.track.amplitude_deg",
+                        amplitude_deg,
+                        period,
+                        "inputs.track.period",
+                    ),
                 };
                 c.length(field, v.len(), m)?;
                 c.finite_vec(field, &v)?;
                 c.positive(tfield, time)?;
-                Some(Track { sine, from: tail_initial.clone(), to: v.iter().map(|d| d.to_radians()).collect(), time })
+                Some(Track {
+                    sine,
+                    from: tail_initial.clone(),
+                    to: v.iter().map(|d| d.to_radians()).collect(),
+                    time,
+                })
             }
         };
         let q0 = model.initial_q(&tail_initial);
-        model.check_state(f.base, &q0, &vec![0.0; q0.len()]).map_err(|e| {
-            c.invalid("tail_initial_deg", format!("{:?}", tail_initial.iter().map(|x| x.to_degrees()).collect::<Vec<_>>()), &e.to_string())
-        })?;
-        Ok(Scenario { model, mode: f.base, duration: f.duration, sample: f.sample, opts, tail_initial, legs, tail, tail_add, track })
+        model
+            .check_state(f.base, &q0, &vec![0.0; q0.len()])
+            .map_err(|e| {
+                c.invalid(
+                    "tail_initial_deg",
+                    format!(
+                        "{:?}",
+                        tail_initial
+                            .iter()
+                            .map(|x| x.to_degrees())
+                            .collect::<Vec<_>>()
+                    ),
+                    &e.to_string(),
+                )
+            })?;
+        Ok(Scenario {
+            model,
+            mode: f.base,
+            duration: f.duration,
+            sample: f.sample,
+            opts,
+            tail_initial,
+            legs,
+            tail,
+            tail_add,
+            track,
+        })
     }
 
     /// The initial state (at rest).
@@ -231,7 +324,11 @@ fn values(c: &Check, field: &str, v: Option<Values>, len: usize) -> Result<Input
     match v {
         None => Ok(InputSpec::Static),
         Some(Values::Word(w)) if w == "static" => Ok(InputSpec::Static),
-        Some(Values::Word(w)) => Err(c.invalid(field, format!("\"{w}\""), "must be \"static\" or a list of numbers")),
+        Some(Values::Word(w)) => Err(c.invalid(
+            field,
+            format!("\"{w}\""),
+            "must be \"static\" or a list of numbers",
+        )),
         Some(Values::Numbers(v)) => {
             c.length(field, v.len(), len)?;
             c.finite_vec(field, &v)?;

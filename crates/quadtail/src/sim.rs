@@ -23,7 +23,12 @@ impl InputLaw for Constant {
 
 /// `q̈` from Eq. 79, `M q̈ = A u − ID(q, q̇, 0)`, with M by Cholesky. A state
 /// out of the legs' workspace or a singular M is an error, never a NaN.
-pub fn forward_dynamics(engine: &dyn Engine, q: &[f64], qd: &[f64], u: &[f64]) -> Result<DVector<f64>, ModelError> {
+pub fn forward_dynamics(
+    engine: &dyn Engine,
+    q: &[f64],
+    qd: &[f64],
+    u: &[f64],
+) -> Result<DVector<f64>, ModelError> {
     engine.check_state(q, qd)?;
     let m = engine.mass_matrix(q);
     let tau = engine.actuation(q) * DVector::from_column_slice(u) - engine.bias(q, qd);
@@ -31,10 +36,18 @@ pub fn forward_dynamics(engine: &dyn Engine, q: &[f64], qd: &[f64], u: &[f64]) -
 }
 
 /// `q̈_t` with the torso held: the tail block of Eq. 79 (q̇ of the torso is 0).
-pub fn tail_dynamics(engine: &dyn Engine, q: &[f64], qd: &[f64], u: &[f64]) -> Result<DVector<f64>, ModelError> {
+pub fn tail_dynamics(
+    engine: &dyn Engine,
+    q: &[f64],
+    qd: &[f64],
+    u: &[f64],
+) -> Result<DVector<f64>, ModelError> {
     engine.check_state(q, qd)?;
     let n = q.len();
-    let m = engine.mass_matrix(q).view((6, 6), (n - 6, n - 6)).into_owned();
+    let m = engine
+        .mass_matrix(q)
+        .view((6, 6), (n - 6, n - 6))
+        .into_owned();
     let tau = engine.actuation(q) * DVector::from_column_slice(u) - engine.bias(q, qd);
     solve_spd(m, &tau.rows(6, n - 6).into_owned())
 }
@@ -43,14 +56,20 @@ pub fn tail_dynamics(engine: &dyn Engine, q: &[f64], qd: &[f64], u: &[f64]) -> R
 /// rates of Eq. 11–14 blow up and M with them.
 fn diagnose_legs(engine: &dyn Engine, q: &[f64]) -> Option<ModelError> {
     let th = engine.leg_angles(q);
-    (0..4).find(|&i| th[3 * i + 2].sin().abs() < 0.1).map(|i| ModelError::Unreachable {
-        leg: i + 1,
-        reason: format!(
-            "knee at θ_k = {:.1}°, the leg is {} and the mechanism singular there",
-            th[3 * i + 2].to_degrees(),
-            if th[3 * i + 2] < -std::f64::consts::FRAC_PI_2 { "folded" } else { "straight" }
-        ),
-    })
+    (0..4)
+        .find(|&i| th[3 * i + 2].sin().abs() < 0.1)
+        .map(|i| ModelError::Unreachable {
+            leg: i + 1,
+            reason: format!(
+                "knee at θ_k = {:.1}°, the leg is {} and the mechanism singular there",
+                th[3 * i + 2].to_degrees(),
+                if th[3 * i + 2] < -std::f64::consts::FRAC_PI_2 {
+                    "folded"
+                } else {
+                    "straight"
+                }
+            ),
+        })
 }
 
 /// `M x = b` for a symmetric positive definite M.
@@ -63,13 +82,21 @@ pub fn solve_spd(m: DMatrix<f64>, b: &DVector<f64>) -> Result<DVector<f64>, Mode
     let scale = m.diagonal().amax();
     let chol = m.cholesky().ok_or_else(singular)?;
     // a pivot this small means M is singular to round-off: q̈ would be noise
-    if chol.l_dirty().diagonal().iter().any(|d| d * d < 1e-12 * scale) {
+    if chol
+        .l_dirty()
+        .diagonal()
+        .iter()
+        .any(|d| d * d < 1e-12 * scale)
+    {
         return Err(singular());
     }
     let x = chol.solve(b);
     match x.iter().position(|v| !v.is_finite()) {
         None => Ok(x),
-        Some(i) => Err(ModelError::NotFinite { what: "acceleration q̈", index: i }),
+        Some(i) => Err(ModelError::NotFinite {
+            what: "acceleration q̈",
+            index: i,
+        }),
     }
 }
 
@@ -115,8 +142,16 @@ pub struct Trajectory {
 
 impl Trajectory {
     fn from_solution(sol: &Solution, n: usize) -> Self {
-        let (q, qd) = sol.states().map(|y| (y[..n].to_vec(), y[n..].to_vec())).unzip();
-        Trajectory { t: sol.t.clone(), q, qd, stats: sol.stats }
+        let (q, qd) = sol
+            .states()
+            .map(|y| (y[..n].to_vec(), y[n..].to_vec()))
+            .unzip();
+        Trajectory {
+            t: sol.t.clone(),
+            q,
+            qd,
+            stats: sol.stats,
+        }
     }
 }
 
@@ -180,11 +215,24 @@ fn run(
     fixed_torso: bool,
 ) -> Result<Trajectory, Box<SimFailure>> {
     let n = engine.model().n();
-    let mut sys = Dynamics { engine, law, u: vec![0.0; engine.model().n_inputs()], fixed_torso };
+    let mut sys = Dynamics {
+        engine,
+        law,
+        u: vec![0.0; engine.model().n_inputs()],
+        fixed_torso,
+    };
     let y0: Vec<f64> = q0.iter().chain(qd0).copied().collect();
-    let mut sol = Solution { t: vec![], y: vec![], dim: 2 * n, stats: Stats::default() };
+    let mut sol = Solution {
+        t: vec![],
+        y: vec![],
+        dim: 2 * n,
+        stats: Stats::default(),
+    };
     match ode::solve_into(&mut sys, 0.0, &y0, times, opts, &mut sol) {
         Ok(()) => Ok(Trajectory::from_solution(&sol, n)),
-        Err(error) => Err(Box::new(SimFailure { error, partial: Trajectory::from_solution(&sol, n) })),
+        Err(error) => Err(Box::new(SimFailure {
+            error,
+            partial: Trajectory::from_solution(&sol, n),
+        })),
     }
 }

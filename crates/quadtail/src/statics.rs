@@ -10,14 +10,19 @@ use quadtail_model::{ModelError, TailKind};
 pub fn min_norm(a: &DMatrix<f64>, id: &DVector<f64>) -> Result<DVector<f64>, ModelError> {
     let svd = a.clone().svd(true, true);
     let smax = svd.singular_values.max();
-    let rank = svd.singular_values.iter().filter(|&&s| s > 1e-12 * smax).count();
+    let rank = svd
+        .singular_values
+        .iter()
+        .filter(|&&s| s > 1e-12 * smax)
+        .count();
     if rank < a.nrows() {
         return Err(ModelError::Singular(format!(
             "the actuation matrix has rank {rank} < {} rows: the inputs cannot hold this state",
             a.nrows()
         )));
     }
-    svd.solve(id, 1e-12 * smax).map_err(|e| ModelError::Singular(e.to_string()))
+    svd.solve(id, 1e-12 * smax)
+        .map_err(|e| ModelError::Singular(e.to_string()))
 }
 
 /// Static inputs at `q` (at rest): legs first, then the tail's inputs.
@@ -32,7 +37,10 @@ pub fn static_inputs(engine: &dyn Engine, q: &[f64]) -> Result<DVector<f64>, Mod
     let id = engine.inverse_dynamics(q, &z, &z);
     let a = engine.actuation(q);
     if model.tail().kind() == TailKind::Usrt {
-        let legs = min_norm(&a.view((0, 0), (6, 12)).into_owned(), &id.rows(0, 6).into_owned())?;
+        let legs = min_norm(
+            &a.view((0, 0), (6, 12)).into_owned(),
+            &id.rows(0, 6).into_owned(),
+        )?;
         let mut u = DVector::zeros(model.n_inputs());
         u.rows_mut(0, 12).copy_from(&legs);
         Ok(u)
@@ -67,10 +75,15 @@ pub fn passive_equilibrium(engine: &dyn Engine, q: &[f64]) -> Result<Vec<f64>, M
             xm[6 + c] -= h;
             k.set_column(c, &((tail_force(&xp)? - tail_force(&xm)?) / (2.0 * h)));
         }
-        let dx = k.lu().solve(&r).ok_or_else(|| ModelError::Singular("the tail's stiffness is singular".into()))?;
+        let dx = k
+            .lu()
+            .solve(&r)
+            .ok_or_else(|| ModelError::Singular("the tail's stiffness is singular".into()))?;
         for c in 0..m {
             x[6 + c] -= dx[c];
         }
     }
-    Err(ModelError::Singular("the passive equilibrium did not converge in 50 Newton steps".into()))
+    Err(ModelError::Singular(
+        "the passive equilibrium did not converge in 50 Newton steps".into(),
+    ))
 }

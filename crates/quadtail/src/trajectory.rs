@@ -55,7 +55,10 @@ pub fn com_angle_slope(alpha_c: f64) -> f64 {
 /// angle `theta` (bracketed Newton on (0, 2π]). Errors outside the range.
 pub fn arc_angle(theta: f64) -> Result<f64, String> {
     if !theta.is_finite() || theta.abs() > FRAC_PI_2 + 1e-15 {
-        return Err(format!("COM angle {:.3}° is outside [−90°, 90°]", theta.to_degrees()));
+        return Err(format!(
+            "COM angle {:.3}° is outside [−90°, 90°]",
+            theta.to_degrees()
+        ));
     }
     let t = theta.abs().min(FRAC_PI_2);
     if t == 0.0 {
@@ -75,7 +78,11 @@ pub fn arc_angle(theta: f64) -> Result<f64, String> {
         }
         let s = com_angle_slope(a);
         let newton = a - f / s;
-        a = if s > 0.0 && newton > lo && newton < hi { newton } else { 0.5 * (lo + hi) };
+        a = if s > 0.0 && newton > lo && newton < hi {
+            newton
+        } else {
+            0.5 * (lo + hi)
+        };
         if hi - lo < 1e-15 * TAU || (f / s).abs() < 1e-16 * a {
             break;
         }
@@ -124,7 +131,12 @@ mod tests {
         for k in 1..=9000 {
             let th = (k as f64 * 0.01).to_radians();
             let a = arc_angle(th).unwrap();
-            assert!((com_angle(a) - th).abs() < 1e-12, "θ = {}°: {}", k as f64 * 0.01, com_angle(a) - th);
+            assert!(
+                (com_angle(a) - th).abs() < 1e-12,
+                "θ = {}°: {}",
+                k as f64 * 0.01,
+                com_angle(a) - th
+            );
             assert!((arc_angle(-th).unwrap() + a).abs() == 0.0);
         }
         assert!((arc_angle(FRAC_PI_2).unwrap() - TAU).abs() < 1e-6);
@@ -144,7 +156,10 @@ mod tests {
     #[test]
     fn small_arcs_have_a_third_of_their_angle() {
         assert!((com_angle(1e-6) - 1e-6 / 3.0).abs() < 1e-18);
-        assert!((com_angle_slope(0.2) - (com_angle(0.2 + 1e-6) - com_angle(0.2 - 1e-6)) / 2e-6).abs() < 1e-8);
+        assert!(
+            (com_angle_slope(0.2) - (com_angle(0.2 + 1e-6) - com_angle(0.2 - 1e-6)) / 2e-6).abs()
+                < 1e-8
+        );
     }
 
     #[test]
