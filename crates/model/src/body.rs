@@ -2,6 +2,7 @@
 //! whose inertia is lumped on its two end points (Eq. 53–59), and their
 //! contributions to the mass matrix (Eq. 81–83).
 
+use crate::chain::{SpatialInertia, Wrench};
 use crate::kin::{add_jt_a_j, add_jt_f, add_jt_j, mc, v3, FrameKin, PointKin};
 use crate::Real;
 use nalgebra::{Matrix3, Vector3};
@@ -35,26 +36,78 @@ impl<S: Real> RigidBody<S> {
     }
 }
 
+/// The inertia and gravity loading of a body: what its points must be pushed
+/// with to move as they do (d'Alembert), Eq. 51, 59, 60, 62 (58 for the leg bars).
+#[derive(Clone, Debug)]
+pub enum Load<S: Real> {
+    /// `m(a_C + g e_z)` at the COM and the moment `I ω̇ + ω × I ω`.
+    Rigid {
+        force: Vector3<S>,
+        moment: Vector3<S>,
+    },
+    /// `m/6·(2a₁ + a₂ + 3g e_z)` at end 1 and `m/6·(2a₂ + a₁ + 3g e_z)` at end 2.
+    Bar { forces: [Vector3<S>; 2] },
+}
+
 impl<S: Real> Body<S> {
-    /// Adds the body's inertia and gravity loading (Eq. 51, 59, 60, 62; 58 for
-    /// the leg bars) to the generalized force `out`.
-    pub fn add_load(&self, g: f64, out: &mut [S]) {
+    /// The body's inertia and gravity loading (Eq. 51, 59, 60, 62; 58).
+    pub fn load(&self, g: f64) -> Load<S> {
         let gz: Vector3<S> = v3(0.0, 0.0, g);
         match self {
             Body::Rigid(b) => {
-                let m = S::c(b.mass);
-                add_jt_f(out, &b.com.j, &((b.com.a + gz) * m));
-                let i = b.world_inertia();
-                let w = &b.frame.w;
-                add_jt_f(out, &b.frame.jw, &(i * b.frame.dw + w.cross(&(i * w))));
+                // I_S ω̇ + ω × I_S ω with I_S = R I Rᵀ, evaluated in the body
+                // frame (I diagonal there): R (I ω̇_b + ω_b × I ω_b)
+                let (i, rt) = (mc::<S>(&b.inertia), b.frame.r.transpose());
+                let (w, dw) = (rt * b.frame.w, rt * b.frame.dw);
+                Load::Rigid {
+                    force: (b.com.a + gz) * S::c(b.mass),
+                    moment: b.frame.r * (i * dw + w.cross(&(i * w))),
+                }
             }
             Body::Bar(b) => {
                 let m6 = S::c(b.mass / 6.0);
                 let [e1, e2] = &b.ends;
                 let g3 = gz * S::c(3.0);
-                add_jt_f(out, &e1.j, &((e1.a * S::c(2.0) + e2.a + g3) * m6));
-                add_jt_f(out, &e2.j, &((e2.a * S::c(2.0) + e1.a + g3) * m6));
+                Load::Bar {
+                    forces: [
+                        (e1.a * S::c(2.0) + e2.a + g3) * m6,
+                        (e2.a * S::c(2.0) + e1.a + g3) * m6,
+                    ],
+                }
             }
+        }
+    }
+
+    /// Adds the body's loading mapped by its Jacobians, `Jᵀ f + J_ωᵀ τ`, to the
+    /// generalized force `out` (virtual work). The inverse dynamics uses the
+    /// equal but cheaper [`crate::chain`] pass; this is its definition.
+    pub fn add_load(&self, g: f64, out: &mut [S]) {
+        match (self, self.load(g)) {
+            (Body::Rigid(b), Load::Rigid { force, moment }) => {
+                add_jt_f(out, &b.com.j, &force);
+                add_jt_f(out, &b.frame.jw, &moment);
+            }
+            (Body::Bar(b), Load::Bar { forces }) => {
+                add_jt_f(out, &b.ends[0].j, &forces[0]);
+                add_jt_f(out, &b.ends[1].j, &forces[1]);
+            }
+            _ => unreachable!("Body::load keeps the body's kind"),
+        }
+    }
+
+    /// Adds the body's loading, as a force and a moment about `w.about`, to `w`
+    /// (all of the body's points must be fixed to one link).
+    pub fn add_to_wrench(&self, g: f64, w: &mut Wrench<S>) {
+        match (self, self.load(g)) {
+            (Body::Rigid(b), Load::Rigid { force, moment }) => {
+                w.add_force(&b.com.p, &force);
+                w.n += moment;
+            }
+            (Body::Bar(b), Load::Bar { forces }) => {
+                w.add_force(&b.ends[0].p, &forces[0]);
+                w.add_force(&b.ends[1].p, &forces[1]);
+            }
+            _ => unreachable!("Body::load keeps the body's kind"),
         }
     }
 
@@ -72,6 +125,31 @@ impl<S: Real> Body<S> {
                 add_jt_j(m, n, m3, &e2.j, &e2.j);
                 add_jt_j(m, n, m6, &e1.j, &e2.j);
                 add_jt_j(m, n, m6, &e2.j, &e1.j);
+            }
+        }
+    }
+
+    /// The body's inertia about the point `o` (Eq. 81–83 in composite form,
+    /// for [`crate::chain::composite_mass`]). Rigid: `m`, `m(C − o)` and
+    /// `I_S + m(c·c 1 − c cᵀ)`; bar: the ends' mass tensor `m/3, m/6` (Eq. 56–57)
+    /// gives `m`, `m/2 (x₁ + x₂)` and `Σ_ij m_ij (x_i·x_j 1 − x_i x_jᵀ)`.
+    pub fn spatial_inertia(&self, o: &Vector3<S>) -> SpatialInertia<S> {
+        let pair = |a: &Vector3<S>, b: &Vector3<S>| {
+            Matrix3::from_diagonal_element(a.dot(b)) - a * b.transpose()
+        };
+        match self {
+            Body::Rigid(b) => {
+                let c = b.com.p - o;
+                let m = S::c(b.mass);
+                SpatialInertia {
+                    m,
+                    h: c * m,
+                    i: b.world_inertia() + pair(&c, &c) * m,
+                }
+            }
+            Body::Bar(b) => {
+                let (x1, x2) = (b.ends[0].p - o, b.ends[1].p - o);
+                SpatialInertia::of_pair(&x1, &x2, b.mass / 3.0, b.mass / 3.0, b.mass / 6.0)
             }
         }
     }

@@ -5,15 +5,27 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
     #[error("{path}: cannot read: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}: {message}")]
     Parse { path: PathBuf, message: String },
     #[error("{path}: {field} = {value}: {reason}")]
-    Invalid { path: PathBuf, field: String, value: String, reason: String },
+    Invalid {
+        path: PathBuf,
+        field: String,
+        value: String,
+        reason: String,
+    },
     #[error("leg {leg} cannot reach its foot: {reason}")]
     Unreachable { leg: usize, reason: String },
     #[error("state has {got} {what}, the model needs {expected}")]
-    Dimension { what: &'static str, got: usize, expected: usize },
+    Dimension {
+        what: &'static str,
+        got: usize,
+        expected: usize,
+    },
     #[error("{what} is not finite (NaN or infinite) at index {index}")]
     NotFinite { what: &'static str, index: usize },
     #[error("singular state: {0}")]

@@ -54,12 +54,17 @@ impl ModelFile {
 
     /// Reads and validates a model file.
     pub fn read(path: &Path) -> Result<Self, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.to_owned(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
         Self::parse(&text, path)
     }
 
     fn validate(&self, path: &Path) -> Result<(), ModelError> {
-        let c = Check { path: path.to_owned() };
+        let c = Check {
+            path: path.to_owned(),
+        };
         if self.name.trim().is_empty() {
             return Err(c.invalid("name", "\"\"", "must not be empty"));
         }
@@ -92,9 +97,14 @@ impl ModelFile {
             }
         }
         let p0 = nalgebra::Vector3::from(q.initial_position);
-        q.check_reach(&p0, &nalgebra::Matrix3::identity()).map_err(|e| {
-            c.invalid("quadruped.initial_position", format!("{:?}", q.initial_position), &e.to_string())
-        })
+        q.check_reach(&p0, &nalgebra::Matrix3::identity())
+            .map_err(|e| {
+                c.invalid(
+                    "quadruped.initial_position",
+                    format!("{:?}", q.initial_position),
+                    &e.to_string(),
+                )
+            })
     }
 }
 
@@ -136,7 +146,9 @@ impl Check {
         }
     }
     pub fn finite_vec(&self, field: &str, v: &[f64]) -> Result<(), ModelError> {
-        v.iter().enumerate().try_for_each(|(i, &x)| self.finite(&format!("{field}[{i}]"), x))
+        v.iter()
+            .enumerate()
+            .try_for_each(|(i, &x)| self.finite(&format!("{field}[{i}]"), x))
     }
     pub fn count(&self, field: &str, v: usize) -> Result<(), ModelError> {
         if v >= 1 {
@@ -149,7 +161,11 @@ impl Check {
         if got == expected {
             Ok(())
         } else {
-            Err(self.invalid(field, format!("a list of {got}"), &format!("must have {expected} entries")))
+            Err(self.invalid(
+                field,
+                format!("a list of {got}"),
+                &format!("must have {expected} entries"),
+            ))
         }
     }
     /// A principal inertia is positive definite when every moment is positive.
@@ -158,7 +174,11 @@ impl Check {
         if v.iter().all(|&x| x > 0.0) {
             Ok(())
         } else {
-            Err(self.invalid(field, format!("{v:?}"), "inertia must be positive definite (every moment > 0)"))
+            Err(self.invalid(
+                field,
+                format!("{v:?}"),
+                "inertia must be positive definite (every moment > 0)",
+            ))
         }
     }
 }

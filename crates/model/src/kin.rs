@@ -66,18 +66,44 @@ impl<S: Real> FrameKin<S> {
     /// The axis is fixed in this (parent) frame, so it turns with `self.w`
     /// (Eq. 33, 36, 40; Eq. 45–47 for the USRT's two axes in turn).
     pub fn rotate(&self, axis: Axis, angle: S, col: usize, rate: S, acc: S, coef: f64) -> Self {
+        self.joint(axis, angle, col, rate, acc, coef).0
+    }
+
+    /// [`rotate`](Self::rotate), also returning the joint's axis in the world
+    /// frame with its column and coefficient (for [`crate::chain`]).
+    pub fn joint(
+        &self,
+        axis: Axis,
+        angle: S,
+        col: usize,
+        rate: S,
+        acc: S,
+        coef: f64,
+    ) -> (Self, JointAxis<S>) {
         let u = self.r * axis.unit::<S>();
         let k = S::c(coef);
         let mut jw = self.jw.clone();
         let cur = jw.column(col).into_owned();
         jw.set_column(col, &(cur + u * k));
-        FrameKin {
+        let f = FrameKin {
             r: self.r * axis.rot(angle),
             w: self.w + u * (rate * k),
             dw: self.dw + u * (acc * k) + self.w.cross(&u) * (rate * k),
             jw,
-        }
+        };
+        (f, JointAxis { u, col, coef })
     }
+}
+
+/// One axis of a joint: its direction `u` in the world frame and the column
+/// `col` of ν whose rate turns it by `coef·q̇_col` (the R3's gear coupling
+/// gives several joints the same column). Column `col` of `J_ω` of every
+/// body outboard of the joint holds `coef·u` (Eq. 33, 36, 40, 45–47).
+#[derive(Clone, Debug)]
+pub struct JointAxis<S: Real> {
+    pub u: Vector3<S>,
+    pub col: usize,
+    pub coef: f64,
 }
 
 /// A principal axis.
@@ -119,7 +145,12 @@ impl<S: Real> PointKin<S> {
     /// A fixed point of the ground (a foot): no motion, zero Jacobian.
     pub fn fixed(p: Vector3<S>, n: usize) -> Self {
         let z = Vector3::zeros();
-        PointKin { p, v: z, a: z, j: Jac::zeros(n) }
+        PointKin {
+            p,
+            v: z,
+            a: z,
+            j: Jac::zeros(n),
+        }
     }
 
     /// The point `self + r`, with `r` fixed in the body of `frame`

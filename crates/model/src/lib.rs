@@ -6,6 +6,7 @@
 //! generator in `codegen/` runs the same code on symbols.
 
 pub mod body;
+pub mod chain;
 pub mod error;
 pub mod file;
 pub mod kin;
@@ -28,7 +29,8 @@ impl Model {
             TailKind::R3 => (file::builtin::R3, "models/r3.toml"),
             TailKind::Usrt => (file::builtin::USRT, "models/usrt.toml"),
         };
-        let f = ModelFile::parse(text, std::path::Path::new(name)).expect("built-in model files are valid");
+        let f = ModelFile::parse(text, std::path::Path::new(name))
+            .expect("built-in model files are valid");
         Model::new(f)
     }
 }

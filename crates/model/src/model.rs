@@ -78,7 +78,10 @@ impl Model {
     }
     /// Names of q: `px, py, pz, phi_x, phi_y, phi_z`, then the tail's.
     pub fn coordinate_names(&self) -> Vec<String> {
-        let mut v: Vec<String> = ["px", "py", "pz", "phi_x", "phi_y", "phi_z"].iter().map(|s| s.to_string()).collect();
+        let mut v: Vec<String> = ["px", "py", "pz", "phi_x", "phi_y", "phi_z"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
         v.extend(self.file.tail.coordinate_names());
         v
     }
@@ -114,13 +117,33 @@ impl Model {
             jw[(k, 3 + k)] = S::one();
         }
         let v3s = |x: &[S]| Vector3::new(x[0], x[1], x[2]);
-        let torso = FrameKin { r, w: v3s(&nu[3..6]), dw: v3s(&nud[3..6]), jw };
-        let p = PointKin { p: v3s(&q[0..3]), v: v3s(&nu[0..3]), a: v3s(&nud[0..3]), j: jp };
+        let torso = FrameKin {
+            r,
+            w: v3s(&nu[3..6]),
+            dw: v3s(&nud[3..6]),
+            jw,
+        };
+        let p = PointKin {
+            p: v3s(&q[0..3]),
+            v: v3s(&nu[0..3]),
+            a: v3s(&nud[0..3]),
+            j: jp,
+        };
         let legs = (0..4).map(|i| quad.leg(i, &torso, &p)).collect();
         let tail_base = p.offset_local(&torso, &Vector3::from(quad.tail_base).map(S::c));
-        let x = TailState { q: &q[6..], qd: &nu[6..], qdd: &nud[6..] };
+        let x = TailState {
+            q: &q[6..],
+            qd: &nu[6..],
+            qdd: &nud[6..],
+        };
         let tail = with_tail!(&self.file.tail, t => t.kinematics(&torso, &tail_base, x));
-        Kinematics { torso, p, legs, tail_base, tail }
+        Kinematics {
+            torso,
+            p,
+            legs,
+            tail_base,
+            tail,
+        }
     }
 
     /// Every body: the torso, thigh and shank of each leg, the tail's links.
@@ -136,26 +159,45 @@ impl Model {
 
     /// Right-hand side of Eq. 3 w.r.t. the twist: `Σ Jᵀ·loads` of every body
     /// (Eq. 51, 58, 59–62) plus the tail's springs and damping (Eq. 63–65).
+    /// The tail's share is summed by the backward pass of [`crate::chain`],
+    /// the legs' by [`crate::quadruped::QuadrupedParams::add_leg_loads`].
     pub fn inverse_dynamics_twist<S: Real>(&self, q: &[S], nu: &[S], nud: &[S]) -> Vec<S> {
         let k = self.kinematics(q, nu, nud);
+        let g = self.file.gravity;
+        let quad = &self.file.quadruped;
         let mut out = vec![S::zero(); self.n()];
-        for b in self.bodies(&k) {
-            b.add_load(self.file.gravity, &mut out);
+        // the wrench on the torso about P: the tail's, the torso's own, the legs'
+        let mut w = k.tail.add_body_loads(g, k.p.p, &mut out);
+        quad.torso(&k.torso, &k.p).add_to_wrench(g, &mut w);
+        for leg in &k.legs {
+            quad.add_leg_loads(leg, g, &mut w, &mut out);
         }
-        let x = TailState { q: &q[6..], qd: &nu[6..], qdd: &nud[6..] };
+        w.add_to_torso_rows(&mut out);
+        let x = TailState {
+            q: &q[6..],
+            qd: &nu[6..],
+            qdd: &nud[6..],
+        };
         with_tail!(&self.file.tail, t => t.add_passive_loads(&k.tail, x, &mut out));
         out
     }
 
-    /// Mass matrix w.r.t. the twist, composite form (Eq. 80–83), row-major.
+    /// Mass matrix w.r.t. the twist, composite form (Eq. 80–83), row-major:
+    /// `Σ JᵀAJ` for the torso and the legs' bars, composite inertias for the
+    /// tail chain ([`crate::chain::composite_mass`]).
     pub fn mass_matrix_twist<S: Real>(&self, q: &[S]) -> Vec<S> {
         let n = self.n();
         let z = vec![S::zero(); n];
         let k = self.kinematics(q, &z, &z);
+        let quad = &self.file.quadruped;
         let mut m = vec![S::zero(); n * n];
-        for b in self.bodies(&k) {
-            b.add_mass(&mut m, n);
+        quad.torso(&k.torso, &k.p).add_mass(&mut m, n);
+        for leg in &k.legs {
+            for b in quad.leg_bodies(leg) {
+                b.add_mass(&mut m, n);
+            }
         }
+        k.tail.add_mass(k.p.p, &mut m, n);
         m
     }
 
@@ -179,10 +221,28 @@ impl Model {
         let n = self.n();
         let z = vec![S::zero(); n];
         let r = rot_z(q[5]) * rot_y(q[4]) * rot_x(q[3]);
-        let torso = FrameKin { r, w: Vector3::zeros(), dw: Vector3::zeros(), jw: Jac::zeros(n) };
-        let p = PointKin { p: Vector3::new(q[0], q[1], q[2]), v: Vector3::zeros(), a: Vector3::zeros(), j: Jac::zeros(n) };
+        let torso = FrameKin {
+            r,
+            w: Vector3::zeros(),
+            dw: Vector3::zeros(),
+            jw: Jac::zeros(n),
+        };
+        let p = PointKin {
+            p: Vector3::new(q[0], q[1], q[2]),
+            v: Vector3::zeros(),
+            a: Vector3::zeros(),
+            j: Jac::zeros(n),
+        };
         let _ = z;
-        (0..4).flat_map(|i| quad.leg(i, &torso, &p).theta.iter().copied().collect::<Vec<_>>()).collect()
+        (0..4)
+            .flat_map(|i| {
+                quad.leg(i, &torso, &p)
+                    .theta
+                    .iter()
+                    .copied()
+                    .collect::<Vec<_>>()
+            })
+            .collect()
     }
 
     // ---- the base modes: maps between q̇ and the twist ν = B q̇ ----
@@ -232,7 +292,13 @@ impl Model {
     }
 
     /// Right-hand side of Eq. 3 in q: `ID(q, q̇, q̈) = Bᵀ·ID_ν(q, Bq̇, Bq̈ + Ḃq̇)`.
-    pub fn inverse_dynamics<S: Real>(&self, mode: BaseMode, q: &[S], qd: &[S], qdd: &[S]) -> Vec<S> {
+    pub fn inverse_dynamics<S: Real>(
+        &self,
+        mode: BaseMode,
+        q: &[S],
+        qd: &[S],
+        qdd: &[S],
+    ) -> Vec<S> {
         let (nu, nud) = Self::to_twist(mode, q, qd, qdd);
         let mut f = self.inverse_dynamics_twist(q, &nu, &nud);
         let (e, _) = Self::base_map(mode, q, qd);
@@ -246,7 +312,7 @@ impl Model {
         let mut m = self.mass_matrix_twist(q);
         let (e, _) = Self::base_map(mode, q, &vec![S::zero(); n]);
         Self::force_to_q(&e, &mut m, n); // Bᵀ M
-        // (Bᵀ M) B: columns 3..6 mapped by E
+                                         // (Bᵀ M) B: columns 3..6 mapped by E
         for r in 0..n {
             let row = Vector3::new(m[r * n + 3], m[r * n + 4], m[r * n + 5]);
             let g = e.transpose() * row;
@@ -288,14 +354,20 @@ impl Model {
         let n = self.n();
         for (what, x) in [("coordinates q", q), ("velocities q̇", qd)] {
             if x.len() != n {
-                return Err(ModelError::Dimension { what, got: x.len(), expected: n });
+                return Err(ModelError::Dimension {
+                    what,
+                    got: x.len(),
+                    expected: n,
+                });
             }
             if let Some(index) = x.iter().position(|v| !v.is_finite()) {
                 return Err(ModelError::NotFinite { what, index });
             }
         }
         let r = rot_z(q[5]) * rot_y(q[4]) * rot_x(q[3]);
-        self.file.quadruped.check_reach(&Vector3::new(q[0], q[1], q[2]), &r)?;
+        self.file
+            .quadruped
+            .check_reach(&Vector3::new(q[0], q[1], q[2]), &r)?;
         if mode == BaseMode::Exact && q[4].cos().abs() < 1e-9 {
             return Err(ModelError::Singular(format!(
                 "torso roll φy = {:.3}° makes E(φ) singular (gimbal lock at ±90°)",

@@ -2,7 +2,8 @@
 //! kinematics (Eq. 8–10), joint Jacobians (Eq. 11–16), hip and knee points
 //! (Eq. 17–23), leg loadings (Eq. 53–58) and leg actuation (Eq. 68–69).
 
-use crate::body::{Bar, Body, RigidBody};
+use crate::body::{Bar, Body, Load, RigidBody};
+use crate::chain::Wrench;
 use crate::error::ModelError;
 use crate::kin::{v3, FrameKin, Jac, PointKin};
 use crate::Real;
@@ -38,7 +39,11 @@ impl QuadrupedParams {
     fn corner(&self, i: usize) -> Vector3<f64> {
         let e = (90.0 * (i as f64 + 1.0) - 45.0).to_radians();
         let h = std::f64::consts::FRAC_1_SQRT_2;
-        Vector3::new(h * self.torso_width * e.cos(), h * self.torso_length * e.sin(), 0.0)
+        Vector3::new(
+            h * self.torso_width * e.cos(),
+            h * self.torso_length * e.sin(),
+            0.0,
+        )
     }
     /// Hip point `a_i` in P (the torso corners).
     pub fn hip(&self, i: usize) -> Vector3<f64> {
@@ -64,6 +69,13 @@ pub struct LegKin<S: Real> {
     pub theta_dd: Vector3<S>,
     /// `j_θ = G·j_s` (3×6 over `[v; ω]`, Eq. 11, 12, 14, 16), rows ha, hb, k
     pub j_theta: nalgebra::Matrix3x6<S>,
+    /// Its factors: `G = ∂θ/∂s` (rows of Eq. 11, 12, 14), and `S_R_P` and
+    /// `d − p` that make `j_s` (Eq. 16, see [`js_transpose`]).
+    pub g: Matrix3<S>,
+    pub r: Matrix3<S>,
+    pub dp: Vector3<S>,
+    /// `R·∂b/∂θ_ha`, `R·∂b/∂θ_hb`: how the knee moves with the hip angles (Eq. 22).
+    pub db: [Vector3<S>; 2],
     pub hip: PointKin<S>,
     pub knee: PointKin<S>,
     pub foot: PointKin<S>,
@@ -120,25 +132,34 @@ impl QuadrupedParams {
         let g_ha = RowVector3::new(sz, S::zero(), -sx) / rho2;
         let g_k = s.transpose() * (-S::one() / (lthlsh * s_k));
         let den_hb = S::c(lth) * c_hb + S::c(lsh) * c_khb;
-        let g_hb = (RowVector3::new(S::zero(), S::one(), S::zero()) - g_k * (S::c(lsh) * c_khb)) / den_hb;
-        let th_d = Vector3::new(g_ha.dot(&sd.transpose()), g_hb.dot(&sd.transpose()), g_k.dot(&sd.transpose()));
+        let g_hb =
+            (RowVector3::new(S::zero(), S::one(), S::zero()) - g_k * (S::c(lsh) * c_khb)) / den_hb;
+        let th_d = Vector3::new(
+            g_ha.dot(&sd.transpose()),
+            g_hb.dot(&sd.transpose()),
+            g_k.dot(&sd.transpose()),
+        );
         // Second derivatives of Eq. 8, 10 and 13
         let dd_ha = (sz * sdd.x - sx * sdd.z - S::c(2.0) * th_d.x * (sx * sd.x + sz * sd.z)) / rho2;
         let dd_k = -(sd.dot(&sd) + s.dot(&sdd) + lthlsh * c_k * th_d.z * th_d.z) / (lthlsh * s_k);
-        let dd_hb = (sdd.y + S::c(lth) * s_hb * th_d.y * th_d.y
+        let dd_hb = (sdd.y
+            + S::c(lth) * s_hb * th_d.y * th_d.y
             + S::c(lsh) * s_khb * (th_d.y + th_d.z) * (th_d.y + th_d.z)
             - S::c(lsh) * c_khb * dd_k)
             / den_hb;
         let th_dd = Vector3::new(dd_ha, dd_hb, dd_k);
-        // j_s (Eq. 16) and j_θ = G j_s
-        let mut js = nalgebra::Matrix3x6::<S>::zeros();
-        js.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-rt));
-        js.fixed_view_mut::<3, 3>(0, 3).copy_from(&(rt * crate::kin::skew(&dp)));
+        // j_θ = G j_s (Eq. 16), row by row: (j_sᵀ g_rowᵀ)ᵀ
         let mut gm = Matrix3::<S>::zeros();
         gm.set_row(0, &g_ha);
         gm.set_row(1, &g_hb);
         gm.set_row(2, &g_k);
-        let j_theta = gm * js;
+        let mut j_theta = nalgebra::Matrix3x6::<S>::zeros();
+        for k in 0..3 {
+            j_theta.set_row(
+                k,
+                &js_transpose(&frame.r, &dp, &gm.row(k).transpose()).transpose(),
+            );
+        }
         // Hip H = p + R a (Eq. 17–19)
         let hip = p.offset_local(frame, &a);
         // Knee K = H + R b (Eq. 20–23); b, ḃ, b̈ in P from the thigh's rates
@@ -151,10 +172,14 @@ impl QuadrupedParams {
         let dw1 = ey * th_dd.x + xp * th_dd.y + ey.cross(&xp) * (th_d.x * th_d.y);
         let bd = w1.cross(&b);
         let bdd = dw1.cross(&b) + w1.cross(&bd);
+        // position and Jacobian as a point offset by R b; its rates (Eq. 21, 23)
+        // with the torso's rates in P, ω_P = Rᵀω, ω̇_P = Rᵀω̇ (one rotation):
+        // v_K = v_H + R(ω_P × b + ḃ), a_K = a_H + R(ω̇_P × b + ω_P × (ω_P × b + 2ḃ) + b̈)
         let mut knee = hip.offset_local(frame, &b);
-        let (rbd, rbdd) = (frame.r * bd, frame.r * bdd);
-        knee.v += rbd;
-        knee.a += w.cross(&rbd) * S::c(2.0) + rbdd;
+        let (wp, dwp) = (rt * w, rt * dw);
+        let wb = wp.cross(&b);
+        knee.v = hip.v + frame.r * (wb + bd);
+        knee.a = hip.a + frame.r * (dwp.cross(&b) + wp.cross(&(wb + bd * S::c(2.0))) + bdd);
         // ∂b/∂θ_ha = e_y × b, ∂b/∂θ_hb = x' × b, mapped by j_θ (Eq. 22)
         let (db_ha, db_hb) = (frame.r * ey.cross(&b), frame.r * xp.cross(&b));
         for k in 0..6 {
@@ -167,6 +192,10 @@ impl QuadrupedParams {
             theta_d: th_d,
             theta_dd: th_dd,
             j_theta,
+            g: gm,
+            r: frame.r,
+            dp,
+            db: [db_ha, db_hb],
             hip,
             knee,
             foot: PointKin::fixed(d, n),
@@ -176,9 +205,43 @@ impl QuadrupedParams {
     /// Thigh H–K and shank K–F as ideal bars (Eq. 56–58).
     pub fn leg_bodies<S: Real>(&self, leg: &LegKin<S>) -> [Body<S>; 2] {
         [
-            Body::Bar(Bar { mass: self.thigh_mass, ends: [leg.hip.clone(), leg.knee.clone()] }),
-            Body::Bar(Bar { mass: self.shank_mass, ends: [leg.knee.clone(), leg.foot.clone()] }),
+            Body::Bar(Bar {
+                mass: self.thigh_mass,
+                ends: [leg.hip.clone(), leg.knee.clone()],
+            }),
+            Body::Bar(Bar {
+                mass: self.shank_mass,
+                ends: [leg.knee.clone(), leg.foot.clone()],
+            }),
         ]
+    }
+
+    /// The thigh's and shank's loadings (Eq. 53–58) in the twist rows, without
+    /// the knee's 3×n Jacobian: `J_H = [I, −(Ra)~]` (Eq. 19) and
+    /// `J_K = [I, −(R(a+b))~] + R·∂b/∂θ·j_θ` (Eq. 22), so `Σ Jᵀf` is the
+    /// wrench of `f_H` at H and `f_K` at K (added to `w`, about P) plus
+    /// `j_θᵀ h = j_sᵀ(Gᵀ h)`, `h = [(R∂b/∂θ_ha)·f_K, (R∂b/∂θ_hb)·f_K, 0]`
+    /// (added to `out`). The foot is fixed: its load does no work.
+    pub fn add_leg_loads<S: Real>(
+        &self,
+        leg: &LegKin<S>,
+        g: f64,
+        w: &mut Wrench<S>,
+        out: &mut [S],
+    ) {
+        let [thigh, shank] = self.leg_bodies(leg);
+        let (Load::Bar { forces: ft }, Load::Bar { forces: fs }) = (thigh.load(g), shank.load(g))
+        else {
+            unreachable!("leg bodies are bars")
+        };
+        let f_k = ft[1] + fs[0];
+        w.add_force(&leg.hip.p, &ft[0]);
+        w.add_force(&leg.knee.p, &f_k);
+        let h = Vector3::new(leg.db[0].dot(&f_k), leg.db[1].dot(&f_k), S::zero());
+        let jt = js_transpose(&leg.r, &leg.dp, &(leg.g.transpose() * h));
+        for (o, x) in out.iter_mut().zip(jt.iter()) {
+            *o += *x;
+        }
     }
 
     /// Leg actuation columns `j_{·,i,aug}ᵀ` (Eq. 68–69) into the n×12 matrix `a`
@@ -202,11 +265,20 @@ impl QuadrupedParams {
             let reason = if !sn.is_finite() {
                 Some("the pose is not finite".to_string())
             } else if sn >= lth + lsh {
-                Some(format!("hip–foot distance {sn:.4} m ≥ L_th + L_sh = {:.4} m (leg straight)", lth + lsh))
+                Some(format!(
+                    "hip–foot distance {sn:.4} m ≥ L_th + L_sh = {:.4} m (leg straight)",
+                    lth + lsh
+                ))
             } else if sn <= (lth - lsh).abs() {
-                Some(format!("hip–foot distance {sn:.4} m ≤ |L_th − L_sh| = {:.4} m", (lth - lsh).abs()))
+                Some(format!(
+                    "hip–foot distance {sn:.4} m ≤ |L_th − L_sh| = {:.4} m",
+                    (lth - lsh).abs()
+                ))
             } else if s.z >= 0.0 {
-                Some(format!("foot not below the hip in the torso frame (s_z = {:.4} m ≥ 0)", s.z))
+                Some(format!(
+                    "foot not below the hip in the torso frame (s_z = {:.4} m ≥ 0)",
+                    s.z
+                ))
             } else if s.y.abs() / sn >= 1.0 {
                 Some("foot straight ahead of the hip".to_string())
             } else {
@@ -218,6 +290,19 @@ impl QuadrupedParams {
         }
         Ok(())
     }
+}
+
+/// `j_sᵀ x` for x in P, `j_s = ∂s/∂ν = [−Rᵀ, Rᵀ(d − p)~]` (Eq. 16; `R = S_R_P`,
+/// `d − p` from P to the foot): `[f; (d − p) × f]` with `f = −R x`, the force
+/// `f` at the foot as a wrench about P.
+pub fn js_transpose<S: Real>(
+    r: &Matrix3<S>,
+    dp: &Vector3<S>,
+    x: &Vector3<S>,
+) -> nalgebra::Vector6<S> {
+    let f = -(r * x);
+    let n = dp.cross(&f);
+    nalgebra::Vector6::new(f.x, f.y, f.z, n.x, n.y, n.z)
 }
 
 /// The zero Jacobian of a given width, re-exported for tails.

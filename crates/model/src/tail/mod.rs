@@ -7,8 +7,10 @@ pub mod r3;
 pub mod usrt;
 
 use crate::body::Body;
+use crate::chain::{backward_pass, composite_mass, ChainLink, SpatialInertia, Wrench};
 use crate::kin::{FrameKin, PointKin};
 use crate::Real;
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// The tail part of the state, in ν (q̇_t and q̈_t are plain coordinate rates).
@@ -29,6 +31,46 @@ pub struct TailKin<S: Real> {
     /// Joint points `J_1 = T, J_2, …, J_{N+1}` (`joints[i]` is fixed in `frames[i]`
     /// and in `frames[i+1]`).
     pub joints: Vec<PointKin<S>>,
+    /// The links as a chain for [`crate::chain`]: `links[ℓ]` hangs on
+    /// `links[ℓ−1]` (on the torso for ℓ = 0) by its joint.
+    pub links: Vec<ChainLink<S>>,
+    /// The link each body is fixed to (`bodies[k]` on `links[body_link[k]]`).
+    pub body_link: Vec<usize>,
+}
+
+impl<S: Real> TailKin<S> {
+    /// The tail bodies' loadings (Eq. 59–62) by the backward pass of
+    /// [`crate::chain`]: tail rows of `Σ Jᵀ f` added to `out`, and the total
+    /// wrench about `about` returned (for the torso rows).
+    pub fn add_body_loads(&self, g: f64, about: Vector3<S>, out: &mut [S]) -> Wrench<S> {
+        let loads = |l: usize, w: &mut Wrench<S>| {
+            for (b, _) in self
+                .bodies
+                .iter()
+                .zip(&self.body_link)
+                .filter(|(_, &bl)| bl == l)
+            {
+                b.add_to_wrench(g, w);
+            }
+        };
+        backward_pass(&self.links, about, loads, out)
+    }
+
+    /// The tail bodies' share of the mass matrix w.r.t. the twist (Eq. 80–83)
+    /// by composite inertias about `about` (the torso point P), [`composite_mass`].
+    pub fn add_mass(&self, about: Vector3<S>, m: &mut [S], n: usize) {
+        let inertia = |l: usize, i: &mut SpatialInertia<S>| {
+            for (b, _) in self
+                .bodies
+                .iter()
+                .zip(&self.body_link)
+                .filter(|(_, &bl)| bl == l)
+            {
+                i.add(&b.spatial_inertia(&about));
+            }
+        };
+        composite_mass(&self.links, about, inertia, m, n)
+    }
 }
 
 /// One tail topology.
@@ -41,7 +83,12 @@ pub trait TailTopology {
     fn input_names(&self) -> Vec<String>;
     /// Link kinematics given the torso frame and the tail base point T.
     /// Tail coordinate k is column `6 + k` of every Jacobian.
-    fn kinematics<S: Real>(&self, torso: &FrameKin<S>, t: &PointKin<S>, x: TailState<S>) -> TailKin<S>;
+    fn kinematics<S: Real>(
+        &self,
+        torso: &FrameKin<S>,
+        t: &PointKin<S>,
+        x: TailState<S>,
+    ) -> TailKin<S>;
     /// Springs and damping, added to the right-hand side of Eq. 3.
     fn add_passive_loads<S: Real>(&self, _kin: &TailKin<S>, _x: TailState<S>, _out: &mut [S]) {}
     /// The generalized actuation `J_taᵀ` (Eq. 70–78): column `c` of the tail's
@@ -125,7 +172,9 @@ impl std::str::FromStr for TailKind {
             "pendulum" | "pt" => Ok(TailKind::Pendulum),
             "r3" => Ok(TailKind::R3),
             "usrt" => Ok(TailKind::Usrt),
-            _ => Err(format!("unknown tail `{s}` (expected pendulum, r3 or usrt)")),
+            _ => Err(format!(
+                "unknown tail `{s}` (expected pendulum, r3 or usrt)"
+            )),
         }
     }
 }

@@ -3,6 +3,7 @@
 
 use super::{TailKin, TailState, TailTopology};
 use crate::body::{Bar, Body};
+use crate::chain::ChainLink;
 use crate::file::Check;
 use crate::kin::{v3, Axis, FrameKin, PointKin};
 use crate::{ModelError, Real};
@@ -28,16 +29,29 @@ impl TailTopology for Pendulum {
         vec!["tau_ta [N·m]".into(), "tau_tb [N·m]".into()]
     }
 
-    fn kinematics<S: Real>(&self, torso: &FrameKin<S>, t: &PointKin<S>, x: TailState<S>) -> TailKin<S> {
+    fn kinematics<S: Real>(
+        &self,
+        torso: &FrameKin<S>,
+        t: &PointKin<S>,
+        x: TailState<S>,
+    ) -> TailKin<S> {
         // pitch joint about x_P, then yaw joint about the rotated z (Eq. 25)
-        let f1 = torso.rotate(Axis::X, x.q[0], 6, x.qd[0], x.qdd[0], 1.0);
-        let f2 = f1.rotate(Axis::Z, x.q[1], 7, x.qd[1], x.qdd[1], 1.0);
+        let (f1, ax_a) = torso.joint(Axis::X, x.q[0], 6, x.qd[0], x.qdd[0], 1.0);
+        let (f2, ax_b) = f1.joint(Axis::Z, x.q[1], 7, x.qd[1], x.qdd[1], 1.0);
         // tip N = T + t (Eq. 24, 26–29)
         let tip = t.offset_local(&f2, &v3(0.0, -self.length, 0.0));
         TailKin {
-            bodies: vec![Body::Bar(Bar { mass: self.mass, ends: [t.clone(), tip.clone()] })],
+            bodies: vec![Body::Bar(Bar {
+                mass: self.mass,
+                ends: [t.clone(), tip.clone()],
+            })],
             frames: vec![torso.clone(), f2],
             joints: vec![t.clone(), tip],
+            links: vec![ChainLink {
+                pivot: t.p,
+                axes: vec![ax_a, ax_b],
+            }],
+            body_link: vec![0],
         }
     }
 

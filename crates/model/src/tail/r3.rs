@@ -4,6 +4,7 @@
 
 use super::{chain_link, LinkInertia, TailKin, TailState, TailTopology};
 use crate::body::{Body, RigidBody};
+use crate::chain::ChainLink;
 use crate::file::Check;
 use crate::kin::{v3, Axis, FrameKin, PointKin};
 use crate::{ModelError, Real};
@@ -43,9 +44,19 @@ impl TailTopology for R3 {
         v
     }
 
-    fn kinematics<S: Real>(&self, torso: &FrameKin<S>, t: &PointKin<S>, x: TailState<S>) -> TailKin<S> {
+    fn kinematics<S: Real>(
+        &self,
+        torso: &FrameKin<S>,
+        t: &PointKin<S>,
+        x: TailState<S>,
+    ) -> TailKin<S> {
         // link 0: roll about y_0 = y_P (Eq. 30, 33, 36, 40)
-        let f0 = torso.rotate(Axis::Y, x.q[0], 6, x.qd[0], x.qdd[0], 1.0);
+        let (f0, ax_alpha) = torso.joint(Axis::Y, x.q[0], 6, x.qd[0], x.qdd[0], 1.0);
+        let mut links = vec![ChainLink {
+            pivot: t.p,
+            axes: vec![ax_alpha],
+        }];
+        let mut body_link = vec![0];
         let mut bodies = vec![Body::Rigid(RigidBody {
             mass: self.base_link.mass,
             inertia: self.base_link.matrix(),
@@ -59,15 +70,30 @@ impl TailTopology for R3 {
             let c = 1 + seg;
             for _ in 0..self.links_per_segment {
                 // every joint of the segment turns by β_j about x_0 (Eq. 30)
-                let f = frames.last().unwrap().rotate(Axis::X, x.q[c], 6 + c, x.qd[c], x.qdd[c], 1.0);
+                let (f, ax) =
+                    frames
+                        .last()
+                        .unwrap()
+                        .joint(Axis::X, x.q[c], 6 + c, x.qd[c], x.qdd[c], 1.0);
                 let j = joints.last().unwrap();
+                links.push(ChainLink {
+                    pivot: j.p,
+                    axes: vec![ax],
+                });
+                body_link.push(links.len() - 1);
                 bodies.push(chain_link(&f, j, self.com_offset, &self.link));
                 let next = j.offset_local(&f, &step); // J_{i+1} = J_i − L_J2J·y_i
                 frames.push(f);
                 joints.push(next);
             }
         }
-        TailKin { bodies, frames, joints }
+        TailKin {
+            bodies,
+            frames,
+            joints,
+            links,
+            body_link,
+        }
     }
 
     /// Eq. 71–73: `u τ_α + Σ_j (links·R_cbl) u_βj T_βj`.

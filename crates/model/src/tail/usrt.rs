@@ -2,11 +2,13 @@
 //! `q_t = [θ_1, φ_1, …]`, with a compression spring and an extension spring at
 //! every joint, joint damping, and tension-only cables (Eq. 44–50, 61–67, 74–78).
 //! Spring and cable forces are exact (MODEL.md): forces at their attachment
-//! points mapped through those points' Jacobians.
+//! points mapped by virtual work; each is a central pair between consecutive
+//! links, so it acts on one joint's rows only (`ChainLink::add_central_pair`).
 
 use super::{chain_link, LinkInertia, TailKin, TailState, TailTopology};
+use crate::chain::ChainLink;
 use crate::file::Check;
-use crate::kin::{add_jt_f, norm, v3, vc, Axis, PointKin};
+use crate::kin::{norm, v3, vc, Axis, PointKin};
 use crate::{ModelError, Real};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -71,14 +73,21 @@ impl Cables {
     /// `p_JD,j = [R_hl cos γ_j, offset, R_hl sin γ_j]`
     pub fn hole(&self, j: usize) -> Vector3<f64> {
         let g = self.angles_deg[j].to_radians();
-        Vector3::new(self.hole_radius * g.cos(), self.hole_offset, self.hole_radius * g.sin())
+        Vector3::new(
+            self.hole_radius * g.cos(),
+            self.hole_offset,
+            self.hole_radius * g.sin(),
+        )
     }
 }
 
 impl Usrt {
     /// `(A_i, B_i)` of every extension spring (Eq. 49).
     pub fn spring_anchors<S: Real>(&self, kin: &TailKin<S>) -> Vec<(PointKin<S>, PointKin<S>)> {
-        let (pa, pb) = (vc(&self.extension_springs.anchor_a.into()), vc(&self.extension_springs.anchor_b.into()));
+        let (pa, pb) = (
+            vc(&self.extension_springs.anchor_a.into()),
+            vc(&self.extension_springs.anchor_b.into()),
+        );
         (1..=self.joints)
             .map(|i| {
                 let a = kin.joints[i - 1].offset_local(&kin.frames[i - 1], &pa);
@@ -91,7 +100,9 @@ impl Usrt {
     /// The holes of cable j: on the torso, then on links 1..=end (Eq. 50).
     pub fn cable_holes<S: Real>(&self, kin: &TailKin<S>, j: usize) -> Vec<PointKin<S>> {
         let d = vc(&self.cables.hole(j));
-        (0..=self.cables.end_link[j]).map(|i| kin.joints[i].offset_local(&kin.frames[i], &d)).collect()
+        (0..=self.cables.end_link[j])
+            .map(|i| kin.joints[i].offset_local(&kin.frames[i], &d))
+            .collect()
     }
 
     /// Length of every cable between its first and last hole.
@@ -99,7 +110,8 @@ impl Usrt {
         (0..self.cables.angles_deg.len())
             .map(|j| {
                 let h = self.cable_holes(kin, j);
-                h.windows(2).fold(S::zero(), |acc, w| acc + norm(&(w[1].p - w[0].p)))
+                h.windows(2)
+                    .fold(S::zero(), |acc, w| acc + norm(&(w[1].p - w[0].p)))
             })
             .collect()
     }
@@ -135,30 +147,50 @@ impl TailTopology for Usrt {
         2 * self.joints
     }
     fn coordinate_names(&self) -> Vec<String> {
-        (1..=self.joints).flat_map(|i| [format!("theta{i}"), format!("phi{i}")]).collect()
+        (1..=self.joints)
+            .flat_map(|i| [format!("theta{i}"), format!("phi{i}")])
+            .collect()
     }
     fn input_names(&self) -> Vec<String> {
-        (1..=self.cables.angles_deg.len()).map(|j| format!("T{j} [N]")).collect()
+        (1..=self.cables.angles_deg.len())
+            .map(|j| format!("T{j} [N]"))
+            .collect()
     }
 
-    fn kinematics<S: Real>(&self, torso: &crate::kin::FrameKin<S>, t: &PointKin<S>, x: TailState<S>) -> TailKin<S> {
+    fn kinematics<S: Real>(
+        &self,
+        torso: &crate::kin::FrameKin<S>,
+        t: &PointKin<S>,
+        x: TailState<S>,
+    ) -> TailKin<S> {
         let mut bodies = Vec::with_capacity(self.joints);
         let mut frames = vec![torso.clone()];
         let mut joints = vec![t.clone()];
+        let (mut links, mut body_link) = (Vec::new(), Vec::new());
         let step = v3(0.0, -self.joint_spacing, 0.0);
         for i in 0..self.joints {
             let (ct, cp) = (2 * i, 2 * i + 1);
             // Eq. 44–47: φ_i about x_{i−1}, then θ_i about z_i
-            let f = frames[i]
-                .rotate(Axis::X, x.q[cp], 6 + cp, x.qd[cp], x.qdd[cp], 1.0)
-                .rotate(Axis::Z, x.q[ct], 6 + ct, x.qd[ct], x.qdd[ct], 1.0);
+            let (f1, ax_phi) = frames[i].joint(Axis::X, x.q[cp], 6 + cp, x.qd[cp], x.qdd[cp], 1.0);
+            let (f, ax_theta) = f1.joint(Axis::Z, x.q[ct], 6 + ct, x.qd[ct], x.qdd[ct], 1.0);
             let j = &joints[i];
+            links.push(ChainLink {
+                pivot: j.p,
+                axes: vec![ax_phi, ax_theta],
+            });
+            body_link.push(bodies.len());
             bodies.push(chain_link(&f, j, self.com_offset, &self.link));
             let next = j.offset_local(&f, &step);
             frames.push(f);
             joints.push(next);
         }
-        TailKin { bodies, frames, joints }
+        TailKin {
+            bodies,
+            frames,
+            joints,
+            links,
+            body_link,
+        }
     }
 
     fn add_passive_loads<S: Real>(&self, kin: &TailKin<S>, x: TailState<S>, out: &mut [S]) {
@@ -186,27 +218,30 @@ impl TailTopology for Usrt {
                 }
             }
         }
-        // Eq. 65: extension springs, exact (force along AB at both anchors)
+        // Eq. 65: extension springs, exact: the force along AB at both anchors,
+        // a central pair between links i−1 and i, so only joint i's θ_i, φ_i
+        // rows get it (chain::ChainLink::add_central_pair).
         let es = &self.extension_springs;
         for (i, (a, b)) in self.spring_anchors(kin).iter().enumerate() {
             let d = b.p - a.p;
             let len = norm(&d);
             let f = d * (S::c(es.stiffness[i]) * (len - S::c(es.rest_length[i])) / len);
-            add_jt_f(out, &b.j, &f);
-            add_jt_f(out, &a.j, &(-f));
+            kin.links[i].add_central_pair(&b.p, &f, out);
         }
     }
 
-    /// Eq. 74–78, exact: column j is `−∂(cable length)/∂ν` (a cable only pulls).
+    /// Eq. 74–78, exact: column j is `−∂(cable length)/∂ν` (a cable only pulls):
+    /// the unit pull `−e` at the hole on link i+1 and `+e` on link i of every
+    /// straight segment, a central pair, so it acts on joint i+1's rows only
+    /// (chain::ChainLink::add_central_pair).
     fn add_actuation<S: Real>(&self, kin: &TailKin<S>, a: &mut [S], ncols: usize, col0: usize) {
         let n = kin.joints[0].j.ncols();
         for j in 0..self.cables.angles_deg.len() {
             let mut col = vec![S::zero(); n];
-            for w in self.cable_holes(kin, j).windows(2) {
+            for (i, w) in self.cable_holes(kin, j).windows(2).enumerate() {
                 let d = w[1].p - w[0].p;
-                let u = d / norm(&d);
-                add_jt_f(&mut col, &w[0].j, &u);
-                add_jt_f(&mut col, &w[1].j, &(-u));
+                let e = d / norm(&d);
+                kin.links[i].add_central_pair(&w[1].p, &(-e), &mut col);
             }
             for (r, v) in col.into_iter().enumerate() {
                 a[r * ncols + col0 + j] = v;
@@ -224,8 +259,16 @@ impl TailTopology for Usrt {
         let es = &self.extension_springs;
         c.finite_vec("tail.extension_springs.anchor_a", &es.anchor_a)?;
         c.finite_vec("tail.extension_springs.anchor_b", &es.anchor_b)?;
-        c.length("tail.extension_springs.stiffness", es.stiffness.len(), self.joints)?;
-        c.length("tail.extension_springs.rest_length", es.rest_length.len(), self.joints)?;
+        c.length(
+            "tail.extension_springs.stiffness",
+            es.stiffness.len(),
+            self.joints,
+        )?;
+        c.length(
+            "tail.extension_springs.rest_length",
+            es.rest_length.len(),
+            self.joints,
+        )?;
         for (i, &k) in es.stiffness.iter().enumerate() {
             c.nonnegative(&format!("tail.extension_springs.stiffness[{i}]"), k)?;
         }
@@ -235,7 +278,11 @@ impl TailTopology for Usrt {
         let cb = &self.cables;
         c.positive("tail.cables.hole_radius", cb.hole_radius)?;
         c.finite("tail.cables.hole_offset", cb.hole_offset)?;
-        c.length("tail.cables.end_link", cb.end_link.len(), cb.angles_deg.len())?;
+        c.length(
+            "tail.cables.end_link",
+            cb.end_link.len(),
+            cb.angles_deg.len(),
+        )?;
         for (j, &g) in cb.angles_deg.iter().enumerate() {
             c.finite(&format!("tail.cables.angles_deg[{j}]"), g)?;
         }
