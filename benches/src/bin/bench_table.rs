@@ -104,17 +104,26 @@ fn main() {
     let (name, mhz) = cpu();
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     println!("Machine: {name}, {cores} cores, {mhz:.0} MHz (from /proc/cpuinfo).\n");
-    println!("Lower limit = generated op count ÷ (2 floating-point ops per cycle × clock); sin, cos, sqrt and division are counted as one op each, so the limit is optimistic.\n");
-    println!("| group | engine | median | reference ÷ this | ops | lower limit |");
-    println!("|---|---|---|---|---|---|");
+    println!(
+        "Lower limit = generated op count ÷ (4 scalar floating-point ops per cycle × clock): two FMA ports, \
+         every add and mul fused, sin, cos, sqrt and division counted as one op each — an optimistic peak.\n"
+    );
+    println!("| group | engine | median | reference ÷ this | Eq. 84 ÷ this | ops | lower limit |");
+    println!("|---|---|---|---|---|---|---|");
     for (g, fs) in &groups {
-        let reference = fs
-            .iter()
-            .find(|(k, _)| k.starts_with("reference"))
-            .map(|(_, v)| *v);
+        let eq84 = fs.get("reference_eq84").copied();
         let (kind, tail) = g.split_once('/').unwrap_or((g, ""));
         for (f, m) in fs {
+            // the reference of the same mode (`generated_paper` ↔ `reference_paper`), else the exact one
+            let suffix = f.split_once('_').map_or("", |(_, s)| s);
+            let reference = fs
+                .get(&format!("reference_{suffix}"))
+                .or_else(|| fs.get("reference_exact"))
+                .or_else(|| fs.get("reference_eq80"))
+                .or_else(|| fs.get("reference"))
+                .copied();
             let ratio = reference.map_or(String::new(), |r| format!("{:.1}×", r / m));
+            let r84 = eq84.map_or(String::new(), |r| format!("{:.1}×", r / m));
             let op = if f.starts_with("generated") && !g.starts_with("experiment") {
                 let func = match kind {
                     "forward_dynamics" => None,
@@ -126,11 +135,11 @@ fn main() {
             };
             let limit = op
                 .filter(|_| mhz > 0.0)
-                .map_or(String::new(), |o| fmt_ns(o / (2.0 * mhz * 1e-3)));
+                .map_or(String::new(), |o| fmt_ns(o / (4.0 * mhz * 1e-3)));
+            let ops = op.map_or(String::new(), |o| format!("{o:.0}"));
             println!(
-                "| {g} | {f} | {} | {ratio} | {} | {limit} |",
-                fmt_ns(*m),
-                op.map_or(String::new(), |o| format!("{o:.0}"))
+                "| {g} | {f} | {} | {ratio} | {r84} | {ops} | {limit} |",
+                fmt_ns(*m)
             );
         }
     }
