@@ -83,24 +83,34 @@ fn passive_run(kind: TailKind, mode: BaseMode) -> (Reference, Vec<f64>, Trajecto
     (e, u, tr)
 }
 
+/// The largest |H(t) − H(0)| of a passive run, with H(0) and the run.
+fn energy_drift(kind: TailKind, mode: BaseMode) -> (f64, f64, Trajectory) {
+    let (e, u, tr) = passive_run(kind, mode);
+    let q0 = &tr.q[0];
+    let h0 = total_energy(&e, &u, q0, q0, &tr.qd[0]);
+    let drift =
+        tr.q.iter()
+            .zip(&tr.qd)
+            .map(|(q, qd)| (total_energy(&e, &u, q0, q, qd) - h0).abs())
+            .fold(0.0, f64::max);
+    (drift, h0, tr)
+}
+
 #[test]
 fn exact_mode_conserves_energy_of_passive_runs() {
     for kind in TAILS {
-        let (e, u, tr) = passive_run(kind, BaseMode::Exact);
-        let q0 = &tr.q[0];
-        let h0 = total_energy(&e, &u, q0, q0, &tr.qd[0]);
-        let drift =
-            tr.q.iter()
-                .zip(&tr.qd)
-                .map(|(q, qd)| (total_energy(&e, &u, q0, q, qd) - h0).abs())
-                .fold(0.0, f64::max);
-        let moved = (tr.q.last().unwrap()[3..6]
+        let (drift, h0, tr) = energy_drift(kind, BaseMode::Exact);
+        let last = tr.q.last().unwrap();
+        let moved = last[3..6]
             .iter()
             .map(|x| x * x)
-            .sum::<f64>())
-        .sqrt()
-        .to_degrees();
-        println!("{kind} exact: energy drift {:.2e} relative ({drift:.2e} J of {h0:.3} J), torso turned {moved:.2}°", drift / h0.abs());
+            .sum::<f64>()
+            .sqrt()
+            .to_degrees();
+        println!(
+            "{kind} exact: energy drift {:.2e} relative ({drift:.2e} J of {h0:.3} J), torso turned {moved:.2}°",
+            drift / h0.abs()
+        );
         assert!(
             drift / h0.abs() < 1e-6,
             "{kind}: drift {drift:e} J of {h0} J"
@@ -113,21 +123,20 @@ fn exact_mode_conserves_energy_of_passive_runs() {
 }
 
 #[test]
-fn paper_mode_energy_drift_is_reported() {
+fn paper_mode_energy_drift_is_reported_and_exceeds_exact_mode() {
+    // ω = φ̇ (Eq. 5–6) is not the torso's angular velocity away from φ = 0,
+    // so the Paper mode is not conservative: it drifts, Exact does not.
     for kind in TAILS {
-        let (e, u, tr) = passive_run(kind, BaseMode::Paper);
-        let q0 = &tr.q[0];
-        let h0 = total_energy(&e, &u, q0, q0, &tr.qd[0]);
-        let drift =
-            tr.q.iter()
-                .zip(&tr.qd)
-                .map(|(q, qd)| (total_energy(&e, &u, q0, q, qd) - h0).abs())
-                .fold(0.0, f64::max);
+        let (drift, h0, _) = energy_drift(kind, BaseMode::Paper);
+        let (exact, _, _) = energy_drift(kind, BaseMode::Exact);
         println!(
             "{kind} paper: energy drift {:.2e} relative ({drift:.2e} J)",
             drift / h0.abs()
         );
-        assert!(drift.is_finite());
+        assert!(
+            drift > 1e3 * exact.max(1e-16 * h0.abs()),
+            "{kind}: paper {drift:e} vs exact {exact:e}"
+        );
     }
 }
 
