@@ -113,3 +113,31 @@ fn usrt_e4_starts_at_its_passive_equilibrium_and_cables_only_pull() {
         "bending the tail down pitches the torso nose-down"
     );
 }
+
+#[test]
+fn net_rotations_are_set_by_the_plan_not_the_gains() {
+    // EXPERIMENTS.md: over a fourfold range of gains the net rotations change by about 1 %.
+    for (e, v) in [(Experiment::E1, Variant::Pt), (Experiment::E2, Variant::R3)] {
+        let s = spec(e, v, 40.0);
+        let net = |f: f64| {
+            let mut m = Model::builtin(v.tail());
+            let c = m.file.control.as_mut().unwrap();
+            c.kp.iter_mut().for_each(|k| *k *= f);
+            c.kd.iter_mut().for_each(|k| *k *= f.sqrt());
+            let eng = EngineKind::Generated.build(m, s.mode).unwrap();
+            let r = run(&s, eng.as_ref()).unwrap();
+            [r.net_deg(3), r.net_deg(4), r.net_deg(5)]
+        };
+        let (lo, hi) = (net(0.5), net(2.0));
+        for k in 0..3 {
+            let rel = (hi[k] - lo[k]).abs() / hi[k].abs().max(1.0);
+            assert!(
+                rel < 0.02,
+                "{}: angle {k} moves {rel:.3} between gains ×0.5 and ×2 ({} vs {})",
+                s.id(),
+                lo[k],
+                hi[k]
+            );
+        }
+    }
+}
