@@ -219,7 +219,6 @@ impl Model {
     pub fn leg_angles<S: Real>(&self, q: &[S]) -> Vec<S> {
         let quad = &self.file.quadruped;
         let n = self.n();
-        let z = vec![S::zero(); n];
         let r = rot_z(q[5]) * rot_y(q[4]) * rot_x(q[3]);
         let torso = FrameKin {
             r,
@@ -233,7 +232,6 @@ impl Model {
             a: Vector3::zeros(),
             j: Jac::zeros(n),
         };
-        let _ = z;
         (0..4)
             .flat_map(|i| {
                 quad.leg(i, &torso, &p)

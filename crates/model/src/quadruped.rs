@@ -5,7 +5,7 @@
 use crate::body::{Bar, Body, Load, RigidBody};
 use crate::chain::Wrench;
 use crate::error::ModelError;
-use crate::kin::{v3, FrameKin, Jac, PointKin};
+use crate::kin::{v3, FrameKin, PointKin};
 use crate::Real;
 use nalgebra::{Matrix3, RowVector3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -303,9 +303,4 @@ pub fn js_transpose<S: Real>(
     let f = -(r * x);
     let n = dp.cross(&f);
     nalgebra::Vector6::new(f.x, f.y, f.z, n.x, n.y, n.z)
-}
-
-/// The zero Jacobian of a given width, re-exported for tails.
-pub fn zero_jac<S: Real>(n: usize) -> Jac<S> {
-    Jac::zeros(n)
 }
