@@ -8,7 +8,7 @@ pub mod usrt;
 
 use crate::body::Body;
 use crate::chain::{backward_pass, composite_mass, ChainLink, SpatialInertia, Wrench};
-use crate::kin::{FrameKin, PointKin};
+use crate::kin::{FrameKin, JointAxis, PointKin};
 use crate::Real;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -199,19 +199,36 @@ impl LinkInertia {
     }
 }
 
-/// A chain link: rigid body with its COM `com_offset` down the link axis (−y).
-pub(crate) fn chain_link<S: Real>(
-    frame: &FrameKin<S>,
-    joint: &PointKin<S>,
-    com_offset: f64,
-    link: &LinkInertia,
-) -> Body<S> {
-    // C_i = J_i − L_J2C·y_i (Eq. 31–32)
-    let com = joint.offset_local(frame, &crate::kin::v3(0.0, -com_offset, 0.0));
-    Body::Rigid(crate::body::RigidBody {
-        mass: link.mass,
-        inertia: link.matrix(),
-        frame: frame.clone(),
-        com,
-    })
+impl<S: Real> TailKin<S> {
+    /// Appends a link that hangs on the last joint point by the joint whose
+    /// world axes are `axes`, with `frame` its frame: a rigid body with its COM
+    /// `com_offset` down the link axis (−y), and the next joint point
+    /// `joint_spacing` further (Eq. 31–32: `C_i = J_i − L_J2C·y_i`,
+    /// `J_{i+1} = J_i − L_J2J·y_i`).
+    pub(crate) fn push_link(
+        &mut self,
+        frame: FrameKin<S>,
+        axes: Vec<JointAxis<S>>,
+        com_offset: f64,
+        joint_spacing: f64,
+        link: &LinkInertia,
+    ) {
+        let j = self
+            .joints
+            .last()
+            .expect("a tail starts at its base point T")
+            .clone();
+        self.links.push(ChainLink { pivot: j.p, axes });
+        self.body_link.push(self.links.len() - 1);
+        let com = j.offset_local(&frame, &crate::kin::v3(0.0, -com_offset, 0.0));
+        self.bodies.push(Body::Rigid(crate::body::RigidBody {
+            mass: link.mass,
+            inertia: link.matrix(),
+            frame: frame.clone(),
+            com,
+        }));
+        self.joints
+            .push(j.offset_local(&frame, &crate::kin::v3(0.0, -joint_spacing, 0.0)));
+        self.frames.push(frame);
+    }
 }

@@ -2,11 +2,11 @@
 //! gear-coupled links bending about x_0, every joint of segment j turning by
 //! β_j (Eq. 30–43, 60, 71–73). Segment and link counts come from the model file.
 
-use super::{chain_link, LinkInertia, TailKin, TailState, TailTopology};
+use super::{LinkInertia, TailKin, TailState, TailTopology};
 use crate::body::{Body, RigidBody};
 use crate::chain::ChainLink;
 use crate::file::Check;
-use crate::kin::{v3, Axis, FrameKin, PointKin};
+use crate::kin::{Axis, FrameKin, PointKin};
 use crate::{ModelError, Real};
 use serde::{Deserialize, Serialize};
 
@@ -52,48 +52,31 @@ impl TailTopology for R3 {
     ) -> TailKin<S> {
         // link 0: roll about y_0 = y_P (Eq. 30, 33, 36, 40)
         let (f0, ax_alpha) = torso.joint(Axis::Y, x.q[0], 6, x.qd[0], x.qdd[0], 1.0);
-        let mut links = vec![ChainLink {
-            pivot: t.p,
-            axes: vec![ax_alpha],
-        }];
-        let mut body_link = vec![0];
-        let mut bodies = vec![Body::Rigid(RigidBody {
-            mass: self.base_link.mass,
-            inertia: self.base_link.matrix(),
-            frame: f0.clone(),
-            com: t.clone(),
-        })];
-        let mut frames = vec![f0];
-        let mut joints = vec![t.clone()];
-        let step = v3(0.0, -self.joint_spacing, 0.0);
+        let mut kin = TailKin {
+            links: vec![ChainLink {
+                pivot: t.p,
+                axes: vec![ax_alpha],
+            }],
+            body_link: vec![0],
+            bodies: vec![Body::Rigid(RigidBody {
+                mass: self.base_link.mass,
+                inertia: self.base_link.matrix(),
+                frame: f0.clone(),
+                com: t.clone(),
+            })],
+            frames: vec![f0],
+            joints: vec![t.clone()],
+        };
         for seg in 0..self.segments {
             let c = 1 + seg;
             for _ in 0..self.links_per_segment {
                 // every joint of the segment turns by β_j about x_0 (Eq. 30)
-                let (f, ax) =
-                    frames
-                        .last()
-                        .unwrap()
-                        .joint(Axis::X, x.q[c], 6 + c, x.qd[c], x.qdd[c], 1.0);
-                let j = joints.last().unwrap();
-                links.push(ChainLink {
-                    pivot: j.p,
-                    axes: vec![ax],
-                });
-                body_link.push(links.len() - 1);
-                bodies.push(chain_link(&f, j, self.com_offset, &self.link));
-                let next = j.offset_local(&f, &step); // J_{i+1} = J_i − L_J2J·y_i
-                frames.push(f);
-                joints.push(next);
+                let parent = kin.frames.last().expect("link 0 is there");
+                let (f, ax) = parent.joint(Axis::X, x.q[c], 6 + c, x.qd[c], x.qdd[c], 1.0);
+                kin.push_link(f, vec![ax], self.com_offset, self.joint_spacing, &self.link);
             }
         }
-        TailKin {
-            bodies,
-            frames,
-            joints,
-            links,
-            body_link,
-        }
+        kin
     }
 
     /// Eq. 71–73: `u τ_α + Σ_j (links·R_cbl) u_βj T_βj`.

@@ -5,10 +5,9 @@
 //! points mapped by virtual work; each is a central pair between consecutive
 //! links, so it acts on one joint's rows only (`ChainLink::add_central_pair`).
 
-use super::{chain_link, LinkInertia, TailKin, TailState, TailTopology};
-use crate::chain::ChainLink;
+use super::{LinkInertia, TailKin, TailState, TailTopology};
 use crate::file::Check;
-use crate::kin::{norm, v3, vc, Axis, PointKin};
+use crate::kin::{norm, vc, Axis, PointKin};
 use crate::{ModelError, Real};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -163,34 +162,28 @@ impl TailTopology for Usrt {
         t: &PointKin<S>,
         x: TailState<S>,
     ) -> TailKin<S> {
-        let mut bodies = Vec::with_capacity(self.joints);
-        let mut frames = vec![torso.clone()];
-        let mut joints = vec![t.clone()];
-        let (mut links, mut body_link) = (Vec::new(), Vec::new());
-        let step = v3(0.0, -self.joint_spacing, 0.0);
+        let mut kin = TailKin {
+            bodies: Vec::with_capacity(self.joints),
+            frames: vec![torso.clone()],
+            joints: vec![t.clone()],
+            links: Vec::new(),
+            body_link: Vec::new(),
+        };
         for i in 0..self.joints {
             let (ct, cp) = (2 * i, 2 * i + 1);
             // Eq. 44–47: φ_i about x_{i−1}, then θ_i about z_i
-            let (f1, ax_phi) = frames[i].joint(Axis::X, x.q[cp], 6 + cp, x.qd[cp], x.qdd[cp], 1.0);
+            let (f1, ax_phi) =
+                kin.frames[i].joint(Axis::X, x.q[cp], 6 + cp, x.qd[cp], x.qdd[cp], 1.0);
             let (f, ax_theta) = f1.joint(Axis::Z, x.q[ct], 6 + ct, x.qd[ct], x.qdd[ct], 1.0);
-            let j = &joints[i];
-            links.push(ChainLink {
-                pivot: j.p,
-                axes: vec![ax_phi, ax_theta],
-            });
-            body_link.push(bodies.len());
-            bodies.push(chain_link(&f, j, self.com_offset, &self.link));
-            let next = j.offset_local(&f, &step);
-            frames.push(f);
-            joints.push(next);
+            kin.push_link(
+                f,
+                vec![ax_phi, ax_theta],
+                self.com_offset,
+                self.joint_spacing,
+                &self.link,
+            );
         }
-        TailKin {
-            bodies,
-            frames,
-            joints,
-            links,
-            body_link,
-        }
+        kin
     }
 
     fn add_passive_loads<S: Real>(&self, kin: &TailKin<S>, x: TailState<S>, out: &mut [S]) {
