@@ -158,6 +158,31 @@ fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len() as f64
 }
 
+/// R3's net change of coordinate k relative to PT's, in percent, with the
+/// text `"+x % (PT a°, R3 b°); R3d y %"` (R3d when that run exists).
+fn r3_vs_pt(
+    rs: &[RunResult],
+    e: Experiment,
+    angle: f64,
+    k: usize,
+    m: BaseMode,
+) -> Option<(f64, String)> {
+    let p = find(rs, e, Variant::Pt, angle, m, false)?;
+    let r = find(rs, e, Variant::R3, angle, m, false)?;
+    let c = pct(p.net(k), r.net(k));
+    let d = find(rs, e, Variant::R3d, angle, m, false).map_or(String::new(), |d| {
+        format!("; R3d {:+.1} %", pct(p.net(k), d.net(k)))
+    });
+    Some((
+        c,
+        format!(
+            "{c:+.1} % (PT {:+.2}°, R3 {:+.2}°){d}",
+            p.net_deg(k),
+            r.net_deg(k)
+        ),
+    ))
+}
+
 pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
     type Measure<'a> = Box<dyn Fn(BaseMode) -> Option<(String, bool)> + 'a>;
     let mut out: Vec<(String, String, Measure)> = Vec::new();
@@ -178,22 +203,8 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
         "E1 θ_b = 40°: PT and R3 are close (net yaw)".into(),
         "close".into(),
         Box::new(move |m| {
-            let (p, r) = (
-                find(rs, Experiment::E1, Variant::Pt, 40.0, m, false)?,
-                find(rs, Experiment::E1, Variant::R3, 40.0, m, false)?,
-            );
-            let d = find(rs, Experiment::E1, Variant::R3d, 40.0, m, false)
-                .map(|d| pct(p.net(YAW), d.net(YAW)));
-            let c = pct(p.net(YAW), r.net(YAW));
-            Some((
-                format!(
-                    "PT {}, R3 {} ({c:+.1} %){}",
-                    f(p.net_deg(YAW)),
-                    f(r.net_deg(YAW)),
-                    d.map_or(String::new(), |d| format!("; R3d {d:+.1} %"))
-                ),
-                c.abs() < 20.0,
-            ))
+            let (c, text) = r3_vs_pt(rs, Experiment::E1, 40.0, YAW, m)?;
+            Some((text, c.abs() < 20.0))
         }),
     ));
     for (e, k, what, paper) in [
@@ -233,22 +244,8 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
             format!("E2 θ_com = {angle:.0}°: R3 net roll vs PT"),
             paper.into(),
             Box::new(move |m| {
-                let (p, r) = (
-                    find(rs, Experiment::E2, Variant::Pt, angle, m, false)?,
-                    find(rs, Experiment::E2, Variant::R3, angle, m, false)?,
-                );
-                let c = pct(p.net(ROLL), r.net(ROLL));
-                let d = find(rs, Experiment::E2, Variant::R3d, angle, m, false)
-                    .map(|d| pct(p.net(ROLL), d.net(ROLL)));
-                Some((
-                    format!(
-                        "{c:+.1} % (PT {}, R3 {}){}",
-                        f(p.net_deg(ROLL)),
-                        f(r.net_deg(ROLL)),
-                        d.map_or(String::new(), |d| format!("; R3d {d:+.1} %"))
-                    ),
-                    (c > 0.0) == more,
-                ))
+                let (c, text) = r3_vs_pt(rs, Experiment::E2, angle, ROLL, m)?;
+                Some((text, (c > 0.0) == more))
             }),
         ));
     }
@@ -256,22 +253,8 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
         "E3: R3 gives more torso roll than PT".into(),
         "+33.2 %".into(),
         Box::new(move |m| {
-            let (p, r) = (
-                find(rs, Experiment::E3, Variant::Pt, 0.0, m, false)?,
-                find(rs, Experiment::E3, Variant::R3, 0.0, m, false)?,
-            );
-            let c = pct(p.net(ROLL), r.net(ROLL));
-            let d = find(rs, Experiment::E3, Variant::R3d, 0.0, m, false)
-                .map(|d| pct(p.net(ROLL), d.net(ROLL)));
-            Some((
-                format!(
-                    "{c:+.1} % (PT {}, R3 {}){}",
-                    f(p.net_deg(ROLL)),
-                    f(r.net_deg(ROLL)),
-                    d.map_or(String::new(), |d| format!("; R3d {d:+.1} %"))
-                ),
-                c > 0.0,
-            ))
+            let (c, text) = r3_vs_pt(rs, Experiment::E3, 0.0, ROLL, m)?;
+            Some((text, c > 0.0))
         }),
     ));
     out.push((
