@@ -383,26 +383,17 @@ pub struct Skeleton {
     pub torso: [Vector3<f64>; 4],
     pub legs: [[Vector3<f64>; 3]; 4],
     pub tail: Vec<Vector3<f64>>,
+    /// The tail's centre of mass.
+    pub tail_com: Vector3<f64>,
 }
 
 impl Model {
-    /// The robot's drawing points at q.
+    /// The robot's drawing points and the tail's COM at q (one kinematics pass).
     pub fn skeleton(&self, q: &[f64]) -> Skeleton {
         let z = vec![0.0; q.len()];
         let k = self.kinematics(q, &z, &z);
         let quad = &self.file.quadruped;
         let corner = |i: usize| k.p.p + k.torso.r * quad.hip(i);
-        Skeleton {
-            torso: [corner(0), corner(1), corner(2), corner(3)],
-            legs: std::array::from_fn(|i| [k.legs[i].hip.p, k.legs[i].knee.p, k.legs[i].foot.p]),
-            tail: k.tail.joints.iter().map(|j| j.p).collect(),
-        }
-    }
-
-    /// The tail's centre of mass (world frame).
-    pub fn tail_com(&self, q: &[f64]) -> Vector3<f64> {
-        let z = vec![0.0; q.len()];
-        let k = self.kinematics(q, &z, &z);
         let (mut m, mut c) = (0.0, Vector3::zeros());
         for b in &k.tail.bodies {
             let (mb, p) = match b {
@@ -412,6 +403,16 @@ impl Model {
             m += mb;
             c += p * mb;
         }
-        c / m
+        Skeleton {
+            torso: [corner(0), corner(1), corner(2), corner(3)],
+            legs: std::array::from_fn(|i| [k.legs[i].hip.p, k.legs[i].knee.p, k.legs[i].foot.p]),
+            tail: k.tail.joints.iter().map(|j| j.p).collect(),
+            tail_com: c / m,
+        }
+    }
+
+    /// The tail's centre of mass (world frame).
+    pub fn tail_com(&self, q: &[f64]) -> Vector3<f64> {
+        self.skeleton(q).tail_com
     }
 }

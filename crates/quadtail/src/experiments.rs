@@ -9,6 +9,7 @@ use crate::statics::{passive_equilibrium, static_inputs};
 use crate::trajectory::{
     arc_angle, cubic, pendulum_direction, pendulum_for_roll, r3_for_direction, sine,
 };
+use quadtail_model::model::Skeleton;
 use quadtail_model::{BaseMode, Model, TailKind, TailParams};
 use std::f64::consts::FRAC_PI_2;
 
@@ -136,9 +137,8 @@ pub fn all_runs(mode: BaseMode) -> Vec<RunSpec> {
 /// of T→COM from the straight direction −y.
 pub fn r3_chain_com_angle(model: &Model, beta: f64) -> f64 {
     let q = model.initial_q(&[0.0, beta, beta]);
-    let c = model.tail_com(&q);
-    let t = model.skeleton(&q).tail[0];
-    let d = c - t;
+    let sk = model.skeleton(&q);
+    let d = sk.tail_com - sk.tail[0];
     (-d.z).atan2(-d.y)
 }
 
@@ -414,8 +414,9 @@ pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
         }
     };
     let target = tr.t.iter().map(|&t| plan.at(t)).collect();
-    let tail_com = tr.q.iter().map(|q| model.tail_com(q).into()).collect();
-    let flags = contact_flags(model, &tr);
+    let skeletons: Vec<Skeleton> = tr.q.iter().map(|q| model.skeleton(q)).collect();
+    let tail_com = skeletons.iter().map(|s| s.tail_com.into()).collect();
+    let flags = contact_flags(model, &tr, &skeletons);
     Ok(RunResult {
         spec: *spec,
         coordinates: model.coordinate_names(),
@@ -478,11 +479,10 @@ pub fn tail_law<'a>(
 
 /// Contacts the model ignores: the tail below the ground, or a tail point
 /// inside the torso's outline.
-fn contact_flags(model: &Model, tr: &Trajectory) -> Vec<String> {
+fn contact_flags(model: &Model, tr: &Trajectory, skeletons: &[Skeleton]) -> Vec<String> {
     let quad = &model.file.quadruped;
     let (mut ground, mut torso) = (None, None);
-    for (t, q) in tr.t.iter().zip(&tr.q) {
-        let sk = model.skeleton(q);
+    for ((t, q), sk) in tr.t.iter().zip(&tr.q).zip(skeletons) {
         let r = quadtail_model::kin::rot_z(q[5])
             * quadtail_model::kin::rot_y(q[4])
             * quadtail_model::kin::rot_x(q[3]);
