@@ -261,7 +261,7 @@ impl Emitter<'_> {
             Op::Acos(a) => call("acos", &[o(a)]),
             Op::Asin(a) => call("asin", &[o(a)]),
             Op::Atan2(y, x) => call("atan2", &[o(y), o(x)]),
-            Op::XOverSin(a) => call("x_over_sin", &[o(a)]),
+            Op::XOverSin(a, s) => call("x_over_sin", &[o(a), o(s)]),
             Op::DivOrZero(a, b) => call("div_or_zero", &[o(a), o(b)]),
         }
     }

@@ -3,7 +3,7 @@
 
 use crate::error::CodegenError;
 use crate::graph::{live_set, Graph, NodeId, Op};
-use crate::report::{OpCounts, Report};
+use crate::report::{critical_path, OpCounts, Report};
 use crate::schedule::sin_cos_pairs;
 use crate::sym::Sym;
 
@@ -175,6 +175,7 @@ impl Function {
             before: OpCounts::of(&g.raw, &raw_live),
             after: OpCounts::of(&nodes, &vec![true; nodes.len()]),
             sin_cos_pairs: sin_cos_pairs(&nodes).len(),
+            critical_path: critical_path(&nodes),
         };
         let inputs = args
             .iter()

@@ -28,7 +28,8 @@ pub(crate) enum Op {
     Asin(NodeId),
     /// `atan2(y, x)`.
     Atan2(NodeId, NodeId),
-    XOverSin(NodeId),
+    /// `x / sin x` given `sin x` (second argument).
+    XOverSin(NodeId, NodeId),
     DivOrZero(NodeId, NodeId),
 }
 
@@ -62,18 +63,15 @@ impl Op {
     pub(crate) fn args(&self) -> impl Iterator<Item = NodeId> {
         let (a, b) = match *self {
             Op::Input { .. } | Op::Const(_) => (None, None),
-            Op::Neg(a)
-            | Op::Sqrt(a)
-            | Op::Sin(a)
-            | Op::Cos(a)
-            | Op::Acos(a)
-            | Op::Asin(a)
-            | Op::XOverSin(a) => (Some(a), None),
+            Op::Neg(a) | Op::Sqrt(a) | Op::Sin(a) | Op::Cos(a) | Op::Acos(a) | Op::Asin(a) => {
+                (Some(a), None)
+            }
             Op::Add(a, b)
             | Op::Sub(a, b)
             | Op::Mul(a, b)
             | Op::Div(a, b)
             | Op::Atan2(a, b)
+            | Op::XOverSin(a, b)
             | Op::DivOrZero(a, b) => (Some(a), Some(b)),
         };
         a.into_iter().chain(b)
@@ -95,7 +93,7 @@ impl Op {
             Op::Cos(a) => Op::Cos(f(a)),
             Op::Acos(a) => Op::Acos(f(a)),
             Op::Asin(a) => Op::Asin(f(a)),
-            Op::XOverSin(a) => Op::XOverSin(f(a)),
+            Op::XOverSin(a, s) => Op::XOverSin(f(a), f(s)),
         }
     }
 
@@ -109,7 +107,7 @@ impl Op {
             Op::Neg(_) => OpKind::Neg,
             Op::Sqrt(_) => OpKind::Sqrt,
             Op::Sin(_) | Op::Cos(_) | Op::Acos(_) | Op::Asin(_) | Op::Atan2(..) => OpKind::Trig,
-            Op::XOverSin(_) | Op::DivOrZero(..) => OpKind::Special,
+            Op::XOverSin(..) | Op::DivOrZero(..) => OpKind::Special,
         }
     }
 
@@ -132,7 +130,7 @@ impl Op {
             Op::Acos(a) => val(a).acos(),
             Op::Asin(a) => val(a).asin(),
             Op::Atan2(y, x) => val(y).atan2(val(x)),
-            Op::XOverSin(a) => quadtail_model::scalar::x_over_sin(val(a)),
+            Op::XOverSin(a, s) => quadtail_model::scalar::x_over_sin(val(a), val(s)),
             Op::DivOrZero(a, b) => Real::div_or_zero(val(a), val(b)),
         }
     }

@@ -61,6 +61,33 @@ pub struct Report {
     pub after: OpCounts,
     /// Sine/cosine pairs of one argument, emitted as one `sin_cos` call.
     pub sin_cos_pairs: usize,
+    /// The longest chain of dependent operations, in estimated cycles of
+    /// latency ([`latency`]): no schedule can run the function faster.
+    pub critical_path: usize,
+}
+
+/// Rough latency in cycles of one op on a current x86-64 core (Agner Fog's
+/// tables; the library calls of trig measured here), for the critical path.
+pub(crate) fn latency(op: &Op) -> usize {
+    match op.kind() {
+        OpKind::Input | OpKind::Const => 0,
+        OpKind::AddSub | OpKind::Mul | OpKind::Neg => 4,
+        OpKind::Div => 14,
+        OpKind::Sqrt => 18,
+        OpKind::Trig => 40,
+        OpKind::Special => 20,
+    }
+}
+
+/// Length of the latency-weighted longest path through `nodes` (arguments
+/// precede their users).
+pub(crate) fn critical_path(nodes: &[Op]) -> usize {
+    let mut finish = vec![0usize; nodes.len()];
+    for (i, op) in nodes.iter().enumerate() {
+        let start = op.args().map(|a| finish[a as usize]).max().unwrap_or(0);
+        finish[i] = start + latency(op);
+    }
+    finish.into_iter().max().unwrap_or(0)
 }
 
 impl fmt::Display for Report {
@@ -84,6 +111,7 @@ impl fmt::Display for Report {
         for (label, before, after) in rows {
             writeln!(f, "  {label:<10} {before:>8} {after:>8}")?;
         }
-        writeln!(f, "  sin_cos pairs: {}", self.sin_cos_pairs)
+        writeln!(f, "  sin_cos pairs: {}", self.sin_cos_pairs)?;
+        writeln!(f, "  critical path: ~{} cycles", self.critical_path)
     }
 }

@@ -180,8 +180,8 @@ impl quadtail_model::Real for Sym {
     fn asin(self) -> Sym {
         self.unary(Op::Asin)
     }
-    fn x_over_sin(self) -> Sym {
-        self.unary(Op::XOverSin)
+    fn x_over_sin(self, sin: Sym) -> Sym {
+        self.binary(sin, Op::XOverSin)
     }
     fn div_or_zero(self, den: Sym) -> Sym {
         self.binary(den, Op::DivOrZero)

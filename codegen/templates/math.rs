@@ -73,17 +73,17 @@ mod imp {
 #[allow(unused_imports)]
 pub use imp::{acos, asin, atan2, cos, sin, sin_cos, sqrt};
 
-/// `x / sin x`, continued by 1 at `x = 0`; the same series and switch as
-/// `quadtail_model::scalar::x_over_sin`.
+/// `x / sin x` given `s = sin x`, continued by 1 at `x = 0`; the same series
+/// and switch as `quadtail_model::scalar::x_over_sin`.
 #[inline]
 #[allow(dead_code)]
-pub fn x_over_sin(x: f64) -> f64 {
+pub fn x_over_sin(x: f64, s: f64) -> f64 {
     let x2 = x * x;
     if x2 < 1e-4 {
         // 1 + x²/6 + 7x⁴/360 + 31x⁶/15120: error < 1e-18 for |x| < 1e-2
         1.0 + x2 * (1.0 / 6.0 + x2 * (7.0 / 360.0 + x2 * (31.0 / 15120.0)))
     } else {
-        x / sin(x)
+        x / s
     }
 }
 

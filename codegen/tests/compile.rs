@@ -41,7 +41,7 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
     let mixed = vec![
         (x * x + y * y).sqrt().atan2(-x),
         (Sym::c(0.5) * x).acos() - (Sym::c(-0.25) * y).asin(),
-        (x - y).x_over_sin() / (Sym::c(1.0) + x * x),
+        (x - y).x_over_sin((x - y).sin()) / (Sym::c(1.0) + x * x),
         x.div_or_zero(y) + Sym::c(-2.0) / y,
         -(x * y) * Sym::c(core::f64::consts::PI),
     ];

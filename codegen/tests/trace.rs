@@ -63,7 +63,7 @@ fn constants_fold() {
     assert_eq!(Sym::c(0.0).sin().as_const(), Some(0.0));
     assert_eq!(Sym::c(4.0).sqrt().as_const(), Some(2.0));
     assert_eq!(Sym::c(1.0).div_or_zero(Sym::c(0.0)).as_const(), Some(0.0));
-    assert_eq!(Sym::c(0.0).x_over_sin().as_const(), Some(1.0));
+    assert_eq!(Sym::c(0.0).x_over_sin(Sym::c(0.0)).as_const(), Some(1.0));
 }
 
 #[test]

@@ -35,8 +35,9 @@ pub trait Real:
     fn atan2(self, x: Self) -> Self;
     fn acos(self) -> Self;
     fn asin(self) -> Self;
-    /// `x / sin x`, continued by 1 at `x = 0` (finite and smooth on (−π, π)).
-    fn x_over_sin(self) -> Self;
+    /// `x / sin x` given `sin = sin x` (so no sine is evaluated again),
+    /// continued by 1 at `x = 0` (finite and smooth on (−π, π)).
+    fn x_over_sin(self, sin: Self) -> Self;
     /// `self / den`, defined as 0 where `den == 0` (removable 0/0 of Eq. 64).
     fn div_or_zero(self, den: Self) -> Self;
 
@@ -82,8 +83,8 @@ impl Real for f64 {
         f64::asin(self)
     }
     #[inline]
-    fn x_over_sin(self) -> Self {
-        x_over_sin(self)
+    fn x_over_sin(self, sin: Self) -> Self {
+        x_over_sin(self, sin)
     }
     #[inline]
     fn div_or_zero(self, den: Self) -> Self {
@@ -95,15 +96,16 @@ impl Real for f64 {
     }
 }
 
-/// `x / sin x` with a series near 0, where the quotient loses digits.
+/// `x / sin x` given `sin = sin x`, with a series near 0, where the quotient
+/// loses digits.
 #[inline]
-pub fn x_over_sin(x: f64) -> f64 {
+pub fn x_over_sin(x: f64, sin: f64) -> f64 {
     let x2 = x * x;
     if x2 < 1e-4 {
         // 1 + x²/6 + 7x⁴/360 + 31x⁶/15120: error < 1e-18 for |x| < 1e-2
         1.0 + x2 * (1.0 / 6.0 + x2 * (7.0 / 360.0 + x2 * (31.0 / 15120.0)))
     } else {
-        x / x.sin()
+        x / sin
     }
 }
 
@@ -115,7 +117,7 @@ mod tests {
     fn x_over_sin_is_continuous_across_the_series_switch() {
         for &x in &[0.0, 1e-9, 9.99e-3, 1.0001e-2, 0.5, -0.3] {
             let exact = if x == 0.0 { 1.0 } else { x / f64::sin(x) };
-            assert!((x_over_sin(x) - exact).abs() < 1e-15, "x = {x}");
+            assert!((x_over_sin(x, x.sin()) - exact).abs() < 1e-15, "x = {x}");
         }
     }
 

@@ -37,7 +37,7 @@ fn usrt_passive_full(
         let (th, ph) = (q[ct], q[cp]);
         let (sigma, _, sin2) = Usrt::bending(th, ph);
         let g = [th.sin() * ph.cos(), th.cos() * ph.sin()];
-        let ks = k * sigma.x_over_sin();
+        let ks = k * sigma.x_over_sin(sigma.sin());
         out[6 + ct] += ks * g[0];
         out[6 + cp] += ks * g[1];
         match u.damping_law {

@@ -191,11 +191,11 @@ impl TailTopology for Usrt {
         for i in 0..self.joints {
             let (ct, cp) = (2 * i, 2 * i + 1);
             let (th, ph) = (x.q[ct], x.q[cp]);
-            let (sigma, _, sin2) = Self::bending(th, ph);
+            let (sigma, sin, sin2) = Self::bending(th, ph);
             // ∂σ/∂q·sin σ = [sθ cφ, cθ sφ]
             let g = [th.sin() * ph.cos(), th.cos() * ph.sin()];
             // Eq. 63: k σ ∂σ/∂q = k (σ/sin σ)·g
-            let ks = k * sigma.x_over_sin();
+            let ks = k * sigma.x_over_sin(sin);
             out[6 + ct] += ks * g[0];
             out[6 + cp] += ks * g[1];
             match self.damping_law {
