@@ -29,6 +29,24 @@ pub enum Body<S: Real> {
     Bar(Bar<S>),
 }
 
+impl<S: Real> Bar<S> {
+    /// Eq. 58: the loads at the ends of a bar of mass `m` whose ends
+    /// accelerate by `a1`, `a2` under gravity `g` (`g e_z` in the frame the
+    /// vectors are resolved in): `m/6·(2a₁ + a₂ + 3g)`, `m/6·(2a₂ + a₁ + 3g)`.
+    pub fn end_forces(
+        m: f64,
+        a1: &Vector3<S>,
+        a2: &Vector3<S>,
+        g: &Vector3<S>,
+    ) -> [Vector3<S>; 2] {
+        let (m6, g3) = (S::c(m / 6.0), g * S::c(3.0));
+        [
+            (a1 * S::c(2.0) + a2 + g3) * m6,
+            (a2 * S::c(2.0) + a1 + g3) * m6,
+        ]
+    }
+}
+
 impl<S: Real> RigidBody<S> {
     /// World-frame inertia `S_R_i · iI · i_R_S`.
     pub fn world_inertia(&self) -> Matrix3<S> {
@@ -64,17 +82,9 @@ impl<S: Real> Body<S> {
                     moment: b.frame.r * (i * dw + w.cross(&(i * w))),
                 }
             }
-            Body::Bar(b) => {
-                let m6 = S::c(b.mass / 6.0);
-                let [e1, e2] = &b.ends;
-                let g3 = gz * S::c(3.0);
-                Load::Bar {
-                    forces: [
-                        (e1.a * S::c(2.0) + e2.a + g3) * m6,
-                        (e2.a * S::c(2.0) + e1.a + g3) * m6,
-                    ],
-                }
-            }
+            Body::Bar(b) => Load::Bar {
+                forces: Bar::end_forces(b.mass, &b.ends[0].a, &b.ends[1].a, &gz),
+            },
         }
     }
 

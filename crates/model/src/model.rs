@@ -3,11 +3,12 @@
 
 use crate::body::Body;
 use crate::file::ModelFile;
-use crate::kin::{rot_x, rot_y, rot_z, FrameKin, Jac, PointKin};
+use crate::chain::Wrench;
+use crate::kin::{rot_x, rot_y, rot_z, v3, FrameKin, Jac, PointKin};
 use crate::quadruped::LegKin;
 use crate::tail::{TailKin, TailParams, TailState, TailTopology};
 use crate::{with_tail, ModelError, Real};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Matrix6, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// How the torso's angular velocity follows from φ̇ (MODEL.md).
@@ -169,9 +170,15 @@ impl Model {
         // the wrench on the torso about P: the tail's, the torso's own, the legs'
         let mut w = k.tail.add_body_loads(g, k.p.p, &mut out);
         quad.torso(&k.torso, &k.p).add_to_wrench(g, &mut w);
+        // the legs' wrench in P's axes, rotated once: n = R n_P, f = R f_P
+        let r = &k.torso.r;
+        let g_p = r.transpose() * v3::<S>(0.0, 0.0, g);
+        let mut legs = Wrench::zero(Vector3::zeros());
         for leg in &k.legs {
-            quad.add_leg_loads(leg, g, &mut w, &mut out);
+            quad.add_leg_loads(leg, &g_p, &mut legs);
         }
+        w.f += r * legs.f;
+        w.n += r * legs.n;
         w.add_to_torso_rows(&mut out);
         let x = TailState {
             q: &q[6..],
@@ -191,10 +198,28 @@ impl Model {
         let k = self.kinematics(q, &z, &z);
         let quad = &self.file.quadruped;
         let mut m = vec![S::zero(); n * n];
-        quad.torso(&k.torso, &k.p).add_mass(&mut m, n);
+        // torso (COM at P, Eq. 81–82) and legs in P's axes: diag(m_b·1, I_b) + Σ legs
+        let mut mp = Matrix6::<S>::zeros();
+        for k in 0..3 {
+            mp[(k, k)] = S::c(quad.torso_mass);
+        }
+        mp.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&crate::kin::mc(&quad.torso_inertia()));
         for leg in &k.legs {
-            for b in quad.leg_bodies(leg) {
-                b.add_mass(&mut m, n);
+            quad.add_leg_mass(leg, &mut mp);
+        }
+        // to world axes: B mp Bᵀ, B = blkdiag(R, R), upper triangle mirrored
+        let mut b = Matrix6::<S>::zeros();
+        b.fixed_view_mut::<3, 3>(0, 0).copy_from(&k.torso.r);
+        b.fixed_view_mut::<3, 3>(3, 3).copy_from(&k.torso.r);
+        let bm = b * mp;
+        for r in 0..6 {
+            for c in r..6 {
+                let x = bm.row(r).dot(&b.row(c));
+                m[r * n + c] += x;
+                if c != r {
+                    m[c * n + r] += x;
+                }
             }
         }
         k.tail.add_mass(k.p.p, &mut m, n);

@@ -2,12 +2,12 @@
 //! kinematics (Eq. 8–10), joint Jacobians (Eq. 11–16), hip and knee points
 //! (Eq. 17–23), leg loadings (Eq. 53–58) and leg actuation (Eq. 68–69).
 
-use crate::body::{Bar, Body, Load, RigidBody};
+use crate::body::{Bar, Body, RigidBody};
 use crate::chain::Wrench;
 use crate::error::ModelError;
 use crate::kin::{v3, FrameKin, PointKin};
 use crate::Real;
-use nalgebra::{Matrix3, RowVector3, Vector3};
+use nalgebra::{Matrix3, Matrix3x6, Matrix6, RowVector3, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Quadruped geometry and inertia (Table 1), as read from a model file.
@@ -76,6 +76,12 @@ pub struct LegKin<S: Real> {
     pub dp: Vector3<S>,
     /// `R·∂b/∂θ_ha`, `R·∂b/∂θ_hb`: how the knee moves with the hip angles (Eq. 22).
     pub db: [Vector3<S>; 2],
+    /// The same quantities in the torso's axes, for the loads: `∂b/∂θ_ha`,
+    /// `∂b/∂θ_hb`; hip H, knee K and foot F from P; the accelerations of H
+    /// and K (Eq. 19, 23), all world vectors resolved in P's axes (`Rᵀ·`).
+    pub db_p: [Vector3<S>; 2],
+    pub at_p: [Vector3<S>; 3],
+    pub acc_p: [Vector3<S>; 2],
     pub hip: PointKin<S>,
     pub knee: PointKin<S>,
     pub foot: PointKin<S>,
@@ -101,12 +107,15 @@ impl QuadrupedParams {
         let a: Vector3<S> = crate::kin::vc(&self.hip(i));
         let (w, dw, v, dv) = (frame.w, frame.dw, p.v, p.a);
         // s_i in P (Eq. 7) and its rates (Eq. 15)
+        // in P's axes: ω_P = Rᵀω, ω̇_P = Rᵀω̇ (d/dt Rᵀω = Rᵀω̇), v_P = Rᵀṗ,
+        // a_P = Rᵀp̈, r = Rᵀ(d − p); ṡ = r × ω_P − v_P and
+        // s̈ = ṡ × ω_P + r × ω̇_P + ω_P × v_P − a_P (Ṙᵀ = −ω̃_P Rᵀ)
+        let (wp, dwp, vp, ap) = (rt * w, rt * dw, rt * v, rt * dv);
         let dp = d - p.p;
-        let s = rt * dp - a;
-        let u = dp.cross(&w) - v;
-        let sd = rt * u;
-        let ud = -v.cross(&w) + dp.cross(&dw) - dv;
-        let sdd = rt * (ud - w.cross(&u));
+        let r = rt * dp;
+        let s = r - a;
+        let sd = r.cross(&wp) - vp;
+        let sdd = sd.cross(&wp) + r.cross(&dwp) + wp.cross(&vp) - ap;
         let (sx, sy, sz) = (s.x, s.y, s.z);
         let s2 = s.dot(&s);
         let sn = s2.sqrt();
@@ -173,15 +182,18 @@ impl QuadrupedParams {
         let bd = w1.cross(&b);
         let bdd = dw1.cross(&b) + w1.cross(&bd);
         // position and Jacobian as a point offset by R b; its rates (Eq. 21, 23)
-        // with the torso's rates in P, ω_P = Rᵀω, ω̇_P = Rᵀω̇ (one rotation):
+        // with the torso's rates in P (one rotation):
         // v_K = v_H + R(ω_P × b + ḃ), a_K = a_H + R(ω̇_P × b + ω_P × (ω_P × b + 2ḃ) + b̈)
         let mut knee = hip.offset_local(frame, &b);
-        let (wp, dwp) = (rt * w, rt * dw);
         let wb = wp.cross(&b);
+        let ak_rel = dwp.cross(&b) + wp.cross(&(wb + bd * S::c(2.0))) + bdd;
         knee.v = hip.v + frame.r * (wb + bd);
-        knee.a = hip.a + frame.r * (dwp.cross(&b) + wp.cross(&(wb + bd * S::c(2.0))) + bdd);
+        knee.a = hip.a + frame.r * ak_rel;
+        // the hip's acceleration in P's axes: a_P + ω̇_P × a + ω_P × (ω_P × a)
+        let ah_p = ap + dwp.cross(&a) + wp.cross(&wp.cross(&a));
         // ∂b/∂θ_ha = e_y × b, ∂b/∂θ_hb = x' × b, mapped by j_θ (Eq. 22)
-        let (db_ha, db_hb) = (frame.r * ey.cross(&b), frame.r * xp.cross(&b));
+        let db_p = [ey.cross(&b), xp.cross(&b)];
+        let (db_ha, db_hb) = (frame.r * db_p[0], frame.r * db_p[1]);
         for k in 0..6 {
             let add = db_ha * j_theta[(0, k)] + db_hb * j_theta[(1, k)];
             let cur = knee.j.column(k).into_owned();
@@ -196,6 +208,9 @@ impl QuadrupedParams {
             r: frame.r,
             dp,
             db: [db_ha, db_hb],
+            db_p,
+            at_p: [a, a + b, r],
+            acc_p: [ah_p, ah_p + ak_rel],
             hip,
             knee,
             foot: PointKin::fixed(d, n),
@@ -219,29 +234,50 @@ impl QuadrupedParams {
     /// The thigh's and shank's loadings (Eq. 53–58) in the twist rows, without
     /// the knee's 3×n Jacobian: `J_H = [I, −(Ra)~]` (Eq. 19) and
     /// `J_K = [I, −(R(a+b))~] + R·∂b/∂θ·j_θ` (Eq. 22), so `Σ Jᵀf` is the
-    /// wrench of `f_H` at H and `f_K` at K (added to `w`, about P) plus
-    /// `j_θᵀ h = j_sᵀ(Gᵀ h)`, `h = [(R∂b/∂θ_ha)·f_K, (R∂b/∂θ_hb)·f_K, 0]`
-    /// (added to `out`). The foot is fixed: its load does no work.
-    pub fn add_leg_loads<S: Real>(
-        &self,
-        leg: &LegKin<S>,
-        g: f64,
-        w: &mut Wrench<S>,
-        out: &mut [S],
-    ) {
-        let [thigh, shank] = self.leg_bodies(leg);
-        let (Load::Bar { forces: ft }, Load::Bar { forces: fs }) = (thigh.load(g), shank.load(g))
-        else {
-            unreachable!("leg bodies are bars")
-        };
+    /// wrench of `f_H` at H and `f_K` at K plus `j_θᵀ h = j_sᵀ(Gᵀ h)`,
+    /// `h = [∂b/∂θ_ha·f_K, ∂b/∂θ_hb·f_K, 0]`, and `j_sᵀ x` is the force `−x`
+    /// at the foot (Eq. 16, [`js_transpose`]). All of it is added to `w` in
+    /// P's axes, about P (`g_p` is the gravity vector there), so one rotation
+    /// serves all four legs. The foot is fixed: its load does no work.
+    pub fn add_leg_loads<S: Real>(&self, leg: &LegKin<S>, g_p: &Vector3<S>, w: &mut Wrench<S>) {
+        let [a_h, a_k] = &leg.acc_p;
+        let zero = Vector3::zeros();
+        let ft = Bar::end_forces(self.thigh_mass, a_h, a_k, g_p);
+        let fs = Bar::end_forces(self.shank_mass, a_k, &zero, g_p);
         let f_k = ft[1] + fs[0];
-        w.add_force(&leg.hip.p, &ft[0]);
-        w.add_force(&leg.knee.p, &f_k);
-        let h = Vector3::new(leg.db[0].dot(&f_k), leg.db[1].dot(&f_k), S::zero());
-        let jt = js_transpose(&leg.r, &leg.dp, &(leg.g.transpose() * h));
-        for (o, x) in out.iter_mut().zip(jt.iter()) {
-            *o += *x;
-        }
+        let [hip, knee, foot] = &leg.at_p;
+        w.add_force(hip, &ft[0]);
+        w.add_force(knee, &f_k);
+        let h = Vector3::new(leg.db_p[0].dot(&f_k), leg.db_p[1].dot(&f_k), S::zero());
+        w.add_force(foot, &-(leg.g.transpose() * h));
+    }
+
+    /// The leg's share of the mass matrix (Eq. 81–83 for the thigh and shank
+    /// bars) added to `m`, the torso block over `[v; ω]` in P's axes. Only H
+    /// and K move (the foot is pinned): `T = ½(m_th/3 |v_H|² + m_th/3 |v_K|²
+    /// + m_th/3 v_H·v_K + m_sh/3 |v_K|²)` (Eq. 56–57). In P's axes
+    /// `v_H = v_P + ω_P × a`, and `v_K = v_H + ω_P × b + C ṡ` with
+    /// `C = (∂b/∂θ)·G` and `ṡ = [−I, r̃](v_P; ω_P)` (Eq. 15, 22), so
+    /// `Ĵ_H = [I, −ã]`, `Ĵ_K = [I − C, −(a + b)~ + C r̃]` and the block is
+    /// `Σ m_ij Ĵ_iᵀ Ĵ_j`; the caller rotates it to world axes once.
+    pub fn add_leg_mass<S: Real>(&self, leg: &LegKin<S>, m: &mut Matrix6<S>) {
+        use crate::kin::skew;
+        let [a, ab, r] = &leg.at_p;
+        let c = leg.db_p[0] * leg.g.row(0) + leg.db_p[1] * leg.g.row(1);
+        let hcat = |left: Matrix3<S>, right: Matrix3<S>| {
+            let mut j = Matrix3x6::zeros();
+            j.fixed_view_mut::<3, 3>(0, 0).copy_from(&left);
+            j.fixed_view_mut::<3, 3>(0, 3).copy_from(&right);
+            j
+        };
+        let id = Matrix3::identity();
+        let jh = hcat(id, -skew(a));
+        let jk = hcat(id - c, c * skew(r) - skew(ab));
+        let (mt, ms) = (self.thigh_mass, self.shank_mass);
+        let hk = jh.transpose() * jk;
+        *m += jh.transpose() * jh * S::c(mt / 3.0)
+            + jk.transpose() * jk * S::c((mt + ms) / 3.0)
+            + (hk + hk.transpose()) * S::c(mt / 6.0);
     }
 
     /// Leg actuation columns `j_{·,i,aug}ᵀ` (Eq. 68–69) into the n×12 matrix `a`
