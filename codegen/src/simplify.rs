@@ -3,7 +3,8 @@
 //! maps to a strictly simpler form, so the recursion through `make` ends.
 //!
 //! Rules that are not exact in IEEE arithmetic, accepted for a model that
-//! stays finite: `x·0 = 0`, `x − x = 0`, `x / x = 1`, the reassociation
+//! stays finite: `x·0 = 0`, `0 / x = 0`, `x − x = 0`, `x / x = 1`,
+//! `x / c = (1/c)·x` (one rounding more unless c is a power of two), the reassociation
 //! `c1·(c2·x) = (c1c2)·x`, `c1 + (c2 + x) = (c1 + c2) + x`, and the trig
 //! identities that save calls: `sin(acos x) = √(1 − x²)` (and its three
 //! siblings) and the sum formulas where no new sine or cosine is needed.
@@ -180,11 +181,14 @@ impl Graph {
     }
 
     fn div(&mut self, a: NodeId, b: NodeId) -> Rewritten {
-        if self.is(b, 1.0) {
-            return Node(a);
+        if self.is(a, 0.0) {
+            return Node(self.constant(0.0));
         }
-        if self.is(b, -1.0) {
-            return Node(self.make(Op::Neg(a)));
+        // a division by a constant is a product by its reciprocal (a division
+        // costs several products)
+        if let Some(c) = self.as_const(b).filter(|c| c.is_finite() && *c != 0.0) {
+            let r = self.constant(1.0 / c);
+            return Node(self.make(Op::Mul(r, a)));
         }
         if a == b {
             return Node(self.constant(1.0));
@@ -329,6 +333,21 @@ mod tests {
         let two = g.constant(2.0);
         assert_eq!(g.make(Op::DivOrZero(x[0], z)), z);
         let d = g.make(Op::DivOrZero(x[0], two));
-        assert_eq!(g.op(d), Op::Div(x[0], two));
+        let half = g.constant(0.5);
+        assert_eq!(g.op(d), Op::Mul(half, x[0]));
+    }
+
+    #[test]
+    fn division_by_a_constant_is_a_product_and_zero_over_x_is_zero() {
+        let (mut g, x) = graph_with_inputs(2);
+        let four = g.constant(4.0);
+        let d = g.make(Op::Div(x[0], four));
+        let quarter = g.constant(0.25);
+        assert_eq!(g.op(d), Op::Mul(quarter, x[0]));
+        let z = g.constant(0.0);
+        assert_eq!(g.make(Op::Div(z, x[1])), z);
+        // a division by a variable stays
+        let q = g.make(Op::Div(x[0], x[1]));
+        assert_eq!(g.op(q), Op::Div(x[0], x[1]));
     }
 }
