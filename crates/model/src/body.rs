@@ -33,12 +33,7 @@ impl<S: Real> Bar<S> {
     /// Eq. 58: the loads at the ends of a bar of mass `m` whose ends
     /// accelerate by `a1`, `a2` under gravity `g` (`g e_z` in the frame the
     /// vectors are resolved in): `m/6·(2a₁ + a₂ + 3g)`, `m/6·(2a₂ + a₁ + 3g)`.
-    pub fn end_forces(
-        m: f64,
-        a1: &Vector3<S>,
-        a2: &Vector3<S>,
-        g: &Vector3<S>,
-    ) -> [Vector3<S>; 2] {
+    pub fn end_forces(m: f64, a1: &Vector3<S>, a2: &Vector3<S>, g: &Vector3<S>) -> [Vector3<S>; 2] {
         let (m6, g3) = (S::c(m / 6.0), g * S::c(3.0));
         [
             (a1 * S::c(2.0) + a2 + g3) * m6,

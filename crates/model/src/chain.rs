@@ -1,7 +1,8 @@
-//! Generalized forces of loads on a serial chain of links (a tail) by one
-//! backward pass from the tip to the torso: the virtual-work sum `Σ Jᵀ f`
-//! (Eq. 51–67) reordered as in the recursive Newton–Euler algorithm, without
-//! forming any 3×n Jacobian.
+//! Generalized forces of loads on a serial chain of links (a tail) without
+//! forming any 3×n Jacobian: the virtual-work sum `Σ Jᵀ f` (Eq. 51–67)
+//! reordered as in the recursive Newton–Euler algorithm (the inverse
+//! dynamics does it in link coordinates, [`crate::local`]), central force
+//! pairs (springs, cables) and the composite mass matrix.
 //!
 //! Why it equals `Σ Jᵀ f`. Link ℓ hangs on link ℓ−1 (link −1 is the torso) by
 //! a joint with pivot `o_ℓ` and axes `u` ([`JointAxis`]). By construction of
@@ -48,14 +49,6 @@ impl<S: Real> Wrench<S> {
         self.f += f;
         self.n += (at - self.about).cross(f);
     }
-    /// The same wrench about another point: `n + (about − o) × f`.
-    pub fn moved_to(&self, o: Vector3<S>) -> Self {
-        Wrench {
-            f: self.f,
-            n: self.n + (self.about - o).cross(&self.f),
-            about: o,
-        }
-    }
     /// Adds the torso rows `[F; N about P]` of `Σ Jᵀ f` (twist ν = [v; ω; …])
     /// to `out`; the wrench must be about P.
     pub fn add_to_torso_rows(&self, out: &mut [S]) {
@@ -94,31 +87,6 @@ impl<S: Real> ChainLink<S> {
         let mut w = Wrench::zero(self.pivot);
         w.add_force(b, f);
         self.add_axis_forces(&w, out);
-    }
-}
-
-/// The backward pass: `links` from the base (index 0) to the tip, `loads(ℓ, w)`
-/// adds the loads on link ℓ to `w` (about the link's pivot). Adds the joint
-/// rows to `out` and returns the total wrench about `about` (the torso rows).
-pub fn backward_pass<S: Real>(
-    links: &[ChainLink<S>],
-    about: Vector3<S>,
-    mut loads: impl FnMut(usize, &mut Wrench<S>),
-    out: &mut [S],
-) -> Wrench<S> {
-    let mut carried: Option<Wrench<S>> = None;
-    for (l, link) in links.iter().enumerate().rev() {
-        let mut w = match &carried {
-            Some(c) => c.moved_to(link.pivot),
-            None => Wrench::zero(link.pivot),
-        };
-        loads(l, &mut w);
-        link.add_axis_forces(&w, out);
-        carried = Some(w);
-    }
-    match carried {
-        Some(c) => c.moved_to(about),
-        None => Wrench::zero(about),
     }
 }
 

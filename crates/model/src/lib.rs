@@ -10,6 +10,7 @@ pub mod chain;
 pub mod error;
 pub mod file;
 pub mod kin;
+pub mod local;
 pub mod model;
 pub mod quadruped;
 pub mod scalar;

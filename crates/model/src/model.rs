@@ -2,8 +2,8 @@
 //! the mass matrix both ways (Eq. 80–83 and Eq. 84), and the two base modes.
 
 use crate::body::Body;
-use crate::file::ModelFile;
 use crate::chain::Wrench;
+use crate::file::ModelFile;
 use crate::kin::{rot_x, rot_y, rot_z, v3, FrameKin, Jac, PointKin};
 use crate::quadruped::LegKin;
 use crate::tail::{TailKin, TailParams, TailState, TailTopology};
@@ -107,8 +107,33 @@ impl Model {
 
     /// Kinematics at `(q, ν, ν̇)`, ν the twist `[v; ω; q̇_t]`.
     pub fn kinematics<S: Real>(&self, q: &[S], nu: &[S], nud: &[S]) -> Kinematics<S> {
-        let n = self.n();
         let quad = &self.file.quadruped;
+        let (torso, p) = self.torso_kinematics(q, nu, nud);
+        let legs = (0..4).map(|i| quad.leg(i, &torso, &p)).collect();
+        let tail_base = p.offset_local(&torso, &Vector3::from(quad.tail_base).map(S::c));
+        let x = TailState {
+            q: &q[6..],
+            qd: &nu[6..],
+            qdd: &nud[6..],
+        };
+        let tail = with_tail!(&self.file.tail, t => t.kinematics(&torso, &tail_base, x));
+        Kinematics {
+            torso,
+            p,
+            legs,
+            tail_base,
+            tail,
+        }
+    }
+
+    /// The torso's frame and its point P at `(q, ν, ν̇)`.
+    fn torso_kinematics<S: Real>(
+        &self,
+        q: &[S],
+        nu: &[S],
+        nud: &[S],
+    ) -> (FrameKin<S>, PointKin<S>) {
+        let n = self.n();
         // Eq. 4: S_R_P = Rz(φz)·Ry(φy)·Rx(φx)
         let r = rot_z(q[5]) * rot_y(q[4]) * rot_x(q[3]);
         let mut jw = Jac::zeros(n);
@@ -130,21 +155,7 @@ impl Model {
             a: v3s(&nud[0..3]),
             j: jp,
         };
-        let legs = (0..4).map(|i| quad.leg(i, &torso, &p)).collect();
-        let tail_base = p.offset_local(&torso, &Vector3::from(quad.tail_base).map(S::c));
-        let x = TailState {
-            q: &q[6..],
-            qd: &nu[6..],
-            qdd: &nud[6..],
-        };
-        let tail = with_tail!(&self.file.tail, t => t.kinematics(&torso, &tail_base, x));
-        Kinematics {
-            torso,
-            p,
-            legs,
-            tail_base,
-            tail,
-        }
+        (torso, p)
     }
 
     /// Every body: the torso, thigh and shank of each leg, the tail's links.
@@ -160,32 +171,44 @@ impl Model {
 
     /// Right-hand side of Eq. 3 w.r.t. the twist: `Σ Jᵀ·loads` of every body
     /// (Eq. 51, 58, 59–62) plus the tail's springs and damping (Eq. 63–65).
-    /// The tail's share is summed by the backward pass of [`crate::chain`],
-    /// the legs' by [`crate::quadruped::QuadrupedParams::add_leg_loads`].
+    /// The tail's share is summed by the recursive Newton–Euler passes of
+    /// [`crate::local`], the legs' by
+    /// [`crate::quadruped::QuadrupedParams::add_leg_loads`], all in P's axes.
     pub fn inverse_dynamics_twist<S: Real>(&self, q: &[S], nu: &[S], nud: &[S]) -> Vec<S> {
-        let k = self.kinematics(q, nu, nud);
-        let g = self.file.gravity;
         let quad = &self.file.quadruped;
+        let (torso, p) = self.torso_kinematics(q, nu, nud);
+        let r = &torso.r;
+        let rt = r.transpose();
+        // P's rates in its own axes; gravity joins p̈ (loads are m(a + g e_z))
+        let (wp, dwp) = (rt * torso.w, rt * torso.dw);
+        let g_p = rt * v3::<S>(0.0, 0.0, self.file.gravity);
+        let a0 = rt * p.a + g_p;
         let mut out = vec![S::zero(); self.n()];
-        // the wrench on the torso about P: the tail's, the torso's own, the legs'
-        let mut w = k.tail.add_body_loads(g, k.p.p, &mut out);
-        quad.torso(&k.torso, &k.p).add_to_wrench(g, &mut w);
-        // the legs' wrench in P's axes, rotated once: n = R n_P, f = R f_P
-        let r = &k.torso.r;
-        let g_p = r.transpose() * v3::<S>(0.0, 0.0, g);
-        let mut legs = Wrench::zero(Vector3::zeros());
-        for leg in &k.legs {
-            quad.add_leg_loads(leg, &g_p, &mut legs);
+        // the wrench on the torso about P in P's axes, rotated once at the end:
+        // the torso's own (COM at P, Eq. 51–52), the legs', the tail's
+        let i_b = crate::kin::mc::<S>(&quad.torso_inertia());
+        let mut w = Wrench::zero(Vector3::zeros());
+        w.f = a0 * S::c(quad.torso_mass);
+        w.n = i_b * dwp + wp.cross(&(i_b * wp));
+        for i in 0..4 {
+            quad.add_leg_loads(&quad.leg(i, &torso, &p), &g_p, &mut w);
         }
-        w.f += r * legs.f;
-        w.n += r * legs.n;
-        w.add_to_torso_rows(&mut out);
         let x = TailState {
             q: &q[6..],
             qd: &nu[6..],
             qdd: &nud[6..],
         };
-        with_tail!(&self.file.tail, t => t.add_passive_loads(&k.tail, x, &mut out));
+        let links = with_tail!(&self.file.tail, t => t.local_links(&quad.tail_base.into(), x));
+        let (ft, nt) = crate::local::rnea(&links, &wp, &dwp, &a0, &mut out);
+        w.f += ft;
+        w.n += nt;
+        Wrench {
+            f: r * w.f,
+            n: r * w.n,
+            about: p.p,
+        }
+        .add_to_torso_rows(&mut out);
+        with_tail!(&self.file.tail, t => t.add_passive_loads(&links, x, &mut out));
         out
     }
 

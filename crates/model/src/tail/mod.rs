@@ -7,8 +7,9 @@ pub mod r3;
 pub mod usrt;
 
 use crate::body::Body;
-use crate::chain::{backward_pass, composite_mass, ChainLink, SpatialInertia, Wrench};
+use crate::chain::{composite_mass, ChainLink, SpatialInertia};
 use crate::kin::{FrameKin, JointAxis, PointKin};
+use crate::local::{LocalBody, LocalJoint, LocalLink, Rot};
 use crate::Real;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -39,23 +40,6 @@ pub struct TailKin<S: Real> {
 }
 
 impl<S: Real> TailKin<S> {
-    /// The tail bodies' loadings (Eq. 59–62) by the backward pass of
-    /// [`crate::chain`]: tail rows of `Σ Jᵀ f` added to `out`, and the total
-    /// wrench about `about` returned (for the torso rows).
-    pub fn add_body_loads(&self, g: f64, about: Vector3<S>, out: &mut [S]) -> Wrench<S> {
-        let loads = |l: usize, w: &mut Wrench<S>| {
-            for (b, _) in self
-                .bodies
-                .iter()
-                .zip(&self.body_link)
-                .filter(|(_, &bl)| bl == l)
-            {
-                b.add_to_wrench(g, w);
-            }
-        };
-        backward_pass(&self.links, about, loads, out)
-    }
-
     /// The tail bodies' share of the mass matrix w.r.t. the twist (Eq. 80–83)
     /// by composite inertias about `about` (the torso point P), [`composite_mass`].
     pub fn add_mass(&self, about: Vector3<S>, m: &mut [S], n: usize) {
@@ -70,6 +54,21 @@ impl<S: Real> TailKin<S> {
             }
         };
         composite_mass(&self.links, about, inertia, m, n)
+    }
+}
+
+/// The joint rotation about `axis` by tail coordinate `k` (column `6 + k`).
+pub(crate) fn local_joint<S: Real>(
+    axis: crate::kin::Axis,
+    x: &TailState<S>,
+    k: usize,
+) -> LocalJoint<S> {
+    LocalJoint {
+        rot: Rot::new(axis, x.q[k]),
+        col: 6 + k,
+        coef: 1.0,
+        rate: x.qd[k],
+        acc: x.qdd[k],
     }
 }
 
@@ -89,8 +88,19 @@ pub trait TailTopology {
         t: &PointKin<S>,
         x: TailState<S>,
     ) -> TailKin<S>;
-    /// Springs and damping, added to the right-hand side of Eq. 3.
-    fn add_passive_loads<S: Real>(&self, _kin: &TailKin<S>, _x: TailState<S>, _out: &mut [S]) {}
+    /// The tail as a chain in link coordinates for the inverse dynamics
+    /// ([`crate::local::rnea`]); the first link's offset is the tail base T
+    /// from P, in P's axes. Tail coordinate k is column `6 + k` of ν.
+    fn local_links<S: Real>(&self, tail_base: &Vector3<f64>, x: TailState<S>) -> Vec<LocalLink<S>>;
+    /// Springs and damping, added to the right-hand side of Eq. 3, from the
+    /// chain of [`local_links`](Self::local_links).
+    fn add_passive_loads<S: Real>(
+        &self,
+        _links: &[LocalLink<S>],
+        _x: TailState<S>,
+        _out: &mut [S],
+    ) {
+    }
     /// The generalized actuation `J_taᵀ` (Eq. 70–78): column `c` of the tail's
     /// inputs into `a` (n rows × `ncols`, row-major) starting at column `col0`.
     fn add_actuation<S: Real>(&self, kin: &TailKin<S>, a: &mut [S], ncols: usize, col0: usize);
@@ -190,6 +200,15 @@ pub struct LinkInertia {
 }
 
 impl LinkInertia {
+    /// The link as a rigid body of a [`LocalLink`], its COM at `com`.
+    pub fn local_body(&self, com: Vector3<f64>) -> LocalBody {
+        LocalBody::Rigid {
+            mass: self.mass,
+            com,
+            inertia: self.inertia.into(),
+        }
+    }
+
     pub fn matrix(&self) -> nalgebra::Matrix3<f64> {
         nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::from(self.inertia))
     }

@@ -1,12 +1,14 @@
 //! Pendulum tail, PT (Sect. 3.2.1): one ideal bar on a universal joint at T,
 //! `q_t = [θ_ta, θ_tb]`, `P_t = Rx(θ_ta)·Rz(θ_tb)·[0, −L_t, 0]` (Eq. 24–29).
 
-use super::{TailKin, TailState, TailTopology};
+use super::{local_joint, TailKin, TailState, TailTopology};
 use crate::body::{Bar, Body};
 use crate::chain::ChainLink;
 use crate::file::Check;
 use crate::kin::{v3, Axis, FrameKin, PointKin};
+use crate::local::{LocalBody, LocalLink};
 use crate::{ModelError, Real};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -53,6 +55,17 @@ impl TailTopology for Pendulum {
             }],
             body_link: vec![0],
         }
+    }
+
+    fn local_links<S: Real>(&self, tail_base: &Vector3<f64>, x: TailState<S>) -> Vec<LocalLink<S>> {
+        vec![LocalLink {
+            offset: *tail_base,
+            joints: vec![local_joint(Axis::X, &x, 0), local_joint(Axis::Z, &x, 1)],
+            bodies: vec![LocalBody::Bar {
+                mass: self.mass,
+                ends: [Vector3::zeros(), Vector3::new(0.0, -self.length, 0.0)],
+            }],
+        }]
     }
 
     /// Eq. 70: the torques act on θ_ta, θ_tb directly.

@@ -2,12 +2,14 @@
 //! gear-coupled links bending about x_0, every joint of segment j turning by
 //! β_j (Eq. 30–43, 60, 71–73). Segment and link counts come from the model file.
 
-use super::{LinkInertia, TailKin, TailState, TailTopology};
+use super::{local_joint, LinkInertia, TailKin, TailState, TailTopology};
 use crate::body::{Body, RigidBody};
 use crate::chain::ChainLink;
 use crate::file::Check;
 use crate::kin::{Axis, FrameKin, PointKin};
+use crate::local::LocalLink;
 use crate::{ModelError, Real};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -77,6 +79,33 @@ impl TailTopology for R3 {
             }
         }
         kin
+    }
+
+    fn local_links<S: Real>(&self, tail_base: &Vector3<f64>, x: TailState<S>) -> Vec<LocalLink<S>> {
+        // link 0 rolls at T with its COM there; link 1 bends at T too, every
+        // further link one joint spacing down the previous link's axis (−y)
+        let mut links = vec![LocalLink {
+            offset: *tail_base,
+            joints: vec![local_joint(Axis::Y, &x, 0)],
+            bodies: vec![self.base_link.local_body(Vector3::zeros())],
+        }];
+        let step = Vector3::new(0.0, -self.joint_spacing, 0.0);
+        for seg in 0..self.segments {
+            for _ in 0..self.links_per_segment {
+                links.push(LocalLink {
+                    offset: if links.len() == 1 {
+                        Vector3::zeros()
+                    } else {
+                        step
+                    },
+                    joints: vec![local_joint(Axis::X, &x, 1 + seg)],
+                    bodies: vec![self
+                        .link
+                        .local_body(Vector3::new(0.0, -self.com_offset, 0.0))],
+                });
+            }
+        }
+        links
     }
 
     /// Eq. 71–73: `u τ_α + Σ_j (links·R_cbl) u_βj T_βj`.

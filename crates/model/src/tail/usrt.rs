@@ -5,9 +5,10 @@
 //! points mapped by virtual work; each is a central pair between consecutive
 //! links, so it acts on one joint's rows only (`ChainLink::add_central_pair`).
 
-use super::{LinkInertia, TailKin, TailState, TailTopology};
+use super::{local_joint, LinkInertia, TailKin, TailState, TailTopology};
 use crate::file::Check;
 use crate::kin::{norm, vc, Axis, PointKin};
+use crate::local::LocalLink;
 use crate::{ModelError, Real};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -186,7 +187,27 @@ impl TailTopology for Usrt {
         kin
     }
 
-    fn add_passive_loads<S: Real>(&self, kin: &TailKin<S>, x: TailState<S>, out: &mut [S]) {
+    fn local_links<S: Real>(&self, tail_base: &Vector3<f64>, x: TailState<S>) -> Vec<LocalLink<S>> {
+        // joint i at J_i: φ_i about x_{i−1}, then θ_i about z_i (Eq. 44–47)
+        (0..self.joints)
+            .map(|i| LocalLink {
+                offset: if i == 0 {
+                    *tail_base
+                } else {
+                    Vector3::new(0.0, -self.joint_spacing, 0.0)
+                },
+                joints: vec![
+                    local_joint(Axis::X, &x, 2 * i + 1),
+                    local_joint(Axis::Z, &x, 2 * i),
+                ],
+                bodies: vec![self
+                    .link
+                    .local_body(Vector3::new(0.0, -self.com_offset, 0.0))],
+            })
+            .collect()
+    }
+
+    fn add_passive_loads<S: Real>(&self, links: &[LocalLink<S>], x: TailState<S>, out: &mut [S]) {
         let (k, c) = (S::c(self.compression_stiffness), S::c(self.damping));
         for i in 0..self.joints {
             let (ct, cp) = (2 * i, 2 * i + 1);
@@ -213,13 +234,18 @@ impl TailTopology for Usrt {
         }
         // Eq. 65: extension springs, exact: the force along AB at both anchors,
         // a central pair between links i−1 and i, so only joint i's θ_i, φ_i
-        // rows get it (chain::ChainLink::add_central_pair).
+        // rows get it (LocalLink::add_central_pair). In frame i−1 from J_i:
+        // A_i = p_JA, B_i = i−1_R_i·(p_JB − L_J2J y) (B_i is given from J_{i+1}).
         let es = &self.extension_springs;
-        for (i, (a, b)) in self.spring_anchors(kin).iter().enumerate() {
-            let d = b.p - a.p;
+        let pa = vc::<S>(&es.anchor_a.into());
+        let pb =
+            vc::<S>(&(Vector3::from(es.anchor_b) - Vector3::new(0.0, self.joint_spacing, 0.0)));
+        for (i, link) in links.iter().enumerate() {
+            let b = link.to_parent(&pb);
+            let d = b - pa;
             let len = norm(&d);
             let f = d * (S::c(es.stiffness[i]) * (len - S::c(es.rest_length[i])) / len);
-            kin.links[i].add_central_pair(&b.p, &f, out);
+            link.add_central_pair(&b, &f, out);
         }
     }
 
