@@ -124,38 +124,43 @@ impl QuadrupedParams {
         let th_ha = (-sx).atan2(-sz).named(&format!("theta_ha_{}", i + 1));
         let ck = (S::c(lth * lth + lsh * lsh) - s2) / (lthlsh * S::c(2.0));
         let th_k = (ck.acos() - S::c(std::f64::consts::PI)).named(&format!("theta_k_{}", i + 1));
-        let chb = (S::c(lth * lth - lsh * lsh) + s2) / (S::c(2.0 * lth) * sn);
-        let th_hb = (chb.acos() + (sy / sn).asin()).named(&format!("theta_hb_{}", i + 1));
+        // each denominator is inverted once (a division costs several products)
+        let inv_sn = S::one() / sn;
+        let chb = (S::c(lth * lth - lsh * lsh) + s2) * inv_sn * S::c(1.0 / (2.0 * lth));
+        let sb = sy * inv_sn;
+        let th_hb = (chb.acos() + sb.asin()).named(&format!("theta_hb_{}", i + 1));
         // Their sines and cosines algebraically (no trig in the generated code):
         // cos θ_k = −ck, sin θ_k = −√(1 − ck²); θ_hb = a + b with cos a = chb,
         // sin b = s_y/‖s‖ and both square roots ≥ 0 on the branch.
         let one = S::one();
         let (s_k, c_k) = (-(one - ck * ck).sqrt(), -ck);
         let (ca, sa) = (chb, (one - chb * chb).sqrt());
-        let sb = sy / sn;
         let cb = (one - sb * sb).sqrt();
         let (s_hb, c_hb) = (sa * cb + ca * sb, ca * cb - sa * sb);
         let (s_khb, c_khb) = (s_k * c_hb + c_k * s_hb, c_k * c_hb - s_k * s_hb);
         // G = ∂θ/∂s: rows of Eq. 11, 12 and 14 before the factor j_s
         let rho2 = sx * sx + sz * sz;
-        let g_ha = RowVector3::new(sz, S::zero(), -sx) / rho2;
-        let g_k = s.transpose() * (-S::one() / (lthlsh * s_k));
-        let den_hb = S::c(lth) * c_hb + S::c(lsh) * c_khb;
+        let inv_rho2 = S::one() / rho2;
+        let inv_k = S::one() / (lthlsh * s_k);
+        let g_ha = RowVector3::new(sz, S::zero(), -sx) * inv_rho2;
+        let g_k = s.transpose() * -inv_k;
+        let inv_hb = S::one() / (S::c(lth) * c_hb + S::c(lsh) * c_khb);
         let g_hb =
-            (RowVector3::new(S::zero(), S::one(), S::zero()) - g_k * (S::c(lsh) * c_khb)) / den_hb;
+            (RowVector3::new(S::zero(), S::one(), S::zero()) - g_k * (S::c(lsh) * c_khb)) * inv_hb;
         let th_d = Vector3::new(
             g_ha.dot(&sd.transpose()),
             g_hb.dot(&sd.transpose()),
             g_k.dot(&sd.transpose()),
         );
         // Second derivatives of Eq. 8, 10 and 13
-        let dd_ha = (sz * sdd.x - sx * sdd.z - S::c(2.0) * th_d.x * (sx * sd.x + sz * sd.z)) / rho2;
-        let dd_k = -(sd.dot(&sd) + s.dot(&sdd) + lthlsh * c_k * th_d.z * th_d.z) / (lthlsh * s_k);
+        let dd_ha =
+            (sz * sdd.x - sx * sdd.z - S::c(2.0) * th_d.x * (sx * sd.x + sz * sd.z)) * inv_rho2;
+        let dd_k = -(sd.dot(&sd) + s.dot(&sdd) + lthlsh * c_k * th_d.z * th_d.z) * inv_k;
         let dd_hb = (sdd.y
             + S::c(lth) * s_hb * th_d.y * th_d.y
             + S::c(lsh) * s_khb * (th_d.y + th_d.z) * (th_d.y + th_d.z)
             - S::c(lsh) * c_khb * dd_k)
-            / den_hb;
+            * inv_hb;
         let th_dd = Vector3::new(dd_ha, dd_hb, dd_k);
         // j_θ = G j_s (Eq. 16), row by row: (j_sᵀ g_rowᵀ)ᵀ
         let mut gm = Matrix3::<S>::zeros();
@@ -174,7 +179,8 @@ impl QuadrupedParams {
         // Knee K = H + R b (Eq. 20–23); b, ḃ, b̈ in P from the thigh's rates
         let ey: Vector3<S> = v3(0.0, 1.0, 0.0);
         let rho = rho2.sqrt();
-        let (s_ha, c_ha) = (-sx / rho, -sz / rho);
+        let inv_rho = S::one() / rho;
+        let (s_ha, c_ha) = (-sx * inv_rho, -sz * inv_rho);
         let xp = Vector3::new(c_ha, S::zero(), -s_ha); // Ry(θ_ha)·e_x, the hb and knee axis
         let b = Vector3::new(-s_ha * c_hb, s_hb, -c_ha * c_hb) * S::c(lth);
         let w1 = ey * th_d.x + xp * th_d.y;

@@ -259,7 +259,7 @@ impl TailTopology for Usrt {
             let mut col = vec![S::zero(); n];
             for (i, w) in self.cable_holes(kin, j).windows(2).enumerate() {
                 let d = w[1].p - w[0].p;
-                let e = d / norm(&d);
+                let e = d * (S::one() / norm(&d));
                 kin.links[i].add_central_pair(&w[1].p, &(-e), &mut col);
             }
             for (r, v) in col.into_iter().enumerate() {
