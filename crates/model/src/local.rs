@@ -195,3 +195,40 @@ fn body_load<S: Real>(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn elementary_rotations_match_the_rotation_matrices() {
+        let v = Vector3::new(0.3, -1.2, 0.7);
+        for axis in [Axis::X, Axis::Y, Axis::Z] {
+            for angle in [0.0, 0.4, -2.1, 3.0] {
+                let r = Rot::new(axis, angle);
+                let m = axis.rot::<f64>(angle);
+                assert!((r.apply(&v) - m * v).amax() < 1e-15, "{axis:?} {angle}");
+                assert!((r.apply_t(&v) - m.transpose() * v).amax() < 1e-15);
+            }
+        }
+    }
+
+    #[test]
+    fn to_parent_applies_the_joint_rotations_in_turn() {
+        let joint = |axis, angle| LocalJoint {
+            rot: Rot::new(axis, angle),
+            col: 0,
+            coef: 1.0,
+            rate: 0.0,
+            acc: 0.0,
+        };
+        let link = LocalLink {
+            offset: Vector3::zeros(),
+            joints: vec![joint(Axis::X, 0.5), joint(Axis::Z, -0.3)],
+            bodies: vec![],
+        };
+        let x = Vector3::new(0.1, -0.2, 0.05);
+        let want = Axis::X.rot::<f64>(0.5) * Axis::Z.rot::<f64>(-0.3) * x;
+        assert!((link.to_parent(&x) - want).amax() < 1e-15);
+    }
+}
