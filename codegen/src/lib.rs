@@ -13,7 +13,7 @@
 //! their live values on in one array (rustc's debug info overflows its
 //! stack on ~10 000 nested `let`s).
 //!
-//! For the quadruped–tail model: [`trace_model`] traces the five functions
+//! For the quadruped–tail model: [`trace_model`] traces the six functions
 //! of a model ([`FUNCTION_NAMES`], twist coordinates), [`emit_model_module`]
 //! writes one model's module (constants, functions, slice wrappers, its
 //! [`TABLE_MODULE`] entry), [`generate_out_dir`] is the generated crate's

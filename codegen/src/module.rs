@@ -1,4 +1,4 @@
-//! One model's module: its constants, the five traced functions over
+//! One model's module: its constants, the six traced functions over
 //! fixed-size arrays, slice wrappers and its entry of the uniform table
 //! ([`TABLE_MODULE`]).
 
@@ -134,12 +134,13 @@ fn wrappers(table: &TokenStream) -> TokenStream {
             "[`{f}`] on slices, into `out`.\n\n# Panics\nIf a length differs from the fixed-size function's."
         ))
     };
-    let (id, m, b, a, l) = (
+    let (id, m, b, a, l, fs) = (
         doc("inverse_dynamics"),
         doc("mass_matrix"),
         doc("bias"),
         doc("actuation"),
         doc("leg_angles"),
+        doc("forward_system"),
     );
     let arr = quote!(#table::array);
     let names = [
@@ -148,9 +149,10 @@ fn wrappers(table: &TokenStream) -> TokenStream {
         "bias_slice",
         "actuation_slice",
         "leg_angles_slice",
+        "forward_system_slice",
     ]
     .map(|s| format_ident!("{s}"));
-    let [ids, ms, bs, acts, ls] = &names;
+    let [ids, ms, bs, acts, ls, fss] = &names;
     quote! {
         #id
         pub fn #ids(q: &[f64], nu: &[f64], nud: &[f64], out: &mut [f64]) {
@@ -172,6 +174,10 @@ fn wrappers(table: &TokenStream) -> TokenStream {
         pub fn #ls(q: &[f64], out: &mut [f64]) {
             out.copy_from_slice(&leg_angles(#arr(q)));
         }
+        #fs
+        pub fn #fss(q: &[f64], nu: &[f64], u: &[f64], out: &mut [f64]) {
+            out.copy_from_slice(forward_system(#arr(q), #arr(nu), #arr(u)).as_flattened());
+        }
         /// This model's entry of the table of generated models.
         pub const MODULE: #table::Module = #table::Module {
             name: NAME,
@@ -186,6 +192,7 @@ fn wrappers(table: &TokenStream) -> TokenStream {
             bias: #bs,
             actuation: #acts,
             leg_angles: #ls,
+            forward_system: #fss,
         };
     }
 }

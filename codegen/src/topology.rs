@@ -1,5 +1,6 @@
-//! The model traced: the five functions a controller needs, in twist
-//! coordinates `ν = [v; ω; q̇_t]`, from the model crate's own generic code.
+//! The model traced: the five functions a controller needs and the
+//! simulator's linear system of Eq. 79, in twist coordinates
+//! `ν = [v; ω; q̇_t]`, from the model crate's own generic code.
 //!
 //! Twist coordinates make one set of functions serve both base modes: in
 //! `Paper` mode `B = I` so they are the q-space functions as they are, and
@@ -12,12 +13,13 @@ use crate::function::{FnSpec, Function, Output};
 use crate::sym::{Sym, Tracer};
 
 /// Names of the generated functions, in the order [`trace_model`] returns them.
-pub const FUNCTION_NAMES: [&str; 5] = [
+pub const FUNCTION_NAMES: [&str; 6] = [
     "inverse_dynamics",
     "mass_matrix",
     "bias",
     "actuation",
     "leg_angles",
+    "forward_system",
 ];
 
 /// The traced functions of one model.
@@ -56,9 +58,10 @@ fn twist_names(coords: &[String]) -> (Vec<String>, Vec<String>) {
 }
 
 /// Traces the model: ID(q, ν, ν̇), the composite mass matrix (Eq. 80–83),
-/// the bias ID(q, ν, 0), the actuation `[J_qaᵀ J_taᵀ]` and the leg angles.
-/// One trace for all five, so they share the kinematics' nodes while
-/// tracing; each function keeps only what its outputs need.
+/// the bias ID(q, ν, 0), the actuation `[J_qaᵀ J_taᵀ]`, the leg angles and
+/// the forward-dynamics system `[M | A u − ID(q, ν, 0)]`. One trace for
+/// all six, so they share the kinematics' nodes while tracing; each
+/// function keeps only what its outputs need.
 pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
     let (n, c) = (model.n(), model.n_inputs());
     let coords = model.coordinate_names();
@@ -67,6 +70,12 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
     let q = t.input("q", &coords);
     let nu = t.input("nu", &nu_names);
     let nud = t.input("nud", &nud_names);
+    let u_names: Vec<String> = model
+        .input_names()
+        .iter()
+        .map(|s| format!("u_{}", s.split(' ').next().unwrap_or_default()))
+        .collect();
+    let u = t.input("u", &u_names);
     let zero = vec![Sym::c(0.0); n];
 
     let id = model.inverse_dynamics_twist(&q, &nu, &nud);
@@ -74,7 +83,7 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
     // different orders and so are different nodes: mirror the upper one
     // (a fifth fewer operations for the USRT).
     let m = model.mass_matrix_twist(&q);
-    let mass = (0..n * n)
+    let mass: Vec<Sym> = (0..n * n)
         .map(|i| {
             let (r, c) = (i / n, i % n);
             m[r.min(c) * n + r.max(c)]
@@ -83,6 +92,19 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
     let bias = model.inverse_dynamics_twist(&q, &nu, &zero);
     let act = model.actuation_twist(&q);
     let legs = model.leg_angles(&q);
+    // Eq. 79's system augmented, row r = [M row r | (A u − bias)_r]: the
+    // mass matrix's and the bias's kinematics computed once, A never formed
+    let system: Vec<Sym> = (0..n * (n + 1))
+        .map(|i| {
+            let (r, k) = (i / (n + 1), i % (n + 1));
+            if k < n {
+                mass[r * n + k]
+            } else {
+                let au = (0..c).fold(Sym::c(0.0), |s, j| s + act[r * c + j] * u[j]);
+                au - bias[r]
+            }
+        })
+        .collect();
     let specs = [
         FnSpec::new("inverse_dynamics", &["q", "nu", "nud"], Output::Vector(id)).doc(
             "Right-hand side of Eq. 3 in twist coordinates: `ID(q, ν, ν̇)`,\n\
@@ -112,6 +134,21 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
         .doc("Generalized actuation `[J_qaᵀ J_taᵀ]` w.r.t. the twist (Eq. 68–78)."),
         FnSpec::new("leg_angles", &["q"], Output::Vector(legs))
             .doc("The 12 leg joint angles `[θ_ha,1, θ_hb,1, θ_k,1, …]` (Eq. 8–10)."),
+        FnSpec::new(
+            "forward_system",
+            &["q", "nu", "u"],
+            Output::Matrix {
+                rows: n,
+                cols: n + 1,
+                data: system,
+            },
+        )
+        .doc(
+            "Eq. 79 in twist coordinates as one augmented system, n × (n + 1):\n\
+             row r is `[M row r | (A u − ID(q, ν, 0))_r]`, M as `mass_matrix`,\n\
+             `A = [J_qaᵀ J_taᵀ]` as `actuation` (never formed) and the bias as\n\
+             `bias`, all from one kinematics pass. Solve `M ν̇ = A u − bias`.",
+        ),
     ];
     let functions = specs
         .into_iter()

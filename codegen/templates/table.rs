@@ -10,6 +10,8 @@ pub type InverseDynamicsFn = fn(&[f64], &[f64], &[f64], &mut [f64]);
 pub type BiasFn = fn(&[f64], &[f64], &mut [f64]);
 /// `(q, out)`, slice form of a function of q alone.
 pub type OfQFn = fn(&[f64], &mut [f64]);
+/// `(q, ν, u, out)`, slice form of `forward_system`.
+pub type ForwardSystemFn = fn(&[f64], &[f64], &[f64], &mut [f64]);
 
 /// One generated model: its constants and slice-based entry points.
 ///
@@ -39,6 +41,9 @@ pub struct Module {
     pub actuation: OfQFn,
     /// `(q, out)`: the 12 leg joint angles.
     pub leg_angles: OfQFn,
+    /// `(q, ν, u, out)`: Eq. 79 as the augmented system
+    /// `[M | A u − ID(q, ν, 0)]` w.r.t. the twist, row-major (n × (n + 1)).
+    pub forward_system: ForwardSystemFn,
 }
 
 /// `x` as a fixed-size array reference.

@@ -6,7 +6,8 @@
 //! One module per model (`pendulum`, `r3`, `usrt`, …) with `N`, `N_INPUTS`,
 //! `NAME`, `MODEL_FILE`, the functions in twist coordinates
 //! `ν = [v; ω; q̇_t]` — `inverse_dynamics`, `mass_matrix`, `bias`,
-//! `actuation`, `leg_angles` — their `_slice` forms, and its [`Module`]
+//! `actuation`, `leg_angles`, and `forward_system` (Eq. 79 as one augmented
+//! system `[M | A u − bias]`) — their `_slice` forms, and its [`Module`]
 //! entry of [`MODULES`]. In the `Paper` base mode twist and q̇ coincide; in
 //! `Exact` mode map with `E(φ)` (the runtime's generated engine does).
 //!

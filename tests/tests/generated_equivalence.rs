@@ -1,7 +1,9 @@
 //! The generated engine equals the reference to 1e-12 (relative, absolute
-//! near zero) for ID, M, bias, actuation and the leg angles, at 10 000
-//! random states per tail and mode and at the singular-looking states:
-//! the USRT's straight joints (σ = 0) and the R3's straight tail.
+//! near zero) for ID, M, bias, actuation and the leg angles, and the
+//! generated `forward_system` (twist coordinates) equals `[M | A u − bias]`
+//! of the reference, at 10 000 random states per tail and mode and at the
+//! singular-looking states: the USRT's straight joints (σ = 0) and the R3's
+//! straight tail.
 
 use quadtail::generated::{Generated, GeneratedError};
 use quadtail::{Engine, Reference};
@@ -31,8 +33,28 @@ fn compare(g: &Generated, r: &Reference, q: &[f64], qd: &[f64], qdd: &[f64]) -> 
         err(g.mass_matrix(q).as_slice(), r.mass_matrix(q).as_slice()),
         err(g.actuation(q).as_slice(), r.actuation(q).as_slice()),
         err(&g.leg_angles(q), &r.leg_angles(q)),
+        system_err(g, &r.model, q, qd),
     ];
     e.into_iter().fold(0.0, f64::max)
+}
+
+/// The generated `forward_system(q, ν, u)` against the reference's twist-space
+/// `[M | A u − ID(q, ν, 0)]`, ν = `qd` and inputs made from it.
+fn system_err(g: &Generated, model: &Model, q: &[f64], nu: &[f64]) -> f64 {
+    let (n, c) = (model.n(), model.n_inputs());
+    let u: Vec<f64> = (0..c).map(|j| 3.0 * nu[j % n] - 0.1 * j as f64).collect();
+    let mut got = vec![0.0; n * (n + 1)];
+    (g.module().forward_system)(q, nu, &u, &mut got);
+    let m = model.mass_matrix_twist(q);
+    let a = model.actuation_twist(q);
+    let b = model.inverse_dynamics_twist(q, nu, &vec![0.0; n]);
+    let want: Vec<f64> = (0..n)
+        .flat_map(|r| {
+            let f = (0..c).map(|j| a[r * c + j] * u[j]).sum::<f64>() - b[r];
+            m[r * n..(r + 1) * n].iter().copied().chain([f])
+        })
+        .collect();
+    err(&got, &want)
 }
 
 fn engines(kind: TailKind, mode: BaseMode) -> (Generated, Reference) {

@@ -26,12 +26,27 @@ fn modified(kind: TailKind, edit: impl FnOnce(&mut ModelFile)) -> (Model, String
     (Model::new(file), text)
 }
 
+/// The reference's `[M | A u − ID(q, ν, 0)]` in twist coordinates, row-major.
+fn system(model: &Model, q: &[f64], nu: &[f64], u: &[f64]) -> Vec<f64> {
+    let (n, c) = (model.n(), model.n_inputs());
+    let m = model.mass_matrix_twist(q);
+    let a = model.actuation_twist(q);
+    let b = model.inverse_dynamics_twist(q, nu, &vec![0.0; n]);
+    (0..n)
+        .flat_map(|r| {
+            let f = (0..c).map(|j| a[r * c + j] * u[j]).sum::<f64>() - b[r];
+            m[r * n..(r + 1) * n].iter().copied().chain([f])
+        })
+        .collect()
+}
+
 fn check(model: &Model, code: &ModelCode, seed: u64) {
     let f = |name: &str| code.function(name).unwrap();
     let mut r = rng(seed);
     for _ in 0..100 {
         let (q, nu, nud) = random_state(model, &mut r);
         let zero = vec![0.0; model.n()];
+        let u: Vec<f64> = (0..model.n_inputs()).map(|j| nud[j % model.n()]).collect();
         let pairs = [
             (
                 f("inverse_dynamics").eval(&[&q, &nu, &nud]).unwrap(),
@@ -50,6 +65,10 @@ fn check(model: &Model, code: &ModelCode, seed: u64) {
                 model.actuation_twist(&q),
             ),
             (f("leg_angles").eval(&[&q]).unwrap(), model.leg_angles(&q)),
+            (
+                f("forward_system").eval(&[&q, &nu, &u]).unwrap(),
+                system(model, &q, &nu, &u),
+            ),
         ];
         for (i, (g, want)) in pairs.iter().enumerate() {
             let e = err(g, want);

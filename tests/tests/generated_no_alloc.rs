@@ -57,6 +57,7 @@ macro_rules! call_all {
             black_box($m::bias(black_box(&q), &nu));
             black_box($m::actuation(black_box(&q)));
             black_box($m::leg_angles(black_box(&q)));
+            black_box($m::forward_system(black_box(&q), &nu, &[0.5; $m::N_INPUTS]));
         });
         assert_eq!(n, 0, "{}: fixed-size functions allocated", $m::NAME);
     }};
@@ -76,13 +77,15 @@ fn generated_functions_do_not_allocate() {
     for kind in [TailKind::Pendulum, TailKind::R3, TailKind::Usrt] {
         let m = MODULES.iter().find(|m| m.name == kind.name()).unwrap();
         let (q, nu, nud) = random_state(&Model::builtin(kind), &mut rng(501));
-        let mut out = vec![0.0; m.n * m.n.max(m.n_inputs)];
+        let u = vec![0.5; m.n_inputs];
+        let mut out = vec![0.0; m.n * (m.n + m.n_inputs)];
         let n = allocations_in(|| {
             (m.inverse_dynamics)(&q, &nu, &nud, &mut out[..m.n]);
             (m.mass_matrix)(&q, &mut out[..m.n * m.n]);
             (m.bias)(&q, &nu, &mut out[..m.n]);
             (m.actuation)(&q, &mut out[..m.n * m.n_inputs]);
             (m.leg_angles)(&q, &mut out[..12]);
+            (m.forward_system)(&q, &nu, &u, &mut out[..m.n * (m.n + 1)]);
         });
         assert_eq!(n, 0, "{}: slice functions allocated", m.name);
         assert!(out.iter().all(|x| x.is_finite()));
