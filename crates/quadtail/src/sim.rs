@@ -3,8 +3,10 @@
 
 use crate::engine::Engine;
 use crate::ode::{self, OdeError, OdeOptions, OdeSystem, Solution, Stats};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 use quadtail_model::ModelError;
+
+pub use crate::engine::solve_spd;
 
 /// Actuator inputs as a function of time and state (legs first, then tail).
 pub trait InputLaw {
@@ -23,81 +25,29 @@ impl InputLaw for Constant {
 
 /// `q̈` from Eq. 79, `M q̈ = A u − ID(q, q̇, 0)`, with M by Cholesky. A state
 /// out of the legs' workspace or a singular M is an error, never a NaN.
+/// Through [`Engine::forward_dynamics`].
 pub fn forward_dynamics(
     engine: &dyn Engine,
     q: &[f64],
     qd: &[f64],
     u: &[f64],
 ) -> Result<DVector<f64>, ModelError> {
-    engine.check_state(q, qd)?;
-    let m = engine.mass_matrix(q);
-    let tau = engine.actuation(q) * DVector::from_column_slice(u) - engine.bias(q, qd);
-    solve_spd(m, &tau).map_err(|e| diagnose_legs(engine, q).unwrap_or(e))
+    let mut qdd = DVector::zeros(engine.model().n());
+    engine.forward_dynamics(q, qd, u, qdd.as_mut_slice())?;
+    Ok(qdd)
 }
 
 /// `q̈_t` with the torso held: the tail block of Eq. 79 (q̇ of the torso is 0).
+/// Through [`Engine::tail_dynamics`].
 pub fn tail_dynamics(
     engine: &dyn Engine,
     q: &[f64],
     qd: &[f64],
     u: &[f64],
 ) -> Result<DVector<f64>, ModelError> {
-    engine.check_state(q, qd)?;
-    let n = q.len();
-    let m = engine
-        .mass_matrix(q)
-        .view((6, 6), (n - 6, n - 6))
-        .into_owned();
-    let tau = engine.actuation(q) * DVector::from_column_slice(u) - engine.bias(q, qd);
-    solve_spd(m, &tau.rows(6, n - 6).into_owned())
-}
-
-/// Names the leg whose knee is (nearly) straight or folded: there the joint
-/// rates of Eq. 11–14 blow up and M with them.
-fn diagnose_legs(engine: &dyn Engine, q: &[f64]) -> Option<ModelError> {
-    let th = engine.leg_angles(q);
-    (0..4)
-        .find(|&i| th[3 * i + 2].sin().abs() < 0.1)
-        .map(|i| ModelError::Unreachable {
-            leg: i + 1,
-            reason: format!(
-                "knee at θ_k = {:.1}°, the leg is {} and the mechanism singular there",
-                th[3 * i + 2].to_degrees(),
-                if th[3 * i + 2] < -std::f64::consts::FRAC_PI_2 {
-                    "folded"
-                } else {
-                    "straight"
-                }
-            ),
-        })
-}
-
-/// `M x = b` for a symmetric positive definite M.
-pub fn solve_spd(m: DMatrix<f64>, b: &DVector<f64>) -> Result<DVector<f64>, ModelError> {
-    let singular = || {
-        ModelError::Singular(
-            "the mass matrix is singular to round-off (e.g. the pendulum's universal joint at θ_tb = ±90°)".into(),
-        )
-    };
-    let scale = m.diagonal().amax();
-    let chol = m.cholesky().ok_or_else(singular)?;
-    // a pivot this small means M is singular to round-off: q̈ would be noise
-    if chol
-        .l_dirty()
-        .diagonal()
-        .iter()
-        .any(|d| d * d < 1e-12 * scale)
-    {
-        return Err(singular());
-    }
-    let x = chol.solve(b);
-    match x.iter().position(|v| !v.is_finite()) {
-        None => Ok(x),
-        Some(i) => Err(ModelError::NotFinite {
-            what: "acceleration q̈",
-            index: i,
-        }),
-    }
+    let mut qdd = DVector::zeros(engine.model().n() - 6);
+    engine.tail_dynamics(q, qd, u, qdd.as_mut_slice())?;
+    Ok(qdd)
 }
 
 /// The closed system `y = [q; q̇]`, `ẏ = [q̇; q̈]`.
@@ -121,11 +71,10 @@ impl OdeSystem for Dynamics<'_> {
         dy[..n].copy_from_slice(qd);
         if self.fixed_torso {
             dy[n..n + 6].fill(0.0);
-            let qdd = tail_dynamics(self.engine, q, qd, &self.u)?;
-            dy[n + 6..].copy_from_slice(qdd.as_slice());
+            self.engine
+                .tail_dynamics(q, qd, &self.u, &mut dy[n + 6..])?;
         } else {
-            let qdd = forward_dynamics(self.engine, q, qd, &self.u)?;
-            dy[n..].copy_from_slice(qdd.as_slice());
+            self.engine.forward_dynamics(q, qd, &self.u, &mut dy[n..])?;
         }
         Ok(())
     }
