@@ -1,14 +1,17 @@
 //! The generated functions never touch the heap: a counting global
 //! allocator (per thread, so other test threads do not count) sees no
 //! allocation across calls of every generated function, fixed-size and
-//! slice forms. A binary of its own, since the allocator is per binary.
+//! slice forms, nor across the generated engine's forward dynamics once its
+//! scratch is sized. A binary of its own, since the allocator is per binary.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::hint::black_box;
 
+use quadtail::generated::Generated;
+use quadtail::Engine;
 use quadtail_generated::{pendulum, r3, usrt, MODULES};
-use quadtail_model::{Model, TailKind};
+use quadtail_model::{BaseMode, Model, TailKind};
 use quadtail_tests::{random_state, rng};
 
 thread_local! {
@@ -89,5 +92,26 @@ fn generated_functions_do_not_allocate() {
         });
         assert_eq!(n, 0, "{}: slice functions allocated", m.name);
         assert!(out.iter().all(|x| x.is_finite()));
+    }
+}
+
+#[test]
+fn the_generated_engines_forward_dynamics_does_not_allocate_once_warm() {
+    for kind in [TailKind::Pendulum, TailKind::R3, TailKind::Usrt] {
+        for mode in [BaseMode::Exact, BaseMode::Paper] {
+            let model = Model::builtin(kind);
+            let g = Generated::new(model.clone(), mode).unwrap();
+            let (q, qd, _) = random_state(&model, &mut rng(502));
+            let u = vec![0.5; model.n_inputs()];
+            let mut qdd = vec![0.0; model.n()];
+            // the first call sizes this thread's scratch
+            g.forward_dynamics(&q, &qd, &u, &mut qdd).unwrap();
+            let n = allocations_in(|| {
+                g.forward_dynamics(&q, &qd, &u, &mut qdd).unwrap();
+                g.tail_dynamics(&q, &qd, &u, &mut qdd[6..]).unwrap();
+            });
+            assert_eq!(n, 0, "{kind} {mode}: forward dynamics allocated");
+            assert!(qdd.iter().all(|x| x.is_finite()));
+        }
     }
 }

@@ -147,6 +147,81 @@ pub fn solve_spd(m: DMatrix<f64>, b: &DVector<f64>) -> Result<DVector<f64>, Mode
     Ok(x)
 }
 
+/// [`solve_spd`] in place on an augmented system `[M | b]`: the k × k block
+/// of `a` from row and column `lo` (`a[(lo + i)·stride + lo + j]`), its
+/// right-hand side in column `rhs`; M's lower triangle is read, as nalgebra
+/// does. The same singularity tests and errors as [`solve_spd`], the same
+/// result to round-off (Cholesky by rows, dot products, pivots inverted
+/// once); the solution goes to `x` (k), `a` is overwritten and `inv` (k)
+/// is scratch.
+pub(crate) fn solve_spd_augmented(
+    a: &mut [f64],
+    stride: usize,
+    lo: usize,
+    k: usize,
+    rhs: usize,
+    x: &mut [f64],
+    inv: &mut [f64],
+) -> Result<(), ModelError> {
+    // the block's rows; row i's columns lo.. at i·stride + lo
+    let a = &mut a[lo * stride..(lo + k) * stride];
+    let (x, inv) = (&mut x[..k], &mut inv[..k]);
+    let diag = |a: &[f64], i: usize| a[i * stride + lo + i];
+    let scale = (1..k).fold(diag(a, 0).abs(), |s, i| {
+        let d = diag(a, i).abs();
+        if d > s {
+            d
+        } else {
+            s
+        }
+    });
+    // L row by row over M's lower triangle: L_ij = (M_ij − L_i,<j · L_j,<j) / L_jj
+    for i in 0..k {
+        let (done, rest) = a.split_at_mut(i * stride);
+        let row_i = &mut rest[lo..lo + i + 1];
+        for j in 0..i {
+            let row_j = &done[j * stride + lo..j * stride + lo + j];
+            let mut acc = row_i[j];
+            for (l, m) in row_i[..j].iter().zip(row_j) {
+                acc -= l * m;
+            }
+            row_i[j] = acc * inv[j];
+        }
+        let mut acc = row_i[i];
+        for l in &row_i[..i] {
+            acc -= l * l;
+        }
+        // nalgebra's test: zero, negative or NaN has no square root
+        if !(acc > 0.0) {
+            return Err(singular());
+        }
+        let d = acc.sqrt();
+        row_i[i] = d;
+        inv[i] = 1.0 / d;
+    }
+    if (0..k).any(|j| tiny_pivot(diag(a, j), scale)) {
+        return Err(singular());
+    }
+    // L y = b by rows, then Lᵀ x = y by L's rows (columns of Lᵀ)
+    for i in 0..k {
+        let row = &a[i * stride + lo..i * stride + lo + i];
+        let mut acc = a[i * stride + rhs];
+        for (l, y) in row.iter().zip(&x[..i]) {
+            acc -= l * y;
+        }
+        x[i] = acc * inv[i];
+    }
+    for i in (0..k).rev() {
+        let row = &a[i * stride + lo..i * stride + lo + i];
+        let xi = x[i] * inv[i];
+        x[i] = xi;
+        for (y, l) in x[..i].iter_mut().zip(row) {
+            *y -= xi * l;
+        }
+    }
+    check_finite(x)
+}
+
 /// The generic recursive reference: the model code on `f64`.
 #[derive(Clone, Debug)]
 pub struct Reference {

@@ -2,14 +2,15 @@
 //! `quadtail-generated` (twist coordinates), mapped to q by the base mode
 //! with the model crate's own maps (`to_twist`, `base_map`, `force_to_q`).
 
+use std::cell::RefCell;
 use std::path::Path;
 use std::sync::OnceLock;
 
 use nalgebra::{DMatrix, DVector};
 use quadtail_generated::{Module, MODULES};
-use quadtail_model::{BaseMode, Model, ModelFile};
+use quadtail_model::{BaseMode, Model, ModelError, ModelFile};
 
-use crate::engine::{Engine, Reference};
+use crate::engine::{diagnose_legs, solve_spd_augmented, Engine, Reference};
 
 /// Why a model has no generated engine.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
@@ -61,6 +62,24 @@ pub fn available() -> impl Iterator<Item = &'static str> {
     MODULES.iter().map(|m| m.name)
 }
 
+/// `f` on `len` values of this thread's scratch (kept between calls, so the
+/// simulator's right-hand side does not touch the heap; contents arbitrary).
+fn with_scratch<T>(len: usize, f: impl FnOnce(&mut [f64]) -> T) -> T {
+    thread_local! {
+        static SCRATCH: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+    }
+    SCRATCH.with(|s| match s.try_borrow_mut() {
+        Ok(mut v) => {
+            if v.len() < len {
+                v.resize(len, 0.0);
+            }
+            f(&mut v[..len])
+        }
+        // re-entered (an engine inside an engine): a buffer of its own
+        Err(_) => f(&mut vec![0.0; len]),
+    })
+}
+
 /// The generated functions of one model in one base mode.
 #[derive(Clone, Debug)]
 pub struct Generated {
@@ -89,6 +108,39 @@ impl Generated {
     fn e(&self, q: &[f64]) -> nalgebra::Matrix3<f64> {
         let zero = [0.0; 6];
         Model::base_map(self.mode, q, &zero).0
+    }
+
+    /// Eq. 79 in q as the augmented system `[M | A u − ID(q, q̇, 0)]`,
+    /// row-major n × (n + 1), into `sys`, from the generated
+    /// `forward_system` in twist coordinates. With `ν = B q̇` and
+    /// `ν̇ = B q̈ + Ḃ q̇`, `Bᵀ(M_ν ν̇ − f_ν) = 0` is
+    /// `(Bᵀ M_ν B) q̈ = Bᵀ(f_ν − M_ν Ḃ q̇)`, `f_ν = A_ν u − ID_ν(q, ν, 0)`;
+    /// `Ḃ q̇` lives in the rows of ω alone. `full`: also map M's rows and
+    /// columns of ω (the tail block and the tail rows need neither).
+    fn q_system(&self, q: &[f64], qd: &[f64], u: &[f64], sys: &mut [f64], full: bool) {
+        let n = self.module.n;
+        let (e, edot) = Model::base_map(self.mode, q, qd);
+        let (sys, nu) = sys.split_at_mut(n * (n + 1));
+        nu.copy_from_slice(qd);
+        if self.mode == BaseMode::Exact {
+            let w = e * nalgebra::Vector3::new(qd[3], qd[4], qd[5]);
+            nu[3..6].copy_from_slice(w.as_slice());
+        }
+        (self.module.forward_system)(q, nu, u, sys);
+        if self.mode == BaseMode::Paper {
+            return;
+        }
+        for row in sys.chunks_exact_mut(n + 1) {
+            row[n] -= row[3] * edot[0] + row[4] * edot[1] + row[5] * edot[2];
+        }
+        if full {
+            // Bᵀ on the rows (with the right-hand side), then B on the columns
+            Model::force_to_q(&e, sys, n + 1);
+            for row in sys.chunks_exact_mut(n + 1) {
+                let g = e.transpose() * nalgebra::Vector3::new(row[3], row[4], row[5]);
+                row[3..6].copy_from_slice(g.as_slice());
+            }
+        }
     }
 }
 
@@ -150,6 +202,44 @@ impl Engine for Generated {
         let mut a = vec![0.0; 12];
         (self.module.leg_angles)(q, &mut a);
         a
+    }
+
+    /// M and `A u − bias` from one generated call, mapped to q in place and
+    /// solved in place: the same checks, errors and result (to round-off)
+    /// as [`default_forward_dynamics`](crate::engine::default_forward_dynamics).
+    fn forward_dynamics(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+        qdd: &mut [f64],
+    ) -> Result<(), ModelError> {
+        self.check_state(q, qd)?;
+        let n = self.module.n;
+        with_scratch(n * (n + 2), |sys| {
+            self.q_system(q, qd, u, sys, true);
+            let (sys, scratch) = sys.split_at_mut(n * (n + 1));
+            solve_spd_augmented(sys, n + 1, 0, n, n, qdd, scratch)
+        })
+        .map_err(|e| diagnose_legs(&self.leg_angles(q)).unwrap_or(e))
+    }
+
+    /// As [`Engine::forward_dynamics`] on the tail block (rows and columns
+    /// 6..n, which `B` leaves alone).
+    fn tail_dynamics(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+        qdd_tail: &mut [f64],
+    ) -> Result<(), ModelError> {
+        self.check_state(q, qd)?;
+        let n = self.module.n;
+        with_scratch(n * (n + 2), |sys| {
+            self.q_system(q, qd, u, sys, false);
+            let (sys, scratch) = sys.split_at_mut(n * (n + 1));
+            solve_spd_augmented(sys, n + 1, 6, n - 6, n, qdd_tail, scratch)
+        })
     }
 }
 
