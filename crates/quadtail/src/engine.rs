@@ -192,7 +192,7 @@ pub(crate) fn solve_spd_augmented(
             acc -= l * l;
         }
         // nalgebra's test: zero, negative or NaN has no square root
-        if !(acc > 0.0) {
+        if acc.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return Err(singular());
         }
         let d = acc.sqrt();
