@@ -3,7 +3,8 @@
 //! the ratio is read from one run.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{DVector, SMatrix, SVector};
+use quadtail::engine::default_forward_dynamics;
 use quadtail::generated::EngineKind;
 use quadtail::sim::forward_dynamics;
 use quadtail_benches::{engine, states};
@@ -122,6 +123,21 @@ fn bench_tail<const N: usize>(c: &mut Criterion, tail: TailKind, raw: Raw<N>) {
         b.iter(|| {
             let (q, qd, _) = &xs[next()];
             forward_dynamics(gen.as_ref(), black_box(q), black_box(qd), &u).unwrap()
+        })
+    });
+    grp.bench_function("generated_default", |b| {
+        b.iter(|| {
+            let (q, qd, _) = &xs[next()];
+            let mut qdd = DVector::zeros(q.len());
+            default_forward_dynamics(
+                gen.as_ref(),
+                black_box(q),
+                black_box(qd),
+                &u,
+                qdd.as_mut_slice(),
+            )
+            .unwrap();
+            qdd
         })
     });
     grp.bench_function("reference_exact", |b| {
