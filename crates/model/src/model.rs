@@ -312,8 +312,13 @@ impl Model {
         }
     }
 
-    /// `ν = B q̇` and `ν̇ = B q̈ + Ḃ q̇`.
-    pub fn to_twist<S: Real>(mode: BaseMode, q: &[S], qd: &[S], qdd: &[S]) -> (Vec<S>, Vec<S>) {
+    /// `ν = B q̇`, `ν̇ = B q̈ + Ḃ q̇` and E (for [`force_to_q`](Self::force_to_q)).
+    pub fn to_twist<S: Real>(
+        mode: BaseMode,
+        q: &[S],
+        qd: &[S],
+        qdd: &[S],
+    ) -> (Vec<S>, Vec<S>, Matrix3<S>) {
         let (e, edot) = Self::base_map(mode, q, qd);
         let mut nu = qd.to_vec();
         let mut nud = qdd.to_vec();
@@ -323,7 +328,7 @@ impl Model {
             nu[3 + k] = w[k];
             nud[3 + k] = dw[k];
         }
-        (nu, nud)
+        (nu, nud, e)
     }
 
     /// `Bᵀ x` for a generalized force x (rows 3..6 mapped by Eᵀ).
@@ -345,9 +350,8 @@ impl Model {
         qd: &[S],
         qdd: &[S],
     ) -> Vec<S> {
-        let (nu, nud) = Self::to_twist(mode, q, qd, qdd);
+        let (nu, nud, e) = Self::to_twist(mode, q, qd, qdd);
         let mut f = self.inverse_dynamics_twist(q, &nu, &nud);
-        let (e, _) = Self::base_map(mode, q, qd);
         Self::force_to_q(&e, &mut f, 1);
         f
     }

@@ -154,10 +154,10 @@ impl Engine for Generated {
     }
 
     fn inverse_dynamics(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
-        let (nu, nud) = Model::to_twist(self.mode, q, qd, qdd);
+        let (nu, nud, e) = Model::to_twist(self.mode, q, qd, qdd);
         let mut f = vec![0.0; self.module.n];
         (self.module.inverse_dynamics)(q, &nu, &nud, &mut f);
-        Model::force_to_q(&self.e(q), &mut f, 1);
+        Model::force_to_q(&e, &mut f, 1);
         DVector::from_vec(f)
     }
 
@@ -165,15 +165,15 @@ impl Engine for Generated {
         let n = self.module.n;
         let mut f = vec![0.0; n];
         match self.mode {
-            // ν̇ = 0 exactly: the traced bias
+            // ν̇ = 0 exactly: the traced bias, and B = I
             BaseMode::Paper => (self.module.bias)(q, qd, &mut f),
             // ν̇ = Ė q̇ ≠ 0: the full inverse dynamics at q̈ = 0
             BaseMode::Exact => {
-                let (nu, nud) = Model::to_twist(self.mode, q, qd, &vec![0.0; n]);
+                let (nu, nud, e) = Model::to_twist(self.mode, q, qd, &vec![0.0; n]);
                 (self.module.inverse_dynamics)(q, &nu, &nud, &mut f);
+                Model::force_to_q(&e, &mut f, 1);
             }
         }
-        Model::force_to_q(&self.e(q), &mut f, 1);
         DVector::from_vec(f)
     }
 
