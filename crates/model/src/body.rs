@@ -44,8 +44,19 @@ impl<S: Real> Bar<S> {
 
 impl<S: Real> RigidBody<S> {
     /// World-frame inertia `S_R_i · iI · i_R_S`.
+    /// `R I Rᵀ` is symmetric: each entry computed once.
     pub fn world_inertia(&self) -> Matrix3<S> {
-        self.frame.r * mc::<S>(&self.inertia) * self.frame.r.transpose()
+        let r = &self.frame.r;
+        let ri = r * mc::<S>(&self.inertia);
+        let mut w = Matrix3::zeros();
+        for i in 0..3 {
+            for j in i..3 {
+                let x = ri.row(i).dot(&r.row(j));
+                w[(i, j)] = x;
+                w[(j, i)] = x;
+            }
+        }
+        w
     }
 }
 
