@@ -60,6 +60,15 @@ impl QuadrupedParams {
     }
 }
 
+/// The generator's names for the leg angles (static: the `f64` reference
+/// calls `named` too and must not format strings).
+const LEG_ANGLE_NAMES: [[&str; 3]; 4] = [
+    ["theta_ha_1", "theta_hb_1", "theta_k_1"],
+    ["theta_ha_2", "theta_hb_2", "theta_k_2"],
+    ["theta_ha_3", "theta_hb_3", "theta_k_3"],
+    ["theta_ha_4", "theta_hb_4", "theta_k_4"],
+];
+
 /// Everything about one leg at one state.
 #[derive(Clone, Debug)]
 pub struct LegKin<S: Real> {
@@ -121,14 +130,14 @@ impl QuadrupedParams {
         let sn = s2.sqrt();
         let lthlsh = S::c(lth * lsh);
         // Eq. 8–10, the branch θ_ha, θ_hb ∈ (−π/2, π/2), θ_k ∈ (−π, 0)
-        let th_ha = (-sx).atan2(-sz).named(&format!("theta_ha_{}", i + 1));
+        let th_ha = (-sx).atan2(-sz).named(LEG_ANGLE_NAMES[i][0]);
         let ck = (S::c(lth * lth + lsh * lsh) - s2) / (lthlsh * S::c(2.0));
-        let th_k = (ck.acos() - S::c(std::f64::consts::PI)).named(&format!("theta_k_{}", i + 1));
+        let th_k = (ck.acos() - S::c(std::f64::consts::PI)).named(LEG_ANGLE_NAMES[i][2]);
         // each denominator is inverted once (a division costs several products)
         let inv_sn = S::one() / sn;
         let chb = (S::c(lth * lth - lsh * lsh) + s2) * inv_sn * S::c(1.0 / (2.0 * lth));
         let sb = sy * inv_sn;
-        let th_hb = (chb.acos() + sb.asin()).named(&format!("theta_hb_{}", i + 1));
+        let th_hb = (chb.acos() + sb.asin()).named(LEG_ANGLE_NAMES[i][1]);
         // Their sines and cosines algebraically (no trig in the generated code):
         // cos θ_k = −ck, sin θ_k = −√(1 − ck²); θ_hb = a + b with cos a = chb,
         // sin b = s_y/‖s‖ and both square roots ≥ 0 on the branch.
