@@ -192,6 +192,11 @@ impl Graph {
         id
     }
 
+    /// The node of `op` if it exists (without making it).
+    pub(crate) fn intern_id(&self, op: Op) -> Option<&NodeId> {
+        self.intern.get(&op)
+    }
+
     /// Whether `op` is a node already (without making it).
     pub(crate) fn has(&self, op: Op) -> bool {
         self.intern.contains_key(&op)

@@ -136,6 +136,10 @@ impl Graph {
         if a == b {
             return Node(self.constant(0.0));
         }
+        // a − b where b − a exists: its negation (one node for both signs)
+        if let Some(&ba) = self.intern_id(Op::Sub(b, a)) {
+            return New(Op::Neg(ba));
+        }
         if let Some(y) = self.negated(b) {
             return Node(self.make(Op::Add(a, y)));
         }
@@ -210,7 +214,9 @@ impl Graph {
     fn neg(&mut self, a: NodeId) -> Rewritten {
         match self.op(a) {
             Op::Neg(x) => Node(x),
-            Op::Sub(x, y) => Node(self.make(Op::Sub(y, x))),
+            // −(x − y) stays a negation (`y − x` is made as one too, see
+            // `sub`), which a product or sum that uses it can absorb
+            Op::Sub(..) => New(Op::Neg(a)),
             Op::Mul(c, x) if self.as_const(c).is_some() => {
                 let c = self.constant(-self.as_const(c).expect("checked constant"));
                 Node(self.make(Op::Mul(c, x)))
@@ -335,6 +341,18 @@ mod tests {
         let d = g.make(Op::DivOrZero(x[0], two));
         let half = g.constant(0.5);
         assert_eq!(g.op(d), Op::Mul(half, x[0]));
+    }
+
+    #[test]
+    fn a_difference_and_its_reverse_share_one_node() {
+        let (mut g, x) = graph_with_inputs(2);
+        let ab = g.make(Op::Sub(x[0], x[1]));
+        let ba = g.make(Op::Sub(x[1], x[0]));
+        assert_eq!(g.op(ba), Op::Neg(ab));
+        assert_eq!(g.make(Op::Neg(ab)), ba);
+        // and the sign is absorbed by a product that uses it
+        let p = g.make(Op::Mul(ba, x[0]));
+        assert_eq!(g.op(p), Op::Neg(g.make(Op::Mul(ab, x[0]))));
     }
 
     #[test]
