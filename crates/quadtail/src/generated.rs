@@ -215,13 +215,8 @@ impl Engine for Generated {
         qdd: &mut [f64],
     ) -> Result<(), ModelError> {
         self.check_state(q, qd)?;
-        let n = self.module.n;
-        with_scratch(n * (n + 2), |sys| {
-            self.q_system(q, qd, u, sys, true);
-            let (sys, scratch) = sys.split_at_mut(n * (n + 1));
-            solve_spd_augmented(sys, n + 1, 0, n, n, qdd, scratch)
-        })
-        .map_err(|e| diagnose_legs(&self.leg_angles(q)).unwrap_or(e))
+        self.solve_q_system(q, qd, u, 0, qdd)
+            .map_err(|e| diagnose_legs(&self.leg_angles(q)).unwrap_or(e))
     }
 
     /// As [`Engine::forward_dynamics`] on the tail block (rows and columns
@@ -234,11 +229,26 @@ impl Engine for Generated {
         qdd_tail: &mut [f64],
     ) -> Result<(), ModelError> {
         self.check_state(q, qd)?;
+        self.solve_q_system(q, qd, u, 6, qdd_tail)
+    }
+}
+
+impl Generated {
+    /// Eq. 79's block from row and column `lo` on (0: all of it; 6: the tail
+    /// with the torso held) at a checked state, solved in this thread's scratch.
+    fn solve_q_system(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+        lo: usize,
+        out: &mut [f64],
+    ) -> Result<(), ModelError> {
         let n = self.module.n;
         with_scratch(n * (n + 2), |sys| {
-            self.q_system(q, qd, u, sys, false);
+            self.q_system(q, qd, u, sys, lo == 0);
             let (sys, scratch) = sys.split_at_mut(n * (n + 1));
-            solve_spd_augmented(sys, n + 1, 6, n - 6, n, qdd_tail, scratch)
+            solve_spd_augmented(sys, n + 1, lo, n - lo, n, out, scratch)
         })
     }
 }
