@@ -2,7 +2,7 @@
 //! whose inertia is lumped on its two end points (Eq. 53–59), and their
 //! contributions to the mass matrix (Eq. 81–83).
 
-use crate::chain::{SpatialInertia, Wrench};
+use crate::chain::SpatialInertia;
 use crate::kin::{add_jt_a_j, add_jt_f, add_jt_j, mc, v3, FrameKin, PointKin};
 use crate::Real;
 use nalgebra::{Matrix3, Vector3};
@@ -106,22 +106,6 @@ impl<S: Real> Body<S> {
             (Body::Bar(b), Load::Bar { forces }) => {
                 add_jt_f(out, &b.ends[0].j, &forces[0]);
                 add_jt_f(out, &b.ends[1].j, &forces[1]);
-            }
-            _ => unreachable!("Body::load keeps the body's kind"),
-        }
-    }
-
-    /// Adds the body's loading, as a force and a moment about `w.about`, to `w`
-    /// (all of the body's points must be fixed to one link).
-    pub fn add_to_wrench(&self, g: f64, w: &mut Wrench<S>) {
-        match (self, self.load(g)) {
-            (Body::Rigid(b), Load::Rigid { force, moment }) => {
-                w.add_force(&b.com.p, &force);
-                w.n += moment;
-            }
-            (Body::Bar(b), Load::Bar { forces }) => {
-                w.add_force(&b.ends[0].p, &forces[0]);
-                w.add_force(&b.ends[1].p, &forces[1]);
             }
             _ => unreachable!("Body::load keeps the body's kind"),
         }

@@ -6,7 +6,7 @@
 //!
 //! Why it equals `Σ Jᵀ f`. Link ℓ hangs on link ℓ−1 (link −1 is the torso) by
 //! a joint with pivot `o_ℓ` and axes `u` ([`JointAxis`]). By construction of
-//! the Jacobians ([`FrameKin::rotate`](crate::kin::FrameKin::rotate), [`PointKin::offset`](crate::kin::PointKin::offset):
+//! the Jacobians ([`FrameKin::joint`](crate::kin::FrameKin::joint), [`PointKin::offset`](crate::kin::PointKin::offset):
 //! `J_X = J_P − r̃ J_ω`) a point X fixed to link ℓ has, in the column c of a
 //! tail coordinate, `Σ coef·u × (X − o)` over the joint axes at or inboard of
 //! ℓ that c drives, and in the torso columns `[I, −(X − P)~]`; a body's `J_ω`

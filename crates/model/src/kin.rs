@@ -64,13 +64,9 @@ impl<S: Real> FrameKin<S> {
     /// Rotation about the unit axis `axis` (components in this frame) by the
     /// joint angle `coef·q_c`, `q_c` the tail coordinate with index `col` in ν.
     /// The axis is fixed in this (parent) frame, so it turns with `self.w`
-    /// (Eq. 33, 36, 40; Eq. 45–47 for the USRT's two axes in turn).
-    pub fn rotate(&self, axis: Axis, angle: S, col: usize, rate: S, acc: S, coef: f64) -> Self {
-        self.joint(axis, angle, col, rate, acc, coef).0
-    }
-
-    /// [`rotate`](Self::rotate), also returning the joint's axis in the world
-    /// frame with its column and coefficient (for [`crate::chain`]).
+    /// (Eq. 33, 36, 40; Eq. 45–47 for the USRT's two axes in turn). Also
+    /// returns the joint's axis in the world frame with its column and
+    /// coefficient (for [`crate::chain`]).
     pub fn joint(
         &self,
         axis: Axis,

@@ -171,9 +171,9 @@ pub fn rnea<S: Real>(
     (f, n)
 }
 
-/// A body's inertia and gravity load (Eq. 58, 60, 62) about its link's
+/// A body's inertia and gravity load (Eq. 51, 58, 60, 62) about its link's
 /// pivot, in the link's axes (`a` already holds `+g e_z`).
-fn body_load<S: Real>(
+pub fn body_load<S: Real>(
     body: &LocalBody,
     w: &Vector3<S>,
     dw: &Vector3<S>,

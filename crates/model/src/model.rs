@@ -5,6 +5,7 @@ use crate::body::Body;
 use crate::chain::Wrench;
 use crate::file::ModelFile;
 use crate::kin::{rot_x, rot_y, rot_z, v3, FrameKin, Jac, PointKin};
+use crate::local::LocalBody;
 use crate::quadruped::LegKin;
 use crate::tail::{TailKin, TailParams, TailState, TailTopology};
 use crate::{with_tail, ModelError, Real};
@@ -186,10 +187,17 @@ impl Model {
         let mut out = vec![S::zero(); self.n()];
         // the wrench on the torso about P in P's axes, rotated once at the end:
         // the torso's own (COM at P, Eq. 51–52), the legs', the tail's
-        let i_b = crate::kin::mc::<S>(&quad.torso_inertia());
-        let mut w = Wrench::zero(Vector3::zeros());
-        w.f = a0 * S::c(quad.torso_mass);
-        w.n = i_b * dwp + wp.cross(&(i_b * wp));
+        let torso_body = LocalBody::Rigid {
+            mass: quad.torso_mass,
+            com: Vector3::zeros(),
+            inertia: quad.torso_inertia().diagonal(),
+        };
+        let (f, n) = crate::local::body_load(&torso_body, &wp, &dwp, &a0);
+        let mut w = Wrench {
+            f,
+            n,
+            about: Vector3::zeros(),
+        };
         for i in 0..4 {
             quad.add_leg_loads(&quad.leg(i, &torso, &p), &g_p, &mut w);
         }

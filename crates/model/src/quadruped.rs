@@ -78,16 +78,13 @@ pub struct LegKin<S: Real> {
     pub theta_dd: Vector3<S>,
     /// `j_θ = G·j_s` (3×6 over `[v; ω]`, Eq. 11, 12, 14, 16), rows ha, hb, k
     pub j_theta: nalgebra::Matrix3x6<S>,
-    /// Its factors: `G = ∂θ/∂s` (rows of Eq. 11, 12, 14), and `S_R_P` and
-    /// `d − p` that make `j_s` (Eq. 16, see [`js_transpose`]).
+    /// Its factor `G = ∂θ/∂s` (rows of Eq. 11, 12, 14; `j_s` is Eq. 16, see
+    /// [`js_transpose`]).
     pub g: Matrix3<S>,
-    pub r: Matrix3<S>,
-    pub dp: Vector3<S>,
-    /// `R·∂b/∂θ_ha`, `R·∂b/∂θ_hb`: how the knee moves with the hip angles (Eq. 22).
-    pub db: [Vector3<S>; 2],
-    /// The same quantities in the torso's axes, for the loads: `∂b/∂θ_ha`,
-    /// `∂b/∂θ_hb`; hip H, knee K and foot F from P; the accelerations of H
-    /// and K (Eq. 19, 23), all world vectors resolved in P's axes (`Rᵀ·`).
+    /// In the torso's axes, for the loads and the mass matrix: `∂b/∂θ_ha`,
+    /// `∂b/∂θ_hb` (how the knee moves with the hip angles, Eq. 22); hip H,
+    /// knee K and foot F from P; the accelerations of H and K (Eq. 19, 23),
+    /// all world vectors resolved in P's axes (`Rᵀ·`).
     pub db_p: [Vector3<S>; 2],
     pub at_p: [Vector3<S>; 3],
     pub acc_p: [Vector3<S>; 2],
@@ -220,9 +217,6 @@ impl QuadrupedParams {
             theta_dd: th_dd,
             j_theta,
             g: gm,
-            r: frame.r,
-            dp,
-            db: [db_ha, db_hb],
             db_p,
             at_p: [a, a + b, r],
             acc_p: [ah_p, ah_p + ak_rel],
