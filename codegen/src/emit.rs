@@ -8,6 +8,7 @@ use quote::quote;
 use crate::error::CodegenError;
 use crate::function::{Function, Shape};
 use crate::graph::{NodeId, Op};
+use crate::lanes::{LaneKind, Src, WIDTH};
 use crate::schedule::{schedule, Schedule, Step};
 
 /// First line of every emitted module.
@@ -87,7 +88,7 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
     let use_math = e.use_math(&s.steps, math);
     let stmts = s.steps.iter().map(|&st| e.step(st));
     let (ret_ty, ret) = e.output();
-    let allow = allow_lints();
+    let allow = allow_lints(!s.lanes.ops.is_empty());
     quote! {
         #docs
         #[must_use]
@@ -101,10 +102,13 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
 }
 
 /// Lints that straight-line generated code trips by its nature.
-pub(crate) fn allow_lints() -> TokenStream {
+/// `lanes`: lane ops name every lane they own, read or not.
+pub(crate) fn allow_lints(lanes: bool) -> TokenStream {
+    let unused = lanes.then(|| quote!(unused_variables,));
     quote! {
         #[allow(
             non_snake_case,
+            #unused
             clippy::approx_constant,
             clippy::excessive_precision,
             clippy::many_single_char_names,
@@ -196,7 +200,7 @@ impl Emitter<'_> {
         steps
             .iter()
             .any(|st| match st {
-                Step::SinCos { .. } => true,
+                Step::SinCos { .. } | Step::Lanes(_) => true,
                 Step::Let(id) => calls_math(&self.f.nodes[*id as usize]),
             })
             .then(|| quote!(use #math as m;))
@@ -222,7 +226,14 @@ impl Emitter<'_> {
     }
 
     pub(crate) fn step(&self, step: Step) -> TokenStream {
+        self.step_in(step, &|_| true)
+    }
+
+    /// A statement; `local(k)`: lane op k's vector is a variable in scope
+    /// (else it is rebuilt from its lanes' scalars).
+    pub(crate) fn step_in(&self, step: Step, local: &dyn Fn(usize) -> bool) -> TokenStream {
         match step {
+            Step::Lanes(k) => self.lane_step(k, local),
             Step::Let(id) => {
                 let name = self.name(id);
                 let expr = self.expr(self.f.nodes[id as usize]);
@@ -235,6 +246,58 @@ impl Emitter<'_> {
                 let (s, c, x) = (self.name(sin), self.name(cos), self.operand(arg));
                 quote!(let (#s, #c) = m::sin_cos(#x);)
             }
+        }
+    }
+
+    /// `let lanes_k = <op on four lanes>; let [a, b, c, d] = lanes_k.0;`,
+    /// `_` for a lane this op does not own.
+    fn lane_step(&self, k: usize, local: &dyn Fn(usize) -> bool) -> TokenStream {
+        let plan = &self.s.lanes;
+        let op = &plan.ops[k];
+        let v = ident(&self.s.lane_names[k]);
+        let gather = |xs: &[Option<NodeId>; WIDTH]| {
+            let xs = xs
+                .iter()
+                .map(|x| x.map_or_else(|| literal(0.0), |x| self.operand(x)));
+            quote!(m::F4([#(#xs),*]))
+        };
+        let src = |a: &Src| match a {
+            Src::Vector(h) if local(*h) => {
+                let h = ident(&self.s.lane_names[*h]);
+                quote!(#h)
+            }
+            Src::Vector(h) => gather(&plan.ops[*h].lanes),
+            Src::Splat(x) => {
+                let x = self.operand(*x);
+                quote!(m::F4::splat(#x))
+            }
+            Src::Gather(xs) => gather(xs),
+        };
+        let a = src(&op.args[0]);
+        let expr = match op.kind {
+            LaneKind::Neg => quote!(-#a),
+            LaneKind::Sqrt => quote!(#a.sqrt()),
+            kind => {
+                let b = src(&op.args[1]);
+                let sym = match kind {
+                    LaneKind::Add => quote!(+),
+                    LaneKind::Sub => quote!(-),
+                    LaneKind::Mul => quote!(*),
+                    _ => quote!(/),
+                };
+                quote!(#a #sym #b)
+            }
+        };
+        let pats = op.lanes.iter().enumerate().map(|(i, l)| match l {
+            Some(id) if plan.owner.get(id) == Some(&(k, i)) => {
+                let n = self.name(*id);
+                quote!(#n)
+            }
+            _ => quote!(_),
+        });
+        quote! {
+            let #v = #expr;
+            let [#(#pats),*] = #v.0;
         }
     }
 

@@ -3,6 +3,7 @@
 
 use crate::error::CodegenError;
 use crate::graph::{live_set, Graph, NodeId, Op};
+use crate::lanes::LanePlan;
 use crate::report::{critical_path, OpCounts, Report};
 use crate::schedule::sin_cos_pairs;
 use crate::sym::Sym;
@@ -89,6 +90,9 @@ pub struct Function {
     pub(crate) hints: Vec<Option<String>>,
     /// Output elements (row-major), as node indices.
     pub(crate) outputs: Vec<NodeId>,
+    /// The trace's lane groups ([`crate::lanes`]) in this function's
+    /// numbering; `None`: that lane is not computed here.
+    pub(crate) lane_groups: Vec<Vec<Option<NodeId>>>,
     pub(crate) report: Report,
 }
 
@@ -112,6 +116,11 @@ impl Function {
     /// Operation counts before and after simplification.
     pub fn report(&self) -> &Report {
         &self.report
+    }
+
+    /// The lane ops of this function ([`crate::lanes`]).
+    pub(crate) fn lane_plan(&self) -> LanePlan {
+        LanePlan::new(&self.nodes, &self.lane_groups)
     }
 
     pub(crate) fn extract(g: &Graph, spec: FnSpec) -> Result<Function, CodegenError> {
@@ -168,6 +177,18 @@ impl Function {
             hints.push(g.names[id].clone());
         }
         let outputs = syms.iter().map(|s| local[s.id() as usize]).collect();
+        let lane_groups = g
+            .lane_groups
+            .iter()
+            .map(|grp| {
+                grp.iter()
+                    .map(|&id| (local[id as usize] != NodeId::MAX).then(|| local[id as usize]))
+                    .collect::<Vec<_>>()
+            })
+            .filter(|grp| grp.iter().flatten().count() >= 2)
+            .collect::<Vec<_>>();
+        let mut plan = LanePlan::new(&nodes, &lane_groups);
+        let _ = plan.order(&nodes); // as the schedule will: a cycle drops the lanes
 
         let raw_live = live_set(&g.raw, syms.iter().map(|s| s.raw()));
         let report = Report {
@@ -176,6 +197,9 @@ impl Function {
             after: OpCounts::of(&nodes, &vec![true; nodes.len()]),
             sin_cos_pairs: sin_cos_pairs(&nodes).len(),
             critical_path: critical_path(&nodes),
+            lane_ops: plan.ops.len(),
+            lane_nodes: plan.covered(),
+            lane_gathers: plan.gathers(),
         };
         let inputs = args
             .iter()
@@ -195,6 +219,7 @@ impl Function {
             nodes,
             hints,
             outputs,
+            lane_groups,
             report,
         })
     }

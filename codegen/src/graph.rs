@@ -124,12 +124,13 @@ impl Op {
             Op::Mul(a, b) => val(a) * val(b),
             Op::Div(a, b) => val(a) / val(b),
             Op::Neg(a) => -val(a),
-            Op::Sqrt(a) => val(a).sqrt(),
-            Op::Sin(a) => val(a).sin(),
-            Op::Cos(a) => val(a).cos(),
-            Op::Acos(a) => val(a).acos(),
-            Op::Asin(a) => val(a).asin(),
-            Op::Atan2(y, x) => val(y).atan2(val(x)),
+            // through the trait: f64's inherent methods would shadow it
+            Op::Sqrt(a) => Real::sqrt(val(a)),
+            Op::Sin(a) => Real::sin(val(a)),
+            Op::Cos(a) => Real::cos(val(a)),
+            Op::Acos(a) => Real::acos(val(a)),
+            Op::Asin(a) => Real::asin(val(a)),
+            Op::Atan2(y, x) => Real::atan2(val(y), val(x)),
             Op::XOverSin(a, s) => quadtail_model::scalar::x_over_sin(val(a), val(s)),
             Op::DivOrZero(a, b) => Real::div_or_zero(val(a), val(b)),
         }
@@ -166,6 +167,19 @@ pub(crate) struct Graph {
     pub(crate) raw: Vec<Op>,
     /// Declared inputs: argument name and element names, by `Op::Input::arg`.
     pub(crate) inputs: Vec<(String, Vec<String>)>,
+    /// The lane region being traced ([`quadtail_model::Real::lanes`]).
+    lane_log: Option<LaneLog>,
+    /// Lane groups of finished regions: the k-th op call of each lane, for
+    /// every k; the lanes of a group may run as one SIMD operation.
+    pub(crate) lane_groups: Vec<Vec<NodeId>>,
+}
+
+/// The op calls of a lane region so far, by lane: per call, every node its
+/// simplification made (the result last).
+#[derive(Debug)]
+struct LaneLog {
+    lane: usize,
+    calls: Vec<Vec<Vec<NodeId>>>,
 }
 
 impl Graph {
@@ -177,6 +191,82 @@ impl Graph {
             intern: HashMap::new(),
             raw: Vec::new(),
             inputs: Vec::new(),
+            lane_log: None,
+            lane_groups: Vec::new(),
+        }
+    }
+
+    /// Starts a region of `n` lanes; false (and nothing logged) inside one.
+    pub(crate) fn begin_lanes(&mut self, n: usize) -> bool {
+        if self.lane_log.is_some() || n < 2 {
+            return false;
+        }
+        self.lane_log = Some(LaneLog {
+            lane: 0,
+            calls: vec![Vec::new(); n],
+        });
+        true
+    }
+
+    pub(crate) fn set_lane(&mut self, lane: usize) {
+        if let Some(log) = &mut self.lane_log {
+            log.lane = lane;
+        }
+    }
+
+    /// An op call begins (for the lane being traced).
+    pub(crate) fn begin_call(&mut self) {
+        if let Some(log) = &mut self.lane_log {
+            log.calls[log.lane].push(Vec::new());
+        }
+    }
+
+    /// A node made in the current op call, noted for the lane being traced.
+    pub(crate) fn log(&mut self, id: NodeId) -> NodeId {
+        if let Some(log) = &mut self.lane_log {
+            if let Some(call) = log.calls[log.lane].last_mut() {
+                call.push(id);
+            }
+        }
+        id
+    }
+
+    /// Ends the region: the j-th node made in the k-th call of each lane
+    /// form a group, where all lanes' k-th calls made as many nodes (else
+    /// only their results do). Nothing if the lanes made different numbers
+    /// of calls (they were not the same code). Groups of one node in every
+    /// lane are shared values, not lanes.
+    pub(crate) fn end_lanes(&mut self) {
+        let Some(log) = self.lane_log.take() else {
+            return;
+        };
+        let len = log.calls[0].len();
+        if log.calls.iter().any(|c| c.len() != len) {
+            return;
+        }
+        let mut seen = std::collections::HashSet::new();
+        for k in 0..len {
+            let made: Vec<&Vec<NodeId>> = log.calls.iter().map(|c| &c[k]).collect();
+            let m = made[0].len();
+            let range = if made.iter().all(|c| c.len() == m) {
+                0..m
+            } else {
+                0..0 // the results alone, below
+            };
+            let pick = |j: Option<usize>| -> Option<Vec<NodeId>> {
+                made.iter()
+                    .map(|c| match j {
+                        Some(j) => c.get(j).copied(),
+                        None => c.last().copied(),
+                    })
+                    .collect()
+            };
+            let groups = range.map(Some).chain(std::iter::once(None));
+            for group in groups.filter_map(pick) {
+                if group.iter().any(|&id| id != group[0]) && seen.insert(group.clone()) {
+                    self.lane_groups.push(group);
+                }
+            }
         }
     }
 

@@ -48,6 +48,7 @@ mod function;
 mod generate;
 mod graph;
 mod interp;
+mod lanes;
 mod module;
 mod report;
 mod schedule;

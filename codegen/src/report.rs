@@ -64,6 +64,12 @@ pub struct Report {
     /// The longest chain of dependent operations, in estimated cycles of
     /// latency ([`latency`]): no schedule can run the function faster.
     pub critical_path: usize,
+    /// Operations on four SIMD lanes ([`quadtail_model::Real::lanes`]: the
+    /// legs), the nodes they compute, and their operands gathered lane by
+    /// lane.
+    pub lane_ops: usize,
+    pub lane_nodes: usize,
+    pub lane_gathers: usize,
 }
 
 /// Rough latency in cycles of one op on a current x86-64 core (Agner Fog's
@@ -112,6 +118,11 @@ impl fmt::Display for Report {
             writeln!(f, "  {label:<10} {before:>8} {after:>8}")?;
         }
         writeln!(f, "  sin_cos pairs: {}", self.sin_cos_pairs)?;
+        writeln!(
+            f,
+            "  lanes: {} ops on 4 lanes for {} nodes, {} operands gathered",
+            self.lane_ops, self.lane_nodes, self.lane_gathers
+        )?;
         writeln!(f, "  critical path: ~{} cycles", self.critical_path)
     }
 }

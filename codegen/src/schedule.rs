@@ -5,6 +5,7 @@ use std::collections::{BTreeMap, HashSet};
 
 use crate::function::Function;
 use crate::graph::{NodeId, Op};
+use crate::lanes::{Item, LanePlan};
 
 /// One statement of the function body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -13,6 +14,8 @@ pub(crate) enum Step {
     Let(NodeId),
     /// `let (s, c) = m::sin_cos(arg);`, placed at the first of the pair.
     SinCos { sin: NodeId, cos: NodeId },
+    /// `let lanes_k = a + b;` on four lanes, then `let [x, y, z, w] = lanes_k.0;`
+    Lanes(usize),
 }
 
 /// A function's body plan: parameter names, per-node variable names (none for
@@ -22,6 +25,9 @@ pub(crate) struct Schedule {
     pub(crate) params: Vec<String>,
     pub(crate) names: Vec<Option<String>>,
     pub(crate) steps: Vec<Step>,
+    /// The lane ops ([`crate::lanes`]) and the names of their vectors.
+    pub(crate) lanes: LanePlan,
+    pub(crate) lane_names: Vec<String>,
 }
 
 /// Arguments that have both a sine and a cosine: `arg → (sin, cos)`.
@@ -88,15 +94,28 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
         partner.insert(s, (s, c));
         partner.insert(c, (s, c));
     }
+    let mut lanes = f.lane_plan();
+    let order = lanes.order(&f.nodes);
+    let lane_names = (0..lanes.ops.len())
+        .map(|k| namer.fresh(format!("lanes_{k}")))
+        .collect();
     let mut steps = Vec::new();
-    for (id, op) in f.nodes.iter().enumerate() {
-        let id = id as NodeId;
-        if matches!(op, Op::Const(_)) {
-            continue;
-        }
+    let mut paired = HashSet::new();
+    for item in order {
+        let id = match item {
+            Item::Lanes(k) => {
+                steps.push(Step::Lanes(k));
+                continue;
+            }
+            Item::Node(id) => id,
+        };
         match partner.get(&id) {
-            Some(&(sin, cos)) if id == sin.min(cos) => steps.push(Step::SinCos { sin, cos }),
-            Some(_) => {} // the second of a pair
+            // the pair at the first of the two in the order
+            Some(&(sin, cos)) => {
+                if paired.insert(sin) {
+                    steps.push(Step::SinCos { sin, cos });
+                }
+            }
             None => steps.push(Step::Let(id)),
         }
     }
@@ -104,6 +123,8 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
         params,
         names,
         steps,
+        lanes,
+        lane_names,
     }
 }
 

@@ -22,10 +22,12 @@ use Rewritten::{Node, Op as New};
 impl Graph {
     /// The node for `op` after simplification.
     pub(crate) fn make(&mut self, op: Op) -> NodeId {
-        match self.rewrite(op) {
+        let id = match self.rewrite(op) {
             Node(id) => id,
             New(op) => self.intern(op),
-        }
+        };
+        // every node a rewrite makes, so that lanes line up inside it too
+        self.log(id)
     }
 
     fn rewrite(&mut self, op: Op) -> Rewritten {

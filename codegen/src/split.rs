@@ -8,22 +8,42 @@ use quote::quote;
 
 use crate::emit::{allow_lints, ident, Emitter};
 use crate::graph::{NodeId, Op};
+use crate::lanes::Src;
 use crate::schedule::Step;
 
 /// The nodes a step defines.
-fn defs(step: Step) -> Vec<NodeId> {
+fn defs(e: &Emitter, step: Step) -> Vec<NodeId> {
     match step {
         Step::Let(id) => vec![id],
         Step::SinCos { sin, cos } => vec![sin, cos],
+        Step::Lanes(k) => {
+            let plan = &e.s.lanes;
+            (plan.ops[k].lanes.iter().enumerate())
+                .filter_map(|(i, l)| l.filter(|id| plan.owner.get(id) == Some(&(k, i))))
+                .collect()
+        }
     }
 }
 
-/// The non-constant nodes a step reads.
+/// The non-constant nodes a step reads (a lane op: its operands' lanes, so
+/// that a vector from an earlier part can be rebuilt from them).
 fn uses(e: &Emitter, step: Step) -> Vec<NodeId> {
     let op = |id: NodeId| e.f.nodes[id as usize];
     let args: Vec<NodeId> = match step {
         Step::Let(id) => op(id).args().collect(),
         Step::SinCos { sin, .. } => op(sin).args().collect(),
+        Step::Lanes(k) => {
+            let plan = &e.s.lanes;
+            let mut v = Vec::new();
+            for src in &plan.ops[k].args {
+                match src {
+                    Src::Vector(h) => v.extend(plan.ops[*h].lanes.iter().flatten()),
+                    Src::Splat(x) => v.push(*x),
+                    Src::Gather(xs) => v.extend(xs.iter().flatten()),
+                }
+            }
+            v
+        }
     };
     args.into_iter()
         .filter(|&a| op(a).as_const().is_none())
@@ -53,7 +73,7 @@ pub(crate) fn split_tokens(e: &Emitter, math: &TokenStream, max: usize) -> Optio
     let mut used_by: Vec<Vec<NodeId>> = vec![Vec::new(); parts.len()];
     for (p, part) in parts.iter().enumerate() {
         for &st in *part {
-            for d in defs(st) {
+            for d in defs(e, st) {
                 def_part[d as usize] = p;
             }
             used_by[p].extend(uses(e, st));
@@ -87,7 +107,7 @@ pub(crate) fn split_tokens(e: &Emitter, math: &TokenStream, max: usize) -> Optio
         }
         free.sort_unstable_by(|a, b| b.cmp(a)); // lowest slot first, deterministic
         for &st in *part {
-            for d in defs(st) {
+            for d in defs(e, st) {
                 if last_use[d as usize] > p {
                     slot[d as usize] = free.pop().unwrap_or_else(|| {
                         width += 1;
@@ -100,7 +120,7 @@ pub(crate) fn split_tokens(e: &Emitter, math: &TokenStream, max: usize) -> Optio
     }
 
     let width_lit = Literal::usize_unsuffixed(width.max(1));
-    let allow = allow_lints();
+    let allow = allow_lints(!e.s.lanes.ops.is_empty());
     let (ret_ty, ret) = e.output();
     let name = &f.name;
     let part_name = |p: usize| ident(&format!("{name}_part{}", p + 1));
@@ -122,7 +142,16 @@ pub(crate) fn split_tokens(e: &Emitter, math: &TokenStream, max: usize) -> Optio
         }
         let params = e.params(Some(&used_args));
         let use_math = e.use_math(part, math);
-        let stmts = part.iter().map(|&st| e.step(st));
+        let local: std::collections::HashSet<usize> = part
+            .iter()
+            .filter_map(|st| match st {
+                Step::Lanes(k) => Some(*k),
+                _ => None,
+            })
+            .collect();
+        let stmts = part
+            .iter()
+            .map(|&st| e.step_in(st, &|k| local.contains(&k)));
         let writes = carried_out[p].iter().map(|&id| {
             let var = e.name(id);
             let k = Literal::usize_unsuffixed(slot[id as usize]);

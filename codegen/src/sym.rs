@@ -74,7 +74,11 @@ impl Sym {
     fn constant(v: f64) -> Sym {
         with_graph(&[], |g| Sym {
             raw: g.record_raw(Op::constant(v)),
-            id: g.constant(v),
+            id: {
+                g.begin_call();
+                let id = g.constant(v);
+                g.log(id)
+            },
             trace: g.trace,
         })
     }
@@ -82,7 +86,10 @@ impl Sym {
     fn unary(self, op: fn(NodeId) -> Op) -> Sym {
         with_graph(&[self], |g| Sym {
             raw: g.record_raw(op(self.raw)),
-            id: g.make(op(self.id)),
+            id: {
+                g.begin_call();
+                g.make(op(self.id))
+            },
             trace: g.trace,
         })
     }
@@ -90,7 +97,10 @@ impl Sym {
     fn binary(self, other: Sym, op: fn(NodeId, NodeId) -> Op) -> Sym {
         with_graph(&[self, other], |g| Sym {
             raw: g.record_raw(op(self.raw, other.raw)),
-            id: g.make(op(self.id, other.id)),
+            id: {
+                g.begin_call();
+                g.make(op(self.id, other.id))
+            },
             trace: g.trace,
         })
     }
@@ -189,6 +199,21 @@ impl quadtail_model::Real for Sym {
     fn named(self, name: &str) -> Sym {
         with_graph(&[self], |g| g.name(self.id, name));
         self
+    }
+    /// Each lane's op calls are noted, so that the k-th calls of the lanes
+    /// can be emitted as one SIMD operation (a nested region is traced flat).
+    fn lanes<T, const N: usize>(mut f: impl FnMut(usize) -> T) -> [T; N] {
+        let region = with_graph(&[], |g| g.begin_lanes(N));
+        let out = core::array::from_fn(|i| {
+            if region {
+                with_graph(&[], |g| g.set_lane(i));
+            }
+            f(i)
+        });
+        if region {
+            with_graph(&[], |g| g.end_lanes());
+        }
+        out
     }
 }
 

@@ -73,7 +73,7 @@ pub fn atan2(y: f64, x: f64) -> f64 {
 pub fn sin_cos(x: f64) -> (f64, f64) {
     // |x| ≤ 0x3fe921fb... (π/4), and not below 2⁻²⁷·√2 where libm returns (x, 1)
     let ix = (x.to_bits() >> 32) as u32 & 0x7fff_ffff;
-    if ix > 0x3fe9_21fb || ix < 0x3e46_a09e {
+    if !(0x3e46_a09e..=0x3fe9_21fb).contains(&ix) {
         return libm::sincos(x);
     }
     const S1: f64 = -1.66666666666666324348e-01;
@@ -121,5 +121,55 @@ pub fn div_or_zero(a: f64, b: f64) -> f64 {
         0.0
     } else {
         a / b
+    }
+}
+
+/// Four `f64` lanes, the generated code's SIMD type: the four legs run side
+/// by side, each lane the same IEEE operations as the scalar code (so the
+/// same digits). Plain arrays: the optimiser maps them to the target's
+/// vector registers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(32))]
+pub struct F4(pub [f64; 4]);
+
+#[allow(dead_code)]
+impl F4 {
+    #[inline(always)]
+    pub fn splat(x: f64) -> F4 {
+        F4([x; 4])
+    }
+    #[inline(always)]
+    pub fn sqrt(self) -> F4 {
+        let [a, b, c, d] = self.0;
+        F4([sqrt(a), sqrt(b), sqrt(c), sqrt(d)])
+    }
+}
+
+macro_rules! lanewise {
+    ($($Trait:ident $f:ident $op:tt;)*) => {$(
+        impl core::ops::$Trait for F4 {
+            type Output = F4;
+            #[inline(always)]
+            fn $f(self, b: F4) -> F4 {
+                let (a, b) = (self.0, b.0);
+                F4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
+            }
+        }
+    )*};
+}
+
+lanewise! {
+    Add add +;
+    Sub sub -;
+    Mul mul *;
+    Div div /;
+}
+
+impl core::ops::Neg for F4 {
+    type Output = F4;
+    #[inline(always)]
+    fn neg(self) -> F4 {
+        let [a, b, c, d] = self.0;
+        F4([-a, -b, -c, -d])
     }
 }

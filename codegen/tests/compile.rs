@@ -46,10 +46,20 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         -(x * y) * Sym::c(core::f64::consts::PI),
     ];
     let ops = FnSpec::new("mixed_ops", &["q"], Output::Vector(mixed));
+    // four lanes of one computation on different constants (as the legs)
+    let lanes: [Sym; 4] = Sym::lanes(|i| {
+        let l = Sym::c(0.1 * (i + 1) as f64);
+        let r = (x * x + l).sqrt();
+        (r - y / (r * l)) * -(x + l) + (x * l - y)
+    });
+    let mut lane_out = lanes.to_vec();
+    lane_out.push(lanes[0] * lanes[3] - lanes[1] / lanes[2]);
+    let lane_fn = FnSpec::new("lane_ops", &["q"], Output::Vector(lane_out));
     let fns = [
         t.function(pos).unwrap(),
         t.function(jac).unwrap(),
         t.function(ops).unwrap(),
+        t.function(lane_fn).unwrap(),
     ];
     let src = emit_module(&fns, &EmitOptions::default()).unwrap();
     // the same functions cut into parts of 3 statements must give the same bits
@@ -59,13 +69,18 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
     };
     let split = emit_module(&fns, &split_opts).unwrap();
     assert!(split.contains("fn end_jacobian_part2("), "{split}");
+    assert!(
+        src.contains("let lanes_0 = ") && src.contains("m::F4"),
+        "{src}"
+    );
+    assert!(split.contains("fn lane_ops_part2("), "{split}");
 
     let dir = std::env::temp_dir().join(format!("quadtail-codegen-build-{}", std::process::id()));
     write(
         &dir,
         "Cargo.toml",
         "[package]\nname = \"gen_check\"\nversion = \"0.0.0\"\nedition = \"2021\"\n\n\
-         [features]\ndefault = [\"std\"]\nstd = []\n\n[workspace]\n",
+         [features]\ndefault = [\"std\"]\nstd = []\n\n[dependencies]\nlibm = \"0.2\"\n\n[workspace]\n",
     );
     write(&dir, "src/math.rs", MATH_MODULE);
     write(&dir, "src/generated.rs", &src);
@@ -77,9 +92,11 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
                 "    let q = {q:?};\n    show(&generated::end_position(&q));\n    \
                  show(&generated::end_jacobian(&q).concat());\n    \
                  show(&generated::mixed_ops(&q));\n    \
+                 show(&generated::lane_ops(&q));\n    \
                  show(&split::end_position(&q));\n    \
                  show(&split::end_jacobian(&q).concat());\n    \
-                 show(&split::mixed_ops(&q));\n"
+                 show(&split::mixed_ops(&q));\n    \
+                 show(&split::lane_ops(&q));\n"
             )
         })
         .collect();
@@ -129,6 +146,7 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
             let mut v = fns[0].eval(&[q]).unwrap();
             v.extend(fns[1].eval(&[q]).unwrap());
             v.extend(fns[2].eval(&[q]).unwrap());
+            v.extend(fns[3].eval(&[q]).unwrap());
             let once = v.clone();
             v.extend(once);
             v

@@ -33,7 +33,8 @@ mod tests {
     use super::math;
 
     /// The inline `sin_cos` gives `libm::sincos`'s digits on both sides of
-    /// its switch at π/4, and the other entries follow it.
+    /// its switch at π/4, and `sin`/`cos` give `libm`'s (as the reference
+    /// model's `Real for f64` does).
     #[test]
     fn sin_cos_is_libms() {
         let mut x = -7.0_f64;
@@ -42,9 +43,13 @@ mod tests {
             for y in [x, core::f64::consts::FRAC_PI_4.next_down(), 1e-9, -3e-8] {
                 let (s, c) = math::sin_cos(y);
                 let (ls, lc) = libm::sincos(y);
-                assert_eq!((s.to_bits(), c.to_bits()), (ls.to_bits(), lc.to_bits()), "x = {y}");
-                assert_eq!(math::sin(y).to_bits(), s.to_bits());
-                assert_eq!(math::cos(y).to_bits(), c.to_bits());
+                assert_eq!(
+                    (s.to_bits(), c.to_bits()),
+                    (ls.to_bits(), lc.to_bits()),
+                    "x = {y}"
+                );
+                assert_eq!(math::sin(y).to_bits(), libm::sin(y).to_bits());
+                assert_eq!(math::cos(y).to_bits(), libm::cos(y).to_bits());
                 inline += usize::from(y.abs() <= core::f64::consts::FRAC_PI_4);
             }
             x += 1.0e-3 * core::f64::consts::E;

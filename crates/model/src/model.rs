@@ -110,7 +110,7 @@ impl Model {
     pub fn kinematics<S: Real>(&self, q: &[S], nu: &[S], nud: &[S]) -> Kinematics<S> {
         let quad = &self.file.quadruped;
         let (torso, p) = self.torso_kinematics(q, nu, nud);
-        let legs = (0..4).map(|i| quad.leg(i, &torso, &p)).collect();
+        let legs = Vec::from(S::lanes::<_, 4>(|i| quad.leg(i, &torso, &p)));
         let tail_base = p.offset_local(&torso, &Vector3::from(quad.tail_base).map(S::c));
         let x = TailState {
             q: &q[6..],
@@ -198,8 +198,15 @@ impl Model {
             n,
             about: Vector3::zeros(),
         };
-        for i in 0..4 {
-            quad.add_leg_loads(&quad.leg(i, &torso, &p), &g_p, &mut w);
+        // each leg's wrench on its own (the generator runs them as lanes)
+        let legs: [Wrench<S>; 4] = S::lanes(|i| {
+            let mut wl = Wrench::zero(Vector3::zeros());
+            quad.add_leg_loads(&quad.leg(i, &torso, &p), &g_p, &mut wl);
+            wl
+        });
+        for wl in &legs {
+            w.f += wl.f;
+            w.n += wl.n;
         }
         let x = TailState {
             q: &q[6..],
@@ -236,8 +243,13 @@ impl Model {
         }
         mp.fixed_view_mut::<3, 3>(3, 3)
             .copy_from(&crate::kin::mc(&quad.torso_inertia()));
-        for leg in &k.legs {
-            quad.add_leg_mass(leg, &mut mp);
+        let legs: [Matrix6<S>; 4] = S::lanes(|i| {
+            let mut ml = Matrix6::zeros();
+            quad.add_leg_mass(&k.legs[i], &mut ml);
+            ml
+        });
+        for ml in &legs {
+            mp += ml;
         }
         // to world axes: B mp Bᵀ, B = blkdiag(R, R), upper triangle mirrored
         let mut b = Matrix6::<S>::zeros();

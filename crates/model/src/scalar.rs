@@ -51,8 +51,19 @@ pub trait Real:
     fn named(self, _name: &str) -> Self {
         self
     }
+
+    /// `[f(0), …, f(N − 1)]`: N computations that make the same sequence of
+    /// operations on different data (the four legs). The generator may run
+    /// them side by side as SIMD lanes; numeric scalars just call `f`.
+    #[inline]
+    fn lanes<T, const N: usize>(f: impl FnMut(usize) -> T) -> [T; N] {
+        core::array::from_fn(f)
+    }
 }
 
+/// Angles through `libm`: the generated code's math does too (faster than
+/// glibc here), so reference, interpreter and generated code agree to the
+/// bit on every platform.
 impl Real for f64 {
     #[inline]
     fn c(x: f64) -> Self {
@@ -60,11 +71,11 @@ impl Real for f64 {
     }
     #[inline]
     fn sin(self) -> Self {
-        f64::sin(self)
+        libm::sin(self)
     }
     #[inline]
     fn cos(self) -> Self {
-        f64::cos(self)
+        libm::cos(self)
     }
     #[inline]
     fn sqrt(self) -> Self {
@@ -72,7 +83,7 @@ impl Real for f64 {
     }
     #[inline]
     fn atan2(self, x: Self) -> Self {
-        f64::atan2(self, x)
+        libm::atan2(self, x)
     }
     #[inline]
     fn acos(self) -> Self {

@@ -1,0 +1,358 @@
+//! SIMD lanes: the k-th op calls of the lanes of a region
+//! ([`quadtail_model::Real::lanes`], the four legs) become one operation on
+//! `[f64; 4]` where they are the same arithmetic op.
+//!
+//! Correctness does not rest on the grouping: every lane of a lane op computes
+//! exactly its own node's op on its own node's operands (gathered from
+//! wherever they are); the grouping only decides how much runs side by side.
+
+use std::collections::HashMap;
+
+use crate::graph::{NodeId, Op};
+
+/// Lanes of the emitted vector type.
+pub(crate) const WIDTH: usize = 4;
+
+/// An arithmetic op that runs lane-wise.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) enum LaneKind {
+    Add,
+    Sub,
+    Mul,
+    Div,
+    Neg,
+    Sqrt,
+}
+
+impl LaneKind {
+    fn of(op: &Op) -> Option<LaneKind> {
+        Some(match op {
+            Op::Add(..) => LaneKind::Add,
+            Op::Sub(..) => LaneKind::Sub,
+            Op::Mul(..) => LaneKind::Mul,
+            Op::Div(..) => LaneKind::Div,
+            Op::Neg(_) => LaneKind::Neg,
+            Op::Sqrt(_) => LaneKind::Sqrt,
+            _ => return None,
+        })
+    }
+
+    fn commutes(self) -> bool {
+        matches!(self, LaneKind::Add | LaneKind::Mul)
+    }
+}
+
+/// A statement of the emitted function.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Item {
+    Node(NodeId),
+    Lanes(usize),
+}
+
+/// Where an operand vector comes from.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) enum Src {
+    /// The result of lane op `k`.
+    Vector(usize),
+    /// One node in every lane.
+    Splat(NodeId),
+    /// A node per lane (`None`: a lane nobody reads; any value will do).
+    Gather([Option<NodeId>; WIDTH]),
+}
+
+/// One operation on all lanes.
+#[derive(Clone, Debug)]
+pub(crate) struct LaneOp {
+    pub(crate) kind: LaneKind,
+    /// The node each lane computes (`None`: not needed in this function).
+    pub(crate) lanes: [Option<NodeId>; WIDTH],
+    /// One operand for `Neg`/`Sqrt`, two otherwise.
+    pub(crate) args: Vec<Src>,
+}
+
+/// The lane ops of a function and which lane of which op computes a node.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct LanePlan {
+    pub(crate) ops: Vec<LaneOp>,
+    pub(crate) owner: HashMap<NodeId, (usize, usize)>,
+}
+
+impl LanePlan {
+    /// Chooses the lane ops of a function with `nodes` and `groups`: a group
+    /// whose computed lanes are one arithmetic op, at least two distinct
+    /// nodes, none already owned by an earlier group.
+    pub(crate) fn new(nodes: &[Op], groups: &[Vec<Option<NodeId>>]) -> LanePlan {
+        let mut plan = LanePlan::default();
+        for grp in groups.iter().filter(|g| g.len() == WIDTH) {
+            let live: Vec<NodeId> = grp.iter().flatten().copied().collect();
+            let kind = LaneKind::of(&nodes[live[0] as usize]);
+            let Some(kind) = kind else { continue };
+            let mut distinct = live.clone();
+            distinct.sort_unstable();
+            distinct.dedup();
+            if distinct.len() < 2
+                || live
+                    .iter()
+                    .any(|&id| LaneKind::of(&nodes[id as usize]) != Some(kind))
+                || live.iter().any(|id| plan.owner.contains_key(id))
+            {
+                continue;
+            }
+            let k = plan.ops.len();
+            let mut lanes = [None; WIDTH];
+            for (i, &id) in grp.iter().enumerate() {
+                lanes[i] = id;
+                if let Some(id) = id {
+                    plan.owner.entry(id).or_insert((k, i));
+                }
+            }
+            plan.ops.push(LaneOp {
+                kind,
+                lanes,
+                args: Vec::new(),
+            });
+        }
+        for k in 0..plan.ops.len() {
+            let args = plan.operands(nodes, k);
+            plan.ops[k].args = args;
+        }
+        plan
+    }
+
+    /// The operand vectors of lane op `k`, commutative operands swapped lane
+    /// by lane where that lets a whole vector be used as it is.
+    fn operands(&self, nodes: &[Op], k: usize) -> Vec<Src> {
+        let op = &self.ops[k];
+        let args = |id: Option<NodeId>| id.map(|id| nodes[id as usize].args().collect::<Vec<_>>());
+        let per_lane: Vec<Option<Vec<NodeId>>> = op.lanes.iter().map(|&l| args(l)).collect();
+        let column = |j: usize, swap: &[bool; WIDTH]| {
+            let mut t = [None; WIDTH];
+            for (i, a) in per_lane.iter().enumerate() {
+                t[i] = a.as_ref().map(|a| a[if swap[i] { 1 - j } else { j }]);
+            }
+            t
+        };
+        let arity = if matches!(op.kind, LaneKind::Neg | LaneKind::Sqrt) {
+            1
+        } else {
+            2
+        };
+        let no_swap = [false; WIDTH];
+        let mut best: Vec<Src> = (0..arity)
+            .map(|j| self.resolve(&column(j, &no_swap)))
+            .collect();
+        if op.kind.commutes() {
+            // the op owning either operand of the first computed lane
+            let first = per_lane
+                .iter()
+                .flatten()
+                .next()
+                .expect("a lane op has lanes");
+            for cand in first.iter().filter_map(|a| self.owner.get(a).map(|o| o.0)) {
+                let mut swap = [false; WIDTH];
+                let ok = per_lane.iter().enumerate().all(|(i, a)| match a {
+                    None => true,
+                    Some(a) if self.owner.get(&a[0]) == Some(&(cand, i)) => true,
+                    Some(a) if self.owner.get(&a[1]) == Some(&(cand, i)) => {
+                        swap[i] = true;
+                        true
+                    }
+                    Some(_) => false,
+                });
+                if ok {
+                    let args: Vec<Src> = (0..2).map(|j| self.resolve(&column(j, &swap))).collect();
+                    if cost(&args) < cost(&best) {
+                        best = args;
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// One operand vector: a lane op's result, a splat, or a gather.
+    fn resolve(&self, t: &[Option<NodeId>; WIDTH]) -> Src {
+        let live: Vec<(usize, NodeId)> = t
+            .iter()
+            .enumerate()
+            .filter_map(|(i, x)| x.map(|x| (i, x)))
+            .collect();
+        if live.iter().all(|&(_, x)| x == live[0].1) {
+            return Src::Splat(live[0].1);
+        }
+        if let Some(&(k, _)) = self.owner.get(&live[0].1) {
+            if live
+                .iter()
+                .all(|&(i, x)| self.owner.get(&x) == Some(&(k, i)))
+            {
+                return Src::Vector(k);
+            }
+        }
+        Src::Gather(*t)
+    }
+
+    /// The statements in dependency order: each non-constant node not
+    /// computed by a lane op, and each lane op, earliest node first. If lane
+    /// ops made a cycle (lanes reusing each other's nodes crosswise), none is
+    /// kept: the plan becomes empty and every node a statement.
+    pub(crate) fn order(&mut self, nodes: &[Op]) -> Vec<Item> {
+        if let Some(order) = self.try_order(nodes) {
+            return order;
+        }
+        *self = LanePlan::default();
+        self.try_order(nodes)
+            .expect("node order is a topological order")
+    }
+
+    fn try_order(&self, nodes: &[Op]) -> Option<Vec<Item>> {
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        let n = nodes.len();
+        let is_item =
+            |id: usize| nodes[id].as_const().is_none() && !self.owner.contains_key(&(id as NodeId));
+        // items: node ids 0..n, lane op k as n + k
+        let item_of = |id: NodeId| match self.owner.get(&id) {
+            Some(&(k, _)) => n + k,
+            None => id as usize,
+        };
+        let mut deps: Vec<Vec<usize>> = vec![Vec::new(); n + self.ops.len()];
+        for id in (0..n).filter(|&id| is_item(id)) {
+            for a in nodes[id].args() {
+                if nodes[a as usize].as_const().is_none() {
+                    deps[id].push(item_of(a));
+                }
+            }
+        }
+        for (k, op) in self.ops.iter().enumerate() {
+            for src in &op.args {
+                match src {
+                    Src::Vector(h) => deps[n + k].push(n + h),
+                    Src::Splat(x) => deps[n + k].push(item_of(*x)),
+                    Src::Gather(xs) => deps[n + k].extend(xs.iter().flatten().map(|&x| item_of(x))),
+                }
+            }
+            deps[n + k].retain(|&d| d >= n || nodes[d].as_const().is_none());
+        }
+        let key = |item: usize| {
+            if item < n {
+                item as NodeId
+            } else {
+                self.ops[item - n]
+                    .lanes
+                    .iter()
+                    .flatten()
+                    .copied()
+                    .min()
+                    .unwrap_or(0)
+            }
+        };
+        let mut users: Vec<Vec<usize>> = vec![Vec::new(); deps.len()];
+        let mut pending = vec![0usize; deps.len()];
+        let active = |item: usize| item >= n || is_item(item);
+        for (item, d) in deps.iter_mut().enumerate() {
+            d.sort_unstable();
+            d.dedup();
+            for &x in d.iter() {
+                users[x].push(item);
+            }
+            pending[item] = d.len();
+        }
+        let mut ready: BinaryHeap<Reverse<(NodeId, usize)>> = (0..deps.len())
+            .filter(|&i| active(i) && pending[i] == 0)
+            .map(|i| Reverse((key(i), i)))
+            .collect();
+        let mut order = Vec::new();
+        while let Some(Reverse((_, item))) = ready.pop() {
+            order.push(if item < n {
+                Item::Node(item as NodeId)
+            } else {
+                Item::Lanes(item - n)
+            });
+            for &u in &users[item] {
+                pending[u] -= 1;
+                if pending[u] == 0 {
+                    ready.push(Reverse((key(u), u)));
+                }
+            }
+        }
+        let total = (0..deps.len()).filter(|&i| active(i)).count();
+        (order.len() == total).then_some(order)
+    }
+
+    /// Nodes computed by lane ops.
+    pub(crate) fn covered(&self) -> usize {
+        self.owner.len()
+    }
+
+    /// Operand vectors gathered lane by lane.
+    pub(crate) fn gathers(&self) -> usize {
+        self.ops
+            .iter()
+            .flat_map(|o| &o.args)
+            .filter(|a| matches!(a, Src::Gather(_)))
+            .count()
+    }
+}
+
+fn cost(args: &[Src]) -> usize {
+    args.iter()
+        .map(|a| match a {
+            Src::Vector(_) => 0,
+            Src::Splat(_) => 1,
+            Src::Gather(_) => 3,
+        })
+        .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use quadtail_model::{Model, TailKind};
+
+    /// The legs' loads and mass run as lanes: most of each leg's operations
+    /// (about 360 of the ID's per leg) are one op on four lanes, and the
+    /// order of statements kept them (no cycle dropped them).
+    #[test]
+    fn the_legs_run_as_four_lanes() {
+        for kind in [TailKind::Pendulum, TailKind::R3, TailKind::Usrt] {
+            let code = crate::trace_model(&Model::builtin(kind)).unwrap();
+            for f in &code.functions {
+                let r = &f.report;
+                eprintln!(
+                    "{kind} {}: {} ops, {} lane ops for {} nodes, {} gathers",
+                    f.name,
+                    r.after.ops(),
+                    r.lane_ops,
+                    r.lane_nodes,
+                    r.lane_gathers
+                );
+                assert_eq!(
+                    r.lane_nodes,
+                    4 * r.lane_ops,
+                    "{kind} {}: every lane used",
+                    f.name
+                );
+                assert!(
+                    r.lane_ops >= 25,
+                    "{kind} {}: {} lane ops",
+                    f.name,
+                    r.lane_ops
+                );
+                // the dynamics proper: few operands cross lanes
+                if ["inverse_dynamics", "mass_matrix", "bias"].contains(&f.name.as_str()) {
+                    assert!(
+                        r.lane_ops >= 250,
+                        "{kind} {}: {} lane ops",
+                        f.name,
+                        r.lane_ops
+                    );
+                    assert!(
+                        r.lane_gathers * 5 < r.lane_ops,
+                        "{kind} {}: {} gathers",
+                        f.name,
+                        r.lane_gathers
+                    );
+                }
+            }
+        }
+    }
+}
