@@ -318,8 +318,8 @@ impl Model {
         match mode {
             BaseMode::Paper => (Matrix3::identity(), Vector3::zeros()),
             BaseMode::Exact => {
-                let (sy, cy) = (q[4].sin(), q[4].cos());
-                let (sz, cz) = (q[5].sin(), q[5].cos());
+                let (sy, cy) = q[4].sin_cos();
+                let (sz, cz) = q[5].sin_cos();
                 let e1 = Vector3::new(cz * cy, sz * cy, -sy); // Rz Ry e_x
                 let e2 = Vector3::new(-sz, cz, S::zero()); // Rz e_y
                 let e3 = Vector3::new(S::zero(), S::zero(), S::one());
@@ -339,16 +339,30 @@ impl Model {
         qd: &[S],
         qdd: &[S],
     ) -> (Vec<S>, Vec<S>, Matrix3<S>) {
+        let (mut nu, mut nud) = (qd.to_vec(), qdd.to_vec());
+        let e = Self::to_twist_into(mode, q, qd, qdd, &mut nu, &mut nud);
+        (nu, nud, e)
+    }
+
+    /// [`to_twist`](Self::to_twist) into `nu` and `nud` (length n), no heap.
+    pub fn to_twist_into<S: Real>(
+        mode: BaseMode,
+        q: &[S],
+        qd: &[S],
+        qdd: &[S],
+        nu: &mut [S],
+        nud: &mut [S],
+    ) -> Matrix3<S> {
         let (e, edot) = Self::base_map(mode, q, qd);
-        let mut nu = qd.to_vec();
-        let mut nud = qdd.to_vec();
+        nu.copy_from_slice(qd);
+        nud.copy_from_slice(qdd);
         let w = e * Vector3::new(qd[3], qd[4], qd[5]);
         let dw = e * Vector3::new(qdd[3], qdd[4], qdd[5]) + edot;
         for k in 0..3 {
             nu[3 + k] = w[k];
             nud[3 + k] = dw[k];
         }
-        (nu, nud, e)
+        e
     }
 
     /// `Bᵀ x` for a generalized force x (rows 3..6 mapped by Eᵀ).

@@ -31,6 +31,11 @@ pub trait Real:
     fn sin(self) -> Self;
     fn cos(self) -> Self;
     fn sqrt(self) -> Self;
+    /// `(sin, cos)`, for numeric scalars in one call.
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        (self.sin(), self.cos())
+    }
     /// `self.atan2(x)` is the angle of the point `(x, self)`.
     fn atan2(self, x: Self) -> Self;
     fn acos(self) -> Self;
@@ -80,6 +85,10 @@ impl Real for f64 {
     #[inline]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
+    }
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        libm::sincos(self)
     }
     #[inline]
     fn atan2(self, x: Self) -> Self {

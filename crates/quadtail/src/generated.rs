@@ -154,11 +154,16 @@ impl Engine for Generated {
     }
 
     fn inverse_dynamics(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
-        let (nu, nud, e) = Model::to_twist(self.mode, q, qd, qdd);
-        let mut f = vec![0.0; self.module.n];
-        (self.module.inverse_dynamics)(q, &nu, &nud, &mut f);
-        Model::force_to_q(&e, &mut f, 1);
-        DVector::from_vec(f)
+        let n = self.module.n;
+        let mut f = DVector::zeros(n);
+        // the twist in this thread's scratch: the result is the one allocation
+        with_scratch(2 * n, |s| {
+            let (nu, nud) = s.split_at_mut(n);
+            let e = Model::to_twist_into(self.mode, q, qd, qdd, nu, nud);
+            (self.module.inverse_dynamics)(q, nu, nud, f.as_mut_slice());
+            Model::force_to_q(&e, f.as_mut_slice(), 1);
+        });
+        f
     }
 
     fn bias(&self, q: &[f64], qd: &[f64]) -> DVector<f64> {
