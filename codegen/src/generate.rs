@@ -221,7 +221,7 @@ pub fn write_standalone_crate(model_file: &Path, out_dir: &Path) -> Result<Strin
          publish = false\n\n\
          [features]\n\
          default = []\n\
-         # math through f64's std methods instead of libm\n\
+         # sqrt, acos and asin through f64's std methods instead of libm\n\
          std = []\n\n\
          [dependencies]\n\
          libm = \"{LIBM_VERSION}\"\n\n\
@@ -234,10 +234,10 @@ pub fn write_standalone_crate(model_file: &Path, out_dir: &Path) -> Result<Strin
         format!(
         "{header}//! Whole-body dynamics of the quadruped-tail model `{model}` (from `{file}`),\n\
          //! traced by quadtail-codegen into straight-line code: no heap, no loops,\n\
-         //! no panics on valid input, `no_std` (math through `libm`, or `std` with\n\
-         //! the `std` feature). Functions take twist coordinates `ν = [v; ω; q̇_t]`.\n\n\
+         //! no panics on valid input, `no_std` (math through `libm`; sqrt from `std`\n\
+         //! with the `std` feature). Functions take twist coordinates `ν = [v; ω; q̇_t]`.\n\n\
          #![no_std]\n\n\
-         // the `std` feature swaps libm for f64's own methods\n\
+         // the `std` feature takes sqrt (and acos, asin) from f64's own methods\n\
          #[cfg(feature = \"std\")]\n\
          extern crate std;\n\n\
          pub mod math;\n\

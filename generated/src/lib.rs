@@ -11,12 +11,14 @@
 //! entry of [`MODULES`]. In the `Paper` base mode twist and q̇ coincide; in
 //! `Exact` mode map with `E(φ)` (the runtime's generated engine does).
 //!
-//! `no_std`: math goes through `libm`, or `f64`'s methods with `std`.
+//! `no_std`: angles through `libm` (inline for small arguments, with libm's
+//! digits); square roots through `libm`, or `f64::sqrt` with `std`. The four
+//! legs run as lanes of [`math::F4`].
 //! [`REPORT`] holds the operation counts before and after simplification.
 
 #![no_std]
 
-// the `std` feature swaps libm for f64's own methods
+// the `std` feature takes sqrt (and acos, asin) from f64's own methods
 #[cfg(feature = "std")]
 extern crate std;
 
