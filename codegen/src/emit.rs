@@ -74,30 +74,58 @@ impl Function {
     }
 }
 
+/// The public function, which runs the body compiled for AVX2 where the CPU
+/// has it (with `std` on x86-64: the check needs `std`) and the baseline
+/// build otherwise; the body itself, `<name>_impl`, inlined into both.
 fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> TokenStream {
     let s = schedule(f);
     let e = Emitter { f, s: &s };
-    if max_statements > 0 {
-        if let Some(parts) = crate::split::split_tokens(&e, math, max_statements) {
-            return parts;
-        }
-    }
+    let imp = ident(&format!("{}_impl", f.name));
+    let body = (max_statements > 0)
+        .then(|| crate::split::split_tokens(&e, math, max_statements, &imp))
+        .flatten()
+        .unwrap_or_else(|| {
+            let params = e.params(None);
+            let use_math = e.use_math(&s.steps, math);
+            let stmts = s.steps.iter().map(|&st| e.step(st));
+            let (ret_ty, ret) = e.output();
+            let allow = allow_lints(!s.lanes.ops.is_empty());
+            quote! {
+                #[inline(always)]
+                #allow
+                fn #imp(#(#params),*) -> #ret_ty {
+                    #use_math
+                    #(#stmts)*
+                    #ret
+                }
+            }
+        });
     let name = ident(&f.name);
+    let avx2 = ident(&format!("{}_avx2", f.name));
     let docs = e.docs();
     let params = e.params(None);
-    let use_math = e.use_math(&s.steps, math);
-    let stmts = s.steps.iter().map(|&st| e.step(st));
-    let (ret_ty, ret) = e.output();
-    let allow = allow_lints(!s.lanes.ops.is_empty());
+    let args = e.args();
+    let (ret_ty, _) = e.output();
     quote! {
         #docs
         #[must_use]
-        #allow
         pub fn #name(#(#params),*) -> #ret_ty {
-            #use_math
-            #(#stmts)*
-            #ret
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            if #math::has_avx2() {
+                // SAFETY: the CPU has AVX2, checked just now
+                return unsafe { #avx2(#(#args),*) };
+            }
+            #imp(#(#args),*)
         }
+
+        /// The body compiled for AVX2 (wider lanes, three-operand forms).
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        #[target_feature(enable = "avx2")]
+        unsafe fn #avx2(#(#params),*) -> #ret_ty {
+            #imp(#(#args),*)
+        }
+
+        #body
     }
 }
 
@@ -191,6 +219,18 @@ impl Emitter<'_> {
                 };
                 let n = Literal::usize_unsuffixed(arg.elements.len());
                 quote!(#p: &[f64; #n])
+            })
+            .collect()
+    }
+
+    /// The parameters as call arguments.
+    pub(crate) fn args(&self) -> Vec<TokenStream> {
+        self.s
+            .params
+            .iter()
+            .map(|p| {
+                let p = ident(p);
+                quote!(#p)
             })
             .collect()
     }

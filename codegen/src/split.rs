@@ -51,7 +51,12 @@ fn uses(e: &Emitter, step: Step) -> Vec<NodeId> {
 }
 
 /// The parts and the outer function, or `None` if it fits in one part.
-pub(crate) fn split_tokens(e: &Emitter, math: &TokenStream, max: usize) -> Option<TokenStream> {
+pub(crate) fn split_tokens(
+    e: &Emitter,
+    math: &TokenStream,
+    max: usize,
+    imp: &proc_macro2::Ident,
+) -> Option<TokenStream> {
     let f = e.f;
     let is_input = |id: NodeId| matches!(f.nodes[id as usize], Op::Input { .. });
     // inputs are not statements of a part: each part binds the ones it reads
@@ -162,7 +167,7 @@ pub(crate) fn split_tokens(e: &Emitter, math: &TokenStream, max: usize) -> Optio
         items.push(if p == last {
             quote! {
                 #[doc = #doc]
-                #[inline]
+                #[inline(always)]
                 #allow
                 fn #pn(#(#params,)* w: &[f64; #width_lit]) -> #ret_ty {
                     #use_math
@@ -174,7 +179,7 @@ pub(crate) fn split_tokens(e: &Emitter, math: &TokenStream, max: usize) -> Optio
         } else {
             quote! {
                 #[doc = #doc]
-                #[inline]
+                #[inline(always)]
                 #allow
                 fn #pn(#(#params,)* w: &mut [f64; #width_lit]) {
                     #use_math
@@ -186,27 +191,19 @@ pub(crate) fn split_tokens(e: &Emitter, math: &TokenStream, max: usize) -> Optio
         });
     }
 
-    let args: Vec<TokenStream> =
-        e.s.params
-            .iter()
-            .map(|p| {
-                let p = ident(p);
-                quote!(#p)
-            })
-            .collect();
+    let args = e.args();
     let calls = (0..last).map(|p| {
         let pn = part_name(p);
         quote!(#pn(#(#args,)* &mut w);)
     });
     let last_name = part_name(last);
-    let docs = e.docs();
-    let fname = ident(name);
     let outer_params = e.params(None);
+    let doc = format!(" The body of [`{name}`], in {} parts.", parts.len());
     Some(quote! {
-        #docs
-        #[must_use]
+        #[doc = #doc]
+        #[inline(always)]
         #allow
-        pub fn #fname(#(#outer_params),*) -> #ret_ty {
+        fn #imp(#(#outer_params),*) -> #ret_ty {
             let mut w = [0.0_f64; #width_lit];
             #(#calls)*
             #last_name(#(#args,)* &w)

@@ -173,3 +173,12 @@ impl core::ops::Neg for F4 {
         F4([-a, -b, -c, -d])
     }
 }
+
+/// Whether the CPU has AVX2: the generated functions then run their AVX2
+/// build (`is_x86_feature_detected!` caches the answer).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[inline]
+#[allow(dead_code)]
+pub fn has_avx2() -> bool {
+    std::is_x86_feature_detected!("avx2")
+}

@@ -135,11 +135,44 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         "{}",
         String::from_utf8_lossy(&clippy.stderr)
     );
+    let stdout_copy = out.stdout.clone();
     let got: Vec<u64> = String::from_utf8(out.stdout)
         .unwrap()
         .lines()
         .map(|l| l.parse().unwrap())
         .collect();
+    // without std: no run-time dispatch (the baseline body), libm's sqrt
+    let plain = Command::new(&cargo)
+        .args(["run", "--quiet", "--offline", "--no-default-features"])
+        .current_dir(&dir)
+        .env("CARGO_TARGET_DIR", dir.join("target"))
+        .env("RUSTFLAGS", "-D warnings")
+        .output()
+        .unwrap();
+    assert!(
+        plain.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plain.stderr)
+    );
+    // the same bits, but NaN signs: std's and libm's acos of |x| > 1 differ
+    let bits = |out: &[u8]| -> Vec<u64> {
+        let nan = |b: u64| f64::from_bits(b).is_nan();
+        String::from_utf8_lossy(out)
+            .lines()
+            .map(|l| l.parse::<u64>().unwrap())
+            .map(|b| if nan(b) { f64::NAN.to_bits() } else { b })
+            .collect()
+    };
+    let (with_std, without) = (bits(&stdout_copy), bits(&plain.stdout));
+    let differ = with_std
+        .iter()
+        .zip(&without)
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(
+        differ == 0 && with_std.len() == without.len(),
+        "baseline (no std) and dispatched builds differ in {differ} values"
+    );
     let want: Vec<u64> = QS
         .iter()
         .flat_map(|q| {

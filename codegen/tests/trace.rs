@@ -171,7 +171,17 @@ fn nalgebra_products_trace_like_f64() {
 fn emitted_code_parses() {
     let src = emit_module(&arm_functions(), &EmitOptions::default()).unwrap();
     let file = syn::parse_file(&src).unwrap();
-    assert_eq!(file.items.len(), 2);
+    // per function: the public entry, its AVX2 build, the shared body
+    assert_eq!(file.items.len(), 6);
+    for f in ["end_position", "end_jacobian"] {
+        for item in [
+            format!("pub fn {f}("),
+            format!("unsafe fn {f}_avx2("),
+            format!("fn {f}_impl("),
+        ] {
+            assert!(src.contains(&item), "{item}\n{src}");
+        }
+    }
     assert!(
         src.contains("pub fn end_jacobian(q: &[f64; 2]) -> [[f64; 2]; 3]"),
         "{src}"
