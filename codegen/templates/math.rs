@@ -68,7 +68,7 @@ pub fn atan2(y: f64, x: f64) -> f64 {
 /// FreeBSD/musl kernels `__sin(x, 0, 0)` and `__cos(x, 0)` that `libm` uses
 /// there, so the digits are `libm::sincos`'s; beyond, `libm::sincos` itself
 /// (its argument reduction). No call, no branch mispredicted in a loop.
-#[inline]
+#[inline(always)] // else it stays a call, compiled for the baseline
 #[allow(dead_code, clippy::excessive_precision)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
     // |x| ≤ 0x3fe921fb... (π/4), and not below 2⁻²⁷·√2 where libm returns (x, 1)
