@@ -289,7 +289,7 @@ impl Emitter<'_> {
         }
     }
 
-    /// `let lanes_k = <op on four lanes>; let [a, b, c, d] = lanes_k.0;`,
+    /// `let lanes_k = <op on four lanes>; let [a, b, c, d] = lanes_k.lanes();`,
     /// `_` for a lane this op does not own.
     fn lane_step(&self, k: usize, local: &dyn Fn(usize) -> bool) -> TokenStream {
         let plan = &self.s.lanes;
@@ -299,7 +299,7 @@ impl Emitter<'_> {
             let xs = xs
                 .iter()
                 .map(|x| x.map_or_else(|| literal(0.0), |x| self.operand(x)));
-            quote!(m::F4([#(#xs),*]))
+            quote!(m::F4::new([#(#xs),*]))
         };
         let src = |a: &Src| match a {
             Src::Vector(h) if local(*h) => {
@@ -337,7 +337,7 @@ impl Emitter<'_> {
         });
         quote! {
             let #v = #expr;
-            let [#(#pats),*] = #v.0;
+            let [#(#pats),*] = #v.lanes();
         }
     }
 

@@ -126,51 +126,133 @@ pub fn div_or_zero(a: f64, b: f64) -> f64 {
 
 /// Four `f64` lanes, the generated code's SIMD type: the four legs run side
 /// by side, each lane the same IEEE operations as the scalar code (so the
-/// same digits). Plain arrays: the optimiser maps them to the target's
-/// vector registers.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[repr(C, align(32))]
-pub struct F4(pub [f64; 4]);
+/// same digits). On x86-64 two SSE2 registers (the baseline; VEX-encoded in
+/// the AVX2 build), so the optimiser cannot fall back to scalars; elsewhere
+/// an array the optimiser may vectorise.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy, Debug)]
+pub struct F4(core::arch::x86_64::__m128d, core::arch::x86_64::__m128d);
 
-#[allow(dead_code)]
-impl F4 {
-    #[inline(always)]
-    pub fn splat(x: f64) -> F4 {
-        F4([x; 4])
-    }
-    #[inline(always)]
-    pub fn sqrt(self) -> F4 {
-        let [a, b, c, d] = self.0;
-        F4([sqrt(a), sqrt(b), sqrt(c), sqrt(d)])
-    }
-}
+#[cfg(target_arch = "x86_64")]
+#[allow(dead_code, unused_unsafe, clippy::undocumented_unsafe_blocks)]
+mod f4 {
+    use super::F4;
+    use core::arch::x86_64::*;
 
-macro_rules! lanewise {
-    ($($Trait:ident $f:ident $op:tt;)*) => {$(
-        impl core::ops::$Trait for F4 {
-            type Output = F4;
-            #[inline(always)]
-            fn $f(self, b: F4) -> F4 {
-                let (a, b) = (self.0, b.0);
-                F4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
+    // SAFETY (every block): SSE2 is part of the x86-64 baseline.
+    impl F4 {
+        #[inline(always)]
+        pub fn new(x: [f64; 4]) -> F4 {
+            unsafe { F4(_mm_set_pd(x[1], x[0]), _mm_set_pd(x[3], x[2])) }
+        }
+        #[inline(always)]
+        pub fn splat(x: f64) -> F4 {
+            unsafe { F4(_mm_set1_pd(x), _mm_set1_pd(x)) }
+        }
+        #[inline(always)]
+        pub fn lanes(self) -> [f64; 4] {
+            let mut a = [0.0; 4];
+            unsafe {
+                _mm_storeu_pd(a.as_mut_ptr(), self.0);
+                _mm_storeu_pd(a.as_mut_ptr().add(2), self.1);
+            }
+            a
+        }
+        #[inline(always)]
+        pub fn sqrt(self) -> F4 {
+            unsafe { F4(_mm_sqrt_pd(self.0), _mm_sqrt_pd(self.1)) }
+        }
+    }
+
+    macro_rules! lanewise {
+        ($($Trait:ident $f:ident $op:ident;)*) => {$(
+            impl core::ops::$Trait for F4 {
+                type Output = F4;
+                #[inline(always)]
+                fn $f(self, b: F4) -> F4 {
+                    unsafe { F4($op(self.0, b.0), $op(self.1, b.1)) }
+                }
+            }
+        )*};
+    }
+
+    lanewise! {
+        Add add _mm_add_pd;
+        Sub sub _mm_sub_pd;
+        Mul mul _mm_mul_pd;
+        Div div _mm_div_pd;
+    }
+
+    impl core::ops::Neg for F4 {
+        type Output = F4;
+        /// The sign bit flipped, as scalar negation does.
+        #[inline(always)]
+        fn neg(self) -> F4 {
+            unsafe {
+                let m = _mm_set1_pd(-0.0);
+                F4(_mm_xor_pd(self.0, m), _mm_xor_pd(self.1, m))
             }
         }
-    )*};
+    }
 }
 
-lanewise! {
-    Add add +;
-    Sub sub -;
-    Mul mul *;
-    Div div /;
-}
+#[cfg(not(target_arch = "x86_64"))]
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+pub struct F4([f64; 4]);
 
-impl core::ops::Neg for F4 {
-    type Output = F4;
-    #[inline(always)]
-    fn neg(self) -> F4 {
-        let [a, b, c, d] = self.0;
-        F4([-a, -b, -c, -d])
+#[cfg(not(target_arch = "x86_64"))]
+#[allow(dead_code)]
+mod f4 {
+    use super::{sqrt, F4};
+
+    impl F4 {
+        #[inline(always)]
+        pub fn new(x: [f64; 4]) -> F4 {
+            F4(x)
+        }
+        #[inline(always)]
+        pub fn splat(x: f64) -> F4 {
+            F4([x; 4])
+        }
+        #[inline(always)]
+        pub fn lanes(self) -> [f64; 4] {
+            self.0
+        }
+        #[inline(always)]
+        pub fn sqrt(self) -> F4 {
+            let [a, b, c, d] = self.0;
+            F4([sqrt(a), sqrt(b), sqrt(c), sqrt(d)])
+        }
+    }
+
+    macro_rules! lanewise {
+        ($($Trait:ident $f:ident $op:tt;)*) => {$(
+            impl core::ops::$Trait for F4 {
+                type Output = F4;
+                #[inline(always)]
+                fn $f(self, b: F4) -> F4 {
+                    let (a, b) = (self.0, b.0);
+                    F4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
+                }
+            }
+        )*};
+    }
+
+    lanewise! {
+        Add add +;
+        Sub sub -;
+        Mul mul *;
+        Div div /;
+    }
+
+    impl core::ops::Neg for F4 {
+        type Output = F4;
+        #[inline(always)]
+        fn neg(self) -> F4 {
+            let [a, b, c, d] = self.0;
+            F4([-a, -b, -c, -d])
+        }
     }
 }
 
