@@ -74,34 +74,77 @@ impl Function {
     }
 }
 
+/// How one body of a function is emitted: its name (parts are
+/// `<name>_part<k>`), the attributes of each of its functions, and whether
+/// its lanes are AVX registers (`math::x4`) or the baseline `math::F4`.
+pub(crate) struct Body {
+    pub(crate) name: Ident,
+    pub(crate) attrs: TokenStream,
+}
+
 /// The public function, which runs the body compiled for AVX2 where the CPU
 /// has it (with `std` on x86-64: the check needs `std`) and the baseline
-/// build otherwise; the body itself, `<name>_impl`, inlined into both.
+/// body otherwise. The two bodies are the same statements; the AVX2 one runs
+/// the lanes in 256-bit registers.
 fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> TokenStream {
     let s = schedule(f);
-    let e = Emitter { f, s: &s };
-    let imp = ident(&format!("{}_impl", f.name));
-    let body = (max_statements > 0)
-        .then(|| crate::split::split_tokens(&e, math, max_statements, &imp))
-        .flatten()
-        .unwrap_or_else(|| {
-            let params = e.params(None);
-            let use_math = e.use_math(&s.steps, math);
-            let stmts = s.steps.iter().map(|&st| e.step(st));
-            let (ret_ty, ret) = e.output();
-            let allow = allow_lints(!s.lanes.ops.is_empty());
-            quote! {
-                #[inline(always)]
-                #allow
-                fn #imp(#(#params),*) -> #ret_ty {
-                    #use_math
-                    #(#stmts)*
-                    #ret
-                }
-            }
-        });
+    let avx_cfg = quote!(#[cfg(all(feature = "std", target_arch = "x86_64"))]);
+    let bodies = [
+        (
+            false,
+            Body {
+                name: ident(&format!("{}_impl", f.name)),
+                attrs: quote!(#[inline(always)]),
+            },
+        ),
+        (
+            true,
+            Body {
+                name: ident(&format!("{}_avx2", f.name)),
+                attrs: quote!(#avx_cfg #[target_feature(enable = "avx2")] #[inline]),
+            },
+        ),
+    ];
+    let bodies: Vec<TokenStream> = bodies
+        .iter()
+        .map(|(avx, body)| {
+            let e = Emitter {
+                f,
+                s: &s,
+                avx: *avx,
+            };
+            (max_statements > 0)
+                .then(|| crate::split::split_tokens(&e, math, max_statements, body))
+                .flatten()
+                .unwrap_or_else(|| {
+                    let params = e.params(None);
+                    let use_math = e.use_math(&s.steps, math);
+                    let stmts = s.steps.iter().map(|&st| e.step(st));
+                    let (ret_ty, ret) = e.output();
+                    let allow = allow_lints(!s.lanes.ops.is_empty());
+                    let (name, attrs) = (&body.name, &body.attrs);
+                    quote! {
+                        #attrs
+                        #allow
+                        fn #name(#(#params),*) -> #ret_ty {
+                            #use_math
+                            #(#stmts)*
+                            #ret
+                        }
+                    }
+                })
+        })
+        .collect();
+    let e = Emitter {
+        f,
+        s: &s,
+        avx: false,
+    };
     let name = ident(&f.name);
-    let avx2 = ident(&format!("{}_avx2", f.name));
+    let (imp, avx2) = (
+        ident(&format!("{}_impl", f.name)),
+        ident(&format!("{}_avx2", f.name)),
+    );
     let docs = e.docs();
     let params = e.params(None);
     let args = e.args();
@@ -110,7 +153,7 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
         #docs
         #[must_use]
         pub fn #name(#(#params),*) -> #ret_ty {
-            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            #avx_cfg
             if #math::has_avx2() {
                 // SAFETY: the CPU has AVX2, checked just now
                 return unsafe { #avx2(#(#args),*) };
@@ -118,14 +161,7 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
             #imp(#(#args),*)
         }
 
-        /// The body compiled for AVX2 (wider lanes, three-operand forms).
-        #[cfg(all(feature = "std", target_arch = "x86_64"))]
-        #[target_feature(enable = "avx2")]
-        unsafe fn #avx2(#(#params),*) -> #ret_ty {
-            #imp(#(#args),*)
-        }
-
-        #body
+        #(#bodies)*
     }
 }
 
@@ -189,6 +225,8 @@ fn literal(v: f64) -> TokenStream {
 pub(crate) struct Emitter<'a> {
     pub(crate) f: &'a Function,
     pub(crate) s: &'a Schedule,
+    /// Lanes as AVX registers through `math::x4` (the AVX2 body).
+    pub(crate) avx: bool,
 }
 
 impl Emitter<'_> {
@@ -299,7 +337,11 @@ impl Emitter<'_> {
             let xs = xs
                 .iter()
                 .map(|x| x.map_or_else(|| literal(0.0), |x| self.operand(x)));
-            quote!(m::F4::new([#(#xs),*]))
+            if self.avx {
+                quote!(m::x4::new([#(#xs),*]))
+            } else {
+                quote!(m::F4::new([#(#xs),*]))
+            }
         };
         let src = |a: &Src| match a {
             Src::Vector(h) if local(*h) => {
@@ -309,24 +351,40 @@ impl Emitter<'_> {
             Src::Vector(h) => gather(&plan.ops[*h].lanes),
             Src::Splat(x) => {
                 let x = self.operand(*x);
-                quote!(m::F4::splat(#x))
+                if self.avx {
+                    quote!(m::x4::splat(#x))
+                } else {
+                    quote!(m::F4::splat(#x))
+                }
             }
             Src::Gather(xs) => gather(xs),
         };
         let a = src(&op.args[0]);
-        let expr = match op.kind {
-            LaneKind::Neg => quote!(-#a),
-            LaneKind::Sqrt => quote!(#a.sqrt()),
-            kind => {
+        let expr = match (op.kind, self.avx) {
+            (LaneKind::Neg, false) => quote!(-#a),
+            (LaneKind::Sqrt, false) => quote!(#a.sqrt()),
+            (LaneKind::Neg, true) => quote!(m::x4::neg(#a)),
+            (LaneKind::Sqrt, true) => quote!(m::x4::sqrt(#a)),
+            (kind, avx) => {
                 let b = src(&op.args[1]);
-                let sym = match kind {
-                    LaneKind::Add => quote!(+),
-                    LaneKind::Sub => quote!(-),
-                    LaneKind::Mul => quote!(*),
-                    _ => quote!(/),
+                let (sym, f) = match kind {
+                    LaneKind::Add => (quote!(+), "add"),
+                    LaneKind::Sub => (quote!(-), "sub"),
+                    LaneKind::Mul => (quote!(*), "mul"),
+                    _ => (quote!(/), "div"),
                 };
-                quote!(#a #sym #b)
+                if avx {
+                    let f = ident(f);
+                    quote!(m::x4::#f(#a, #b))
+                } else {
+                    quote!(#a #sym #b)
+                }
             }
+        };
+        let lanes = if self.avx {
+            quote!(m::x4::lanes(#v))
+        } else {
+            quote!(#v.lanes())
         };
         let pats = op.lanes.iter().enumerate().map(|(i, l)| match l {
             Some(id) if plan.owner.get(id) == Some(&(k, i)) => {
@@ -337,7 +395,7 @@ impl Emitter<'_> {
         });
         quote! {
             let #v = #expr;
-            let [#(#pats),*] = #v.lanes();
+            let [#(#pats),*] = #lanes;
         }
     }
 

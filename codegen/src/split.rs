@@ -55,8 +55,9 @@ pub(crate) fn split_tokens(
     e: &Emitter,
     math: &TokenStream,
     max: usize,
-    imp: &proc_macro2::Ident,
+    body: &crate::emit::Body,
 ) -> Option<TokenStream> {
+    let (imp, attrs) = (&body.name, &body.attrs);
     let f = e.f;
     let is_input = |id: NodeId| matches!(f.nodes[id as usize], Op::Input { .. });
     // inputs are not statements of a part: each part binds the ones it reads
@@ -128,7 +129,7 @@ pub(crate) fn split_tokens(
     let allow = allow_lints(!e.s.lanes.ops.is_empty());
     let (ret_ty, ret) = e.output();
     let name = &f.name;
-    let part_name = |p: usize| ident(&format!("{name}_part{}", p + 1));
+    let part_name = |p: usize| ident(&format!("{imp}_part{}", p + 1));
     let mut items = Vec::new();
     for (p, part) in parts.iter().enumerate() {
         let mut used_args = vec![false; f.inputs.len()];
@@ -167,7 +168,7 @@ pub(crate) fn split_tokens(
         items.push(if p == last {
             quote! {
                 #[doc = #doc]
-                #[inline(always)]
+                #attrs
                 #allow
                 fn #pn(#(#params,)* w: &[f64; #width_lit]) -> #ret_ty {
                     #use_math
@@ -179,7 +180,7 @@ pub(crate) fn split_tokens(
         } else {
             quote! {
                 #[doc = #doc]
-                #[inline(always)]
+                #attrs
                 #allow
                 fn #pn(#(#params,)* w: &mut [f64; #width_lit]) {
                     #use_math
@@ -201,7 +202,7 @@ pub(crate) fn split_tokens(
     let doc = format!(" The body of [`{name}`], in {} parts.", parts.len());
     Some(quote! {
         #[doc = #doc]
-        #[inline(always)]
+        #attrs
         #allow
         fn #imp(#(#outer_params),*) -> #ret_ty {
             let mut w = [0.0_f64; #width_lit];

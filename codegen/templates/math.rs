@@ -256,6 +256,63 @@ mod f4 {
     }
 }
 
+/// The lanes of the AVX2 bodies: four `f64` in one 256-bit register, each
+/// op the IEEE op of the scalar code (same digits as [`F4`]). Functions, not
+/// operators: a `#[target_feature]` function cannot implement a trait.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[allow(dead_code, unused_unsafe, clippy::missing_safety_doc)]
+pub mod x4 {
+    use core::arch::x86_64::*;
+
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn new(x: [f64; 4]) -> __m256d {
+        unsafe { _mm256_set_pd(x[3], x[2], x[1], x[0]) }
+    }
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn splat(x: f64) -> __m256d {
+        unsafe { _mm256_set1_pd(x) }
+    }
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn lanes(v: __m256d) -> [f64; 4] {
+        // SAFETY: __m256d is four f64, lane 0 first
+        unsafe { core::mem::transmute::<__m256d, [f64; 4]>(v) }
+    }
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn add(a: __m256d, b: __m256d) -> __m256d {
+        unsafe { _mm256_add_pd(a, b) }
+    }
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn sub(a: __m256d, b: __m256d) -> __m256d {
+        unsafe { _mm256_sub_pd(a, b) }
+    }
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn mul(a: __m256d, b: __m256d) -> __m256d {
+        unsafe { _mm256_mul_pd(a, b) }
+    }
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn div(a: __m256d, b: __m256d) -> __m256d {
+        unsafe { _mm256_div_pd(a, b) }
+    }
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn sqrt(a: __m256d) -> __m256d {
+        unsafe { _mm256_sqrt_pd(a) }
+    }
+    /// The sign bit flipped, as scalar negation does.
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn neg(a: __m256d) -> __m256d {
+        unsafe { _mm256_xor_pd(a, _mm256_set1_pd(-0.0)) }
+    }
+}
+
 /// Whether the CPU has AVX2: the generated functions then run their AVX2
 /// build (`is_x86_feature_detected!` caches the answer).
 #[cfg(all(feature = "std", target_arch = "x86_64"))]

@@ -68,12 +68,15 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         ..EmitOptions::default()
     };
     let split = emit_module(&fns, &split_opts).unwrap();
-    assert!(split.contains("fn end_jacobian_part2("), "{split}");
+    assert!(split.contains("fn end_jacobian_impl_part2("), "{split}");
     assert!(
-        src.contains("let lanes_0 = ") && src.contains("m::F4"),
+        src.contains("let lanes_0 = ") && src.contains("m::F4") && src.contains("m::x4::"),
         "{src}"
     );
-    assert!(split.contains("fn lane_ops_part2("), "{split}");
+    assert!(
+        split.contains("fn lane_ops_impl_part2(") && split.contains("fn lane_ops_avx2_part2("),
+        "{split}"
+    );
 
     let dir = std::env::temp_dir().join(format!("quadtail-codegen-build-{}", std::process::id()));
     write(

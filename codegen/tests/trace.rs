@@ -176,7 +176,7 @@ fn emitted_code_parses() {
     for f in ["end_position", "end_jacobian"] {
         for item in [
             format!("pub fn {f}("),
-            format!("unsafe fn {f}_avx2("),
+            format!("fn {f}_avx2("),
             format!("fn {f}_impl("),
         ] {
             assert!(src.contains(&item), "{item}\n{src}");
