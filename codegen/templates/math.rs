@@ -58,10 +58,88 @@ pub fn cos(x: f64) -> f64 {
     sin_cos(x).1
 }
 
-#[inline]
-#[allow(dead_code)]
+/// `atan2(y, x)` with `libm::atan2`'s digits: inline for normal finite
+/// `x ≠ 1`, `y` with `2⁻⁶⁴ < |y/x| < 2⁶⁴` (every angle the model takes), by
+/// the same FreeBSD/musl steps; `libm::atan2` itself otherwise.
+#[inline(always)] // a call would run the baseline code inside an AVX2 body
+#[allow(dead_code, clippy::excessive_precision)]
 pub fn atan2(y: f64, x: f64) -> f64 {
-    libm::atan2(y, x)
+    const PI: f64 = 3.1415926535897931160E+00;
+    const PI_LO: f64 = 1.2246467991473531772E-16;
+    let (ix, iy) = ((x.to_bits() >> 32) as u32, (y.to_bits() >> 32) as u32);
+    let (ax, ay) = (ix & 0x7fff_ffff, iy & 0x7fff_ffff);
+    // finite, normal, |y/x| in (2⁻⁶⁴, 2⁶⁴) by the exponents (libm's tests)
+    let plain = ax >= 0x0010_0000
+        && ay >= 0x0010_0000
+        && ax < 0x7ff0_0000
+        && ay < 0x7ff0_0000
+        && ax.wrapping_add(64 << 20) >= ay
+        && ay.wrapping_add(64 << 20) >= ax
+        && x != 1.0;
+    if !plain {
+        return libm::atan2(y, x);
+    }
+    let z = atan_abs((y / x).abs());
+    match ((iy >> 31) & 1) | ((ix >> 30) & 2) {
+        0 => z,
+        1 => -z,
+        2 => PI - (z - PI_LO),
+        _ => (z - PI_LO) - PI,
+    }
+}
+
+/// `libm::atan(t)` for `t ≥ 0` (the caller handles the sign).
+#[inline(always)]
+#[allow(clippy::excessive_precision)]
+fn atan_abs(t: f64) -> f64 {
+    const ATANHI: [f64; 4] = [
+        4.63647609000806093515e-01,
+        7.85398163397448278999e-01,
+        9.82793723247329054082e-01,
+        1.57079632679489655800e+00,
+    ];
+    const ATANLO: [f64; 4] = [
+        2.26987774529616870924e-17,
+        3.06161699786838301793e-17,
+        1.39033110312309984516e-17,
+        6.12323399573676603587e-17,
+    ];
+    const AT: [f64; 11] = [
+        3.33333333333329318027e-01,
+        -1.99999999998764832476e-01,
+        1.42857142725034663711e-01,
+        -1.11111104054623557880e-01,
+        9.09088713343650656196e-02,
+        -7.69187620504482999495e-02,
+        6.66107313738753120669e-02,
+        -5.83357013379057348645e-02,
+        4.97687799461593236017e-02,
+        -3.65315727442169155270e-02,
+        1.62858201153657823623e-02,
+    ];
+    let ix = (t.to_bits() >> 32) as u32;
+    if !(0x3e40_0000..0x4410_0000).contains(&ix) {
+        return libm::atan(t); // t < 2⁻²⁷ or t ≥ 2⁶⁶
+    }
+    let (x, id) = if ix < 0x3fdc_0000 {
+        (t, None)
+    } else if ix < 0x3fe6_0000 {
+        ((2. * t - 1.) / (2. + t), Some(0))
+    } else if ix < 0x3ff3_0000 {
+        ((t - 1.) / (t + 1.), Some(1))
+    } else if ix < 0x4003_8000 {
+        ((t - 1.5) / (1. + 1.5 * t), Some(2))
+    } else {
+        (-1. / t, Some(3))
+    };
+    let z = x * x;
+    let w = z * z;
+    let s1 = z * (AT[0] + w * (AT[2] + w * (AT[4] + w * (AT[6] + w * (AT[8] + w * AT[10])))));
+    let s2 = w * (AT[1] + w * (AT[3] + w * (AT[5] + w * (AT[7] + w * AT[9]))));
+    match id {
+        None => x - x * (s1 + s2),
+        Some(i) => ATANHI[i] - (x * (s1 + s2) - ATANLO[i] - x),
+    }
 }
 
 /// `(sin x, cos x)`. For `|x| ≤ π/4` (most joint angles) inline, by the

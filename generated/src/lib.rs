@@ -32,7 +32,9 @@ include!(concat!(env!("OUT_DIR"), "/models.rs"));
 
 #[cfg(test)]
 mod tests {
+    extern crate std;
     use super::math;
+    use std::vec::Vec;
 
     /// The inline `sin_cos` gives `libm::sincos`'s digits on both sides of
     /// its switch at π/4, and `sin`/`cos` give `libm`'s (as the reference
@@ -58,5 +60,56 @@ mod tests {
         }
         assert!(inline > 1000, "the inline branch ran {inline} times");
         assert!(math::sin_cos(f64::NAN).0.is_nan());
+    }
+
+    /// The inline `atan2` gives `libm::atan2`'s digits in all four quadrants,
+    /// across atan's reduction ranges, and at the edges it leaves to libm.
+    #[test]
+    fn atan2_is_libms() {
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            1e-300,
+            5e-324,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            0.4375,
+            0.6875,
+            1.1875,
+            2.4375,
+            1e20,
+            1e-20,
+        ];
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            // log-uniform magnitude in about [1e-6, 1e6], either sign
+            let u = (state >> 11) as f64 / (1u64 << 53) as f64;
+            let m = libm::exp((u - 0.5) * 27.6);
+            if state & 1 == 0 {
+                m
+            } else {
+                -m
+            }
+        };
+        let mut pairs: Vec<(f64, f64)> = (0..20_000).map(|_| (next(), next())).collect();
+        for &a in &specials {
+            for &b in &specials {
+                pairs.push((a, b));
+            }
+        }
+        for (y, x) in pairs {
+            let (got, want) = (math::atan2(y, x), libm::atan2(y, x));
+            assert!(
+                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                "atan2({y:e}, {x:e}) = {got:e}, libm {want:e}"
+            );
+        }
     }
 }
