@@ -64,7 +64,7 @@ pub fn cos(x: f64) -> f64 {
 #[inline(always)] // a call would run the baseline code inside an AVX2 body
 #[allow(dead_code, clippy::excessive_precision)]
 pub fn atan2(y: f64, x: f64) -> f64 {
-    const PI: f64 = 3.1415926535897931160E+00;
+    const PI: f64 = core::f64::consts::PI;
     const PI_LO: f64 = 1.2246467991473531772E-16;
     let (ix, iy) = ((x.to_bits() >> 32) as u32, (y.to_bits() >> 32) as u32);
     let (ax, ay) = (ix & 0x7fff_ffff, iy & 0x7fff_ffff);
@@ -94,9 +94,9 @@ pub fn atan2(y: f64, x: f64) -> f64 {
 fn atan_abs(t: f64) -> f64 {
     const ATANHI: [f64; 4] = [
         4.63647609000806093515e-01,
-        7.85398163397448278999e-01,
+        core::f64::consts::FRAC_PI_4, // atan(1) hi, 0x3FE921FB54442D18
         9.82793723247329054082e-01,
-        1.57079632679489655800e+00,
+        core::f64::consts::FRAC_PI_2, // atan(inf) hi, 0x3FF921FB54442D18
     ];
     const ATANLO: [f64; 4] = [
         2.26987774529616870924e-17,

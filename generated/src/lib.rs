@@ -32,9 +32,7 @@ include!(concat!(env!("OUT_DIR"), "/models.rs"));
 
 #[cfg(test)]
 mod tests {
-    extern crate std;
     use super::math;
-    use std::vec::Vec;
 
     /// The inline `sin_cos` gives `libm::sincos`'s digits on both sides of
     /// its switch at π/4, and `sin`/`cos` give `libm`'s (as the reference
@@ -98,18 +96,21 @@ mod tests {
                 -m
             }
         };
-        let mut pairs: Vec<(f64, f64)> = (0..20_000).map(|_| (next(), next())).collect();
-        for &a in &specials {
-            for &b in &specials {
-                pairs.push((a, b));
-            }
-        }
-        for (y, x) in pairs {
+        let check = |y: f64, x: f64| {
             let (got, want) = (math::atan2(y, x), libm::atan2(y, x));
             assert!(
                 got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
                 "atan2({y:e}, {x:e}) = {got:e}, libm {want:e}"
             );
+        };
+        for _ in 0..20_000 {
+            let (y, x) = (next(), next());
+            check(y, x);
+        }
+        for &a in &specials {
+            for &b in &specials {
+                check(a, b);
+            }
         }
     }
 }
