@@ -25,20 +25,29 @@ fn read(p: &Path) -> Option<serde_json::Value> {
     serde_json::from_str(&std::fs::read_to_string(p).ok()?).ok()
 }
 
-/// Operation count after simplification of `function` of `model`, from the generator's report.
-fn ops(model: &str, function: &str) -> Option<f64> {
+/// Operation count after simplification of `function` of `model`, and the
+/// instructions they need at one per scalar op or per four-lane op (the
+/// report's `lanes:` line), from the generator's report.
+fn ops(model: &str, function: &str) -> Option<(f64, f64)> {
     let m = quadtail_generated::MODULES
         .iter()
         .find(|m| m.name == model)?;
     let mut in_fn = false;
+    let mut ops = None;
     for line in m.report.lines() {
+        let line = line.trim_start();
         if let Some(f) = line.strip_prefix("fn ") {
             in_fn = f.trim() == function;
-        } else if in_fn && line.trim_start().starts_with("ops") {
-            return line.split_whitespace().last()?.parse().ok();
+        } else if in_fn && line.starts_with("ops") {
+            ops = line.split_whitespace().last()?.parse::<f64>().ok();
+        } else if let (true, Some(lanes)) = (in_fn, line.strip_prefix("lanes: ")) {
+            // "360 ops on 4 lanes for 1440 nodes, …"
+            let w: Vec<&str> = lanes.split_whitespace().collect();
+            let (lane_ops, nodes): (f64, f64) = (w.first()?.parse().ok()?, w.get(6)?.parse().ok()?);
+            return ops.map(|o| (o, o - nodes + lane_ops));
         }
     }
-    None
+    ops.map(|o| (o, o))
 }
 
 fn cpu() -> (String, f64) {
@@ -105,8 +114,9 @@ fn main() {
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     println!("Machine: {name}, {cores} cores, {mhz:.0} MHz (from /proc/cpuinfo).\n");
     println!(
-        "Lower limit = generated op count ÷ (4 scalar floating-point ops per cycle × clock): two FMA ports, \
-         every add and mul fused, sin, cos, sqrt and division counted as one op each — an optimistic peak.\n"
+        "Lower limit = generated instructions ÷ (4 per cycle × clock), one instruction per scalar op and one \
+         per four-lane op of the legs (AVX2): two FMA ports, every add and mul fused, sin, cos, sqrt and \
+         division counted as one op each — an optimistic peak.\n"
     );
     println!("| group | engine | median | reference ÷ this | Eq. 84 ÷ this | ops | lower limit |");
     println!("|---|---|---|---|---|---|---|");
@@ -135,8 +145,8 @@ fn main() {
             };
             let limit = op
                 .filter(|_| mhz > 0.0)
-                .map_or(String::new(), |o| fmt_ns(o / (4.0 * mhz * 1e-3)));
-            let ops = op.map_or(String::new(), |o| format!("{o:.0}"));
+                .map_or(String::new(), |(_, i)| fmt_ns(i / (4.0 * mhz * 1e-3)));
+            let ops = op.map_or(String::new(), |(o, _)| format!("{o:.0}"));
             println!(
                 "| {g} | {f} | {} | {ratio} | {r84} | {ops} | {limit} |",
                 fmt_ns(*m)
