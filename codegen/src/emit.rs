@@ -74,9 +74,9 @@ impl Function {
     }
 }
 
-/// How one body of a function is emitted: its name (parts are
-/// `<name>_part<k>`), the attributes of each of its functions, and whether
-/// its lanes are AVX registers (`math::x4`) or the baseline `math::F4`.
+/// One body of a function: its name (its parts are `<name>_part<k>`) and
+/// the attributes of each of its functions. Whether its lanes are AVX
+/// registers is the [`Emitter`]'s `avx`.
 pub(crate) struct Body {
     pub(crate) name: Ident,
     pub(crate) attrs: TokenStream,

@@ -113,18 +113,29 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
     );
 
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(&cargo)
-        .args(["run", "--quiet", "--offline"])
-        .current_dir(&dir)
-        .env("CARGO_TARGET_DIR", dir.join("target"))
-        .env("RUSTFLAGS", "-D warnings")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}\n--- generated ---\n{src}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    // the program's output lines, each an f64's bits
+    let run = |extra: &[&str]| -> Vec<u64> {
+        let out = Command::new(&cargo)
+            .args(["run", "--quiet", "--offline"])
+            .args(extra)
+            .current_dir(&dir)
+            .env("CARGO_TARGET_DIR", dir.join("target"))
+            .env("RUSTFLAGS", "-D warnings")
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}\n--- generated ---\n{src}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout)
+            .unwrap()
+            .lines()
+            .map(|l| l.parse().unwrap())
+            .collect()
+    };
+    // with std (the default): the AVX2 body where the CPU has it
+    let got = run(&[]);
     // warning-free under clippy's default lints too, where clippy is installed
     let clippy = Command::new(&cargo)
         .args(["clippy", "--quiet", "--offline", "--", "-D", "warnings"])
@@ -138,35 +149,21 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         "{}",
         String::from_utf8_lossy(&clippy.stderr)
     );
-    let stdout_copy = out.stdout.clone();
-    let got: Vec<u64> = String::from_utf8(out.stdout)
-        .unwrap()
-        .lines()
-        .map(|l| l.parse().unwrap())
-        .collect();
-    // without std: no run-time dispatch (the baseline body), libm's sqrt
-    let plain = Command::new(&cargo)
-        .args(["run", "--quiet", "--offline", "--no-default-features"])
-        .current_dir(&dir)
-        .env("CARGO_TARGET_DIR", dir.join("target"))
-        .env("RUSTFLAGS", "-D warnings")
-        .output()
-        .unwrap();
-    assert!(
-        plain.status.success(),
-        "{}",
-        String::from_utf8_lossy(&plain.stderr)
-    );
-    // the same bits, but NaN signs: std's and libm's acos of |x| > 1 differ
-    let bits = |out: &[u8]| -> Vec<u64> {
-        let nan = |b: u64| f64::from_bits(b).is_nan();
-        String::from_utf8_lossy(out)
-            .lines()
-            .map(|l| l.parse::<u64>().unwrap())
-            .map(|b| if nan(b) { f64::NAN.to_bits() } else { b })
+    // without std: no run-time dispatch (the baseline body), libm's sqrt;
+    // the same bits but NaN signs (std's and libm's acos of |x| > 1 differ)
+    let nan_as_one = |v: &[u64]| -> Vec<u64> {
+        v.iter()
+            .map(|&b| {
+                if f64::from_bits(b).is_nan() {
+                    f64::NAN.to_bits()
+                } else {
+                    b
+                }
+            })
             .collect()
     };
-    let (with_std, without) = (bits(&stdout_copy), bits(&plain.stdout));
+    let plain = run(&["--no-default-features"]);
+    let (with_std, without) = (nan_as_one(&got), nan_as_one(&plain));
     let differ = with_std
         .iter()
         .zip(&without)
