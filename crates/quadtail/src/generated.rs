@@ -168,18 +168,16 @@ impl Engine for Generated {
 
     fn bias(&self, q: &[f64], qd: &[f64]) -> DVector<f64> {
         let n = self.module.n;
-        let mut f = vec![0.0; n];
         match self.mode {
             // ν̇ = 0 exactly: the traced bias, and B = I
-            BaseMode::Paper => (self.module.bias)(q, qd, &mut f),
-            // ν̇ = Ė q̇ ≠ 0: the full inverse dynamics at q̈ = 0
-            BaseMode::Exact => {
-                let (nu, nud, e) = Model::to_twist(self.mode, q, qd, &vec![0.0; n]);
-                (self.module.inverse_dynamics)(q, &nu, &nud, &mut f);
-                Model::force_to_q(&e, &mut f, 1);
+            BaseMode::Paper => {
+                let mut f = DVector::zeros(n);
+                (self.module.bias)(q, qd, f.as_mut_slice());
+                f
             }
+            // ν̇ = Ė q̇ ≠ 0: the full inverse dynamics at q̈ = 0
+            BaseMode::Exact => self.inverse_dynamics(q, qd, &vec![0.0; n]),
         }
-        DVector::from_vec(f)
     }
 
     fn mass_matrix(&self, q: &[f64]) -> DMatrix<f64> {
