@@ -121,7 +121,7 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
                     let use_math = e.use_math(&s.steps, math);
                     let stmts = s.steps.iter().map(|&st| e.step(st));
                     let (ret_ty, ret) = e.output();
-                    let allow = allow_lints(!s.lanes.ops.is_empty());
+                    let allow = allow_lints(!f.lanes.ops.is_empty());
                     let (name, attrs) = (&body.name, &body.attrs);
                     quote! {
                         #attrs
@@ -330,7 +330,7 @@ impl Emitter<'_> {
     /// `let lanes_k = <op on four lanes>; let [a, b, c, d] = lanes_k.lanes();`,
     /// `_` for a lane this op does not own.
     fn lane_step(&self, k: usize, local: &dyn Fn(usize) -> bool) -> TokenStream {
-        let plan = &self.s.lanes;
+        let plan = &self.f.lanes;
         let op = &plan.ops[k];
         let v = ident(&self.s.lane_names[k]);
         let gather = |xs: &[Option<NodeId>; WIDTH]| {

@@ -90,9 +90,8 @@ pub struct Function {
     pub(crate) hints: Vec<Option<String>>,
     /// Output elements (row-major), as node indices.
     pub(crate) outputs: Vec<NodeId>,
-    /// The trace's lane groups ([`crate::lanes`]) in this function's
-    /// numbering; `None`: that lane is not computed here.
-    pub(crate) lane_groups: Vec<Vec<Option<NodeId>>>,
+    /// The lane ops ([`crate::lanes`]) chosen from the trace's lane groups.
+    pub(crate) lanes: LanePlan,
     pub(crate) report: Report,
 }
 
@@ -116,11 +115,6 @@ impl Function {
     /// Operation counts before and after simplification.
     pub fn report(&self) -> &Report {
         &self.report
-    }
-
-    /// The lane ops of this function ([`crate::lanes`]).
-    pub(crate) fn lane_plan(&self) -> LanePlan {
-        LanePlan::new(&self.nodes, &self.lane_groups)
     }
 
     pub(crate) fn extract(g: &Graph, spec: FnSpec) -> Result<Function, CodegenError> {
@@ -187,8 +181,8 @@ impl Function {
             })
             .filter(|grp| grp.iter().flatten().count() >= 2)
             .collect::<Vec<_>>();
-        let mut plan = LanePlan::new(&nodes, &lane_groups);
-        let _ = plan.order(&nodes); // as the schedule will: a cycle drops the lanes
+        // the trace's groups in this function's numbering (`None`: not computed here)
+        let lanes = LanePlan::new(&nodes, &lane_groups);
 
         let raw_live = live_set(&g.raw, syms.iter().map(|s| s.raw()));
         let report = Report {
@@ -197,9 +191,9 @@ impl Function {
             after: OpCounts::of(&nodes, &vec![true; nodes.len()]),
             sin_cos_pairs: sin_cos_pairs(&nodes).len(),
             critical_path: critical_path(&nodes),
-            lane_ops: plan.ops.len(),
-            lane_nodes: plan.covered(),
-            lane_gathers: plan.gathers(),
+            lane_ops: lanes.ops.len(),
+            lane_nodes: lanes.covered(),
+            lane_gathers: lanes.gathers(),
         };
         let inputs = args
             .iter()
@@ -219,7 +213,7 @@ impl Function {
             nodes,
             hints,
             outputs,
-            lane_groups,
+            lanes,
             report,
         })
     }

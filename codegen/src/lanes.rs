@@ -80,7 +80,8 @@ pub(crate) struct LanePlan {
 impl LanePlan {
     /// Chooses the lane ops of a function with `nodes` and `groups`: a group
     /// whose computed lanes are one arithmetic op, at least two distinct
-    /// nodes, none already owned by an earlier group.
+    /// nodes, none already owned by an earlier group; none at all if their
+    /// statements could not be ordered.
     pub(crate) fn new(nodes: &[Op], groups: &[Vec<Option<NodeId>>]) -> LanePlan {
         let mut plan = LanePlan::default();
         for grp in groups.iter().filter(|g| g.len() == WIDTH) {
@@ -115,6 +116,11 @@ impl LanePlan {
         for k in 0..plan.ops.len() {
             let args = plan.operands(nodes, k);
             plan.ops[k].args = args;
+        }
+        // lanes reusing each other's nodes crosswise could make a cycle: then
+        // none is kept and every node is a statement of its own
+        if plan.try_order(nodes).is_none() {
+            return LanePlan::default();
         }
         plan
     }
@@ -192,16 +198,10 @@ impl LanePlan {
     }
 
     /// The statements in dependency order: each non-constant node not
-    /// computed by a lane op, and each lane op, earliest node first. If lane
-    /// ops made a cycle (lanes reusing each other's nodes crosswise), none is
-    /// kept: the plan becomes empty and every node a statement.
-    pub(crate) fn order(&mut self, nodes: &[Op]) -> Vec<Item> {
-        if let Some(order) = self.try_order(nodes) {
-            return order;
-        }
-        *self = LanePlan::default();
+    /// computed by a lane op, and each lane op, earliest node first.
+    pub(crate) fn order(&self, nodes: &[Op]) -> Vec<Item> {
         self.try_order(nodes)
-            .expect("node order is a topological order")
+            .expect("LanePlan::new keeps only plans without cycles")
     }
 
     fn try_order(&self, nodes: &[Op]) -> Option<Vec<Item>> {

@@ -5,7 +5,7 @@ use std::collections::{BTreeMap, HashSet};
 
 use crate::function::Function;
 use crate::graph::{NodeId, Op};
-use crate::lanes::{Item, LanePlan};
+use crate::lanes::Item;
 
 /// One statement of the function body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -25,8 +25,7 @@ pub(crate) struct Schedule {
     pub(crate) params: Vec<String>,
     pub(crate) names: Vec<Option<String>>,
     pub(crate) steps: Vec<Step>,
-    /// The lane ops ([`crate::lanes`]) and the names of their vectors.
-    pub(crate) lanes: LanePlan,
+    /// The names of the lane ops' vectors (the ops are [`Function`]'s).
     pub(crate) lane_names: Vec<String>,
 }
 
@@ -94,9 +93,8 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
         partner.insert(s, (s, c));
         partner.insert(c, (s, c));
     }
-    let mut lanes = f.lane_plan();
-    let order = lanes.order(&f.nodes);
-    let lane_names = (0..lanes.ops.len())
+    let order = f.lanes.order(&f.nodes);
+    let lane_names = (0..f.lanes.ops.len())
         .map(|k| namer.fresh(format!("lanes_{k}")))
         .collect();
     let mut steps = Vec::new();
@@ -123,7 +121,6 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
         params,
         names,
         steps,
-        lanes,
         lane_names,
     }
 }

@@ -17,7 +17,7 @@ fn defs(e: &Emitter, step: Step) -> Vec<NodeId> {
         Step::Let(id) => vec![id],
         Step::SinCos { sin, cos } => vec![sin, cos],
         Step::Lanes(k) => {
-            let plan = &e.s.lanes;
+            let plan = &e.f.lanes;
             (plan.ops[k].lanes.iter().enumerate())
                 .filter_map(|(i, l)| l.filter(|id| plan.owner.get(id) == Some(&(k, i))))
                 .collect()
@@ -33,7 +33,7 @@ fn uses(e: &Emitter, step: Step) -> Vec<NodeId> {
         Step::Let(id) => op(id).args().collect(),
         Step::SinCos { sin, .. } => op(sin).args().collect(),
         Step::Lanes(k) => {
-            let plan = &e.s.lanes;
+            let plan = &e.f.lanes;
             let mut v = Vec::new();
             for src in &plan.ops[k].args {
                 match src {
@@ -126,7 +126,7 @@ pub(crate) fn split_tokens(
     }
 
     let width_lit = Literal::usize_unsuffixed(width.max(1));
-    let allow = allow_lints(!e.s.lanes.ops.is_empty());
+    let allow = allow_lints(!e.f.lanes.ops.is_empty());
     let (ret_ty, ret) = e.output();
     let name = &f.name;
     let part_name = |p: usize| ident(&format!("{imp}_part{}", p + 1));
