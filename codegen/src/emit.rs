@@ -74,12 +74,13 @@ impl Function {
     }
 }
 
-/// One body of a function: its name (its parts are `<name>_part<k>`) and
-/// the attributes of each of its functions. Whether its lanes are AVX
-/// registers is the [`Emitter`]'s `avx`.
+/// One body of a function: its name (its parts are `<name>_part<k>`), the
+/// attributes of each of its functions, and whether its lanes are AVX
+/// registers (`math::x4`) or the baseline's (`math::f4`).
 pub(crate) struct Body {
     pub(crate) name: Ident,
     pub(crate) attrs: TokenStream,
+    pub(crate) avx: bool,
 }
 
 /// The public function, which runs the body compiled for AVX2 where the CPU
@@ -89,62 +90,23 @@ pub(crate) struct Body {
 fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> TokenStream {
     let s = schedule(f);
     let avx_cfg = quote!(#[cfg(all(feature = "std", target_arch = "x86_64"))]);
-    let bodies = [
-        (
-            false,
-            Body {
-                name: ident(&format!("{}_impl", f.name)),
-                attrs: quote!(#[inline(always)]),
-            },
-        ),
-        (
-            true,
-            Body {
-                name: ident(&format!("{}_avx2", f.name)),
-                attrs: quote!(#avx_cfg #[target_feature(enable = "avx2")] #[inline]),
-            },
-        ),
-    ];
-    let bodies: Vec<TokenStream> = bodies
-        .iter()
-        .map(|(avx, body)| {
-            let e = Emitter {
-                f,
-                s: &s,
-                avx: *avx,
-            };
-            (max_statements > 0)
-                .then(|| crate::split::split_tokens(&e, math, max_statements, body))
-                .flatten()
-                .unwrap_or_else(|| {
-                    let params = e.params(None);
-                    let use_math = e.use_math(&s.steps, math);
-                    let stmts = s.steps.iter().map(|&st| e.step(st));
-                    let (ret_ty, ret) = e.output();
-                    let allow = allow_lints(!f.lanes.ops.is_empty());
-                    let (name, attrs) = (&body.name, &body.attrs);
-                    quote! {
-                        #attrs
-                        #allow
-                        fn #name(#(#params),*) -> #ret_ty {
-                            #use_math
-                            #(#stmts)*
-                            #ret
-                        }
-                    }
-                })
-        })
-        .collect();
+    let base = Body {
+        name: ident(&format!("{}_impl", f.name)),
+        attrs: quote!(#[inline(always)]),
+        avx: false,
+    };
+    let avx2 = Body {
+        name: ident(&format!("{}_avx2", f.name)),
+        attrs: quote!(#avx_cfg #[target_feature(enable = "avx2")] #[inline]),
+        avx: true,
+    };
+    let bodies = [&base, &avx2].map(|b| body_tokens(f, &s, math, max_statements, b));
     let e = Emitter {
         f,
         s: &s,
         avx: false,
     };
-    let name = ident(&f.name);
-    let (imp, avx2) = (
-        ident(&format!("{}_impl", f.name)),
-        ident(&format!("{}_avx2", f.name)),
-    );
+    let (name, imp, avx2) = (ident(&f.name), &base.name, &avx2.name);
     let docs = e.docs();
     let params = e.params(None);
     let args = e.args();
@@ -162,6 +124,42 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
         }
 
         #(#bodies)*
+    }
+}
+
+/// One body: a single function, or parts if it is longer than
+/// `max_statements` (0: never split).
+fn body_tokens(
+    f: &Function,
+    s: &Schedule,
+    math: &TokenStream,
+    max_statements: usize,
+    body: &Body,
+) -> TokenStream {
+    let e = Emitter {
+        f,
+        s,
+        avx: body.avx,
+    };
+    if max_statements > 0 {
+        if let Some(parts) = crate::split::split_tokens(&e, math, max_statements, body) {
+            return parts;
+        }
+    }
+    let params = e.params(None);
+    let use_math = e.use_math(&s.steps, math);
+    let stmts = s.steps.iter().map(|&st| e.step(st));
+    let (ret_ty, ret) = e.output();
+    let allow = allow_lints(!f.lanes.ops.is_empty());
+    let (name, attrs) = (&body.name, &body.attrs);
+    quote! {
+        #attrs
+        #allow
+        fn #name(#(#params),*) -> #ret_ty {
+            #use_math
+            #(#stmts)*
+            #ret
+        }
     }
 }
 
@@ -327,21 +325,23 @@ impl Emitter<'_> {
         }
     }
 
-    /// `let lanes_k = <op on four lanes>; let [a, b, c, d] = lanes_k.lanes();`,
+    /// `let lanes_k = m::f4::mul(a, b); let [a, b, c, d] = m::f4::lanes(lanes_k);`,
     /// `_` for a lane this op does not own.
     fn lane_step(&self, k: usize, local: &dyn Fn(usize) -> bool) -> TokenStream {
         let plan = &self.f.lanes;
         let op = &plan.ops[k];
         let v = ident(&self.s.lane_names[k]);
+        // one interface, the baseline's or the AVX2 body's registers
+        let l = if self.avx {
+            quote!(m::x4)
+        } else {
+            quote!(m::f4)
+        };
         let gather = |xs: &[Option<NodeId>; WIDTH]| {
             let xs = xs
                 .iter()
                 .map(|x| x.map_or_else(|| literal(0.0), |x| self.operand(x)));
-            if self.avx {
-                quote!(m::x4::new([#(#xs),*]))
-            } else {
-                quote!(m::F4::new([#(#xs),*]))
-            }
+            quote!(#l::new([#(#xs),*]))
         };
         let src = |a: &Src| match a {
             Src::Vector(h) if local(*h) => {
@@ -351,41 +351,19 @@ impl Emitter<'_> {
             Src::Vector(h) => gather(&plan.ops[*h].lanes),
             Src::Splat(x) => {
                 let x = self.operand(*x);
-                if self.avx {
-                    quote!(m::x4::splat(#x))
-                } else {
-                    quote!(m::F4::splat(#x))
-                }
+                quote!(#l::splat(#x))
             }
             Src::Gather(xs) => gather(xs),
         };
-        let a = src(&op.args[0]);
-        let expr = match (op.kind, self.avx) {
-            (LaneKind::Neg, false) => quote!(-#a),
-            (LaneKind::Sqrt, false) => quote!(#a.sqrt()),
-            (LaneKind::Neg, true) => quote!(m::x4::neg(#a)),
-            (LaneKind::Sqrt, true) => quote!(m::x4::sqrt(#a)),
-            (kind, avx) => {
-                let b = src(&op.args[1]);
-                let (sym, f) = match kind {
-                    LaneKind::Add => (quote!(+), "add"),
-                    LaneKind::Sub => (quote!(-), "sub"),
-                    LaneKind::Mul => (quote!(*), "mul"),
-                    _ => (quote!(/), "div"),
-                };
-                if avx {
-                    let f = ident(f);
-                    quote!(m::x4::#f(#a, #b))
-                } else {
-                    quote!(#a #sym #b)
-                }
-            }
-        };
-        let lanes = if self.avx {
-            quote!(m::x4::lanes(#v))
-        } else {
-            quote!(#v.lanes())
-        };
+        let f = ident(match op.kind {
+            LaneKind::Add => "add",
+            LaneKind::Sub => "sub",
+            LaneKind::Mul => "mul",
+            LaneKind::Div => "div",
+            LaneKind::Neg => "neg",
+            LaneKind::Sqrt => "sqrt",
+        });
+        let args = op.args.iter().map(src);
         let pats = op.lanes.iter().enumerate().map(|(i, l)| match l {
             Some(id) if plan.owner.get(id) == Some(&(k, i)) => {
                 let n = self.name(*id);
@@ -394,8 +372,8 @@ impl Emitter<'_> {
             _ => quote!(_),
         });
         quote! {
-            let #v = #expr;
-            let [#(#pats),*] = #lanes;
+            let #v = #l::#f(#(#args),*);
+            let [#(#pats),*] = #l::lanes(#v);
         }
     }
 

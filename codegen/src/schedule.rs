@@ -14,7 +14,7 @@ pub(crate) enum Step {
     Let(NodeId),
     /// `let (s, c) = m::sin_cos(arg);`, placed at the first of the pair.
     SinCos { sin: NodeId, cos: NodeId },
-    /// `let lanes_k = a + b;` on four lanes, then `let [x, y, z, w] = lanes_k.lanes();`
+    /// `let lanes_k = m::f4::add(a, b);` on four lanes, then `let [x, y, z, w] = m::f4::lanes(lanes_k);`
     Lanes(usize),
 }
 

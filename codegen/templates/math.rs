@@ -202,141 +202,125 @@ pub fn div_or_zero(a: f64, b: f64) -> f64 {
     }
 }
 
-/// Four `f64` lanes, the generated code's SIMD type: the four legs run side
-/// by side, each lane the same IEEE operations as the scalar code (so the
-/// same digits). On x86-64 two SSE2 registers (the baseline; VEX-encoded in
-/// the AVX2 build), so the optimiser cannot fall back to scalars; elsewhere
-/// an array the optimiser may vectorise.
+// The four legs' lanes. The generated code calls one interface, `new`,
+// `splat`, `lanes`, `add`, `sub`, `mul`, `div`, `neg`, `sqrt`, on `f4` (the
+// baseline body) or `x4` (the AVX2 body); every lane is the IEEE op of the
+// scalar code, so all give the same digits.
+
+/// Four `f64` lanes of the baseline body: two SSE2 registers on x86-64 (so
+/// the optimiser cannot fall back to scalars; VEX-encoded in AVX2 code), an
+/// array elsewhere.
 #[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy, Debug)]
 pub struct F4(core::arch::x86_64::__m128d, core::arch::x86_64::__m128d);
 
+#[cfg(not(target_arch = "x86_64"))]
+#[derive(Clone, Copy, Debug)]
+pub struct F4([f64; 4]);
+
+/// The lanes of the baseline body.
 #[cfg(target_arch = "x86_64")]
-#[allow(dead_code, unused_unsafe, clippy::undocumented_unsafe_blocks)]
-mod f4 {
-    use super::F4;
+#[allow(dead_code, unused_unsafe)]
+pub mod f4 {
+    pub use super::F4;
     use core::arch::x86_64::*;
 
     // SAFETY (every block): SSE2 is part of the x86-64 baseline.
-    impl F4 {
-        #[inline(always)]
-        pub fn new(x: [f64; 4]) -> F4 {
-            unsafe { F4(_mm_set_pd(x[1], x[0]), _mm_set_pd(x[3], x[2])) }
+    #[inline(always)]
+    pub fn new(x: [f64; 4]) -> F4 {
+        unsafe { F4(_mm_set_pd(x[1], x[0]), _mm_set_pd(x[3], x[2])) }
+    }
+    #[inline(always)]
+    pub fn splat(x: f64) -> F4 {
+        unsafe { F4(_mm_set1_pd(x), _mm_set1_pd(x)) }
+    }
+    #[inline(always)]
+    pub fn lanes(v: F4) -> [f64; 4] {
+        let mut a = [0.0; 4];
+        unsafe {
+            _mm_storeu_pd(a.as_mut_ptr(), v.0);
+            _mm_storeu_pd(a.as_mut_ptr().add(2), v.1);
         }
-        #[inline(always)]
-        pub fn splat(x: f64) -> F4 {
-            unsafe { F4(_mm_set1_pd(x), _mm_set1_pd(x)) }
-        }
-        #[inline(always)]
-        pub fn lanes(self) -> [f64; 4] {
-            let mut a = [0.0; 4];
-            unsafe {
-                _mm_storeu_pd(a.as_mut_ptr(), self.0);
-                _mm_storeu_pd(a.as_mut_ptr().add(2), self.1);
-            }
-            a
-        }
-        #[inline(always)]
-        pub fn sqrt(self) -> F4 {
-            unsafe { F4(_mm_sqrt_pd(self.0), _mm_sqrt_pd(self.1)) }
+        a
+    }
+    #[inline(always)]
+    pub fn sqrt(a: F4) -> F4 {
+        unsafe { F4(_mm_sqrt_pd(a.0), _mm_sqrt_pd(a.1)) }
+    }
+    /// The sign bit flipped, as scalar negation does.
+    #[inline(always)]
+    pub fn neg(a: F4) -> F4 {
+        unsafe {
+            let m = _mm_set1_pd(-0.0);
+            F4(_mm_xor_pd(a.0, m), _mm_xor_pd(a.1, m))
         }
     }
 
-    macro_rules! lanewise {
-        ($($Trait:ident $f:ident $op:ident;)*) => {$(
-            impl core::ops::$Trait for F4 {
-                type Output = F4;
-                #[inline(always)]
-                fn $f(self, b: F4) -> F4 {
-                    unsafe { F4($op(self.0, b.0), $op(self.1, b.1)) }
-                }
+    macro_rules! binary {
+        ($($f:ident $op:ident;)*) => {$(
+            #[inline(always)]
+            pub fn $f(a: F4, b: F4) -> F4 {
+                unsafe { F4($op(a.0, b.0), $op(a.1, b.1)) }
             }
         )*};
     }
 
-    lanewise! {
-        Add add _mm_add_pd;
-        Sub sub _mm_sub_pd;
-        Mul mul _mm_mul_pd;
-        Div div _mm_div_pd;
-    }
-
-    impl core::ops::Neg for F4 {
-        type Output = F4;
-        /// The sign bit flipped, as scalar negation does.
-        #[inline(always)]
-        fn neg(self) -> F4 {
-            unsafe {
-                let m = _mm_set1_pd(-0.0);
-                F4(_mm_xor_pd(self.0, m), _mm_xor_pd(self.1, m))
-            }
-        }
+    binary! {
+        add _mm_add_pd;
+        sub _mm_sub_pd;
+        mul _mm_mul_pd;
+        div _mm_div_pd;
     }
 }
 
-#[cfg(not(target_arch = "x86_64"))]
-#[derive(Clone, Copy, Debug)]
-#[repr(C, align(32))]
-pub struct F4([f64; 4]);
-
+/// The lanes of the baseline body.
 #[cfg(not(target_arch = "x86_64"))]
 #[allow(dead_code)]
-mod f4 {
-    use super::{sqrt, F4};
+pub mod f4 {
+    pub use super::F4;
 
-    impl F4 {
-        #[inline(always)]
-        pub fn new(x: [f64; 4]) -> F4 {
-            F4(x)
-        }
-        #[inline(always)]
-        pub fn splat(x: f64) -> F4 {
-            F4([x; 4])
-        }
-        #[inline(always)]
-        pub fn lanes(self) -> [f64; 4] {
-            self.0
-        }
-        #[inline(always)]
-        pub fn sqrt(self) -> F4 {
-            let [a, b, c, d] = self.0;
-            F4([sqrt(a), sqrt(b), sqrt(c), sqrt(d)])
-        }
+    #[inline(always)]
+    pub fn new(x: [f64; 4]) -> F4 {
+        F4(x)
+    }
+    #[inline(always)]
+    pub fn splat(x: f64) -> F4 {
+        F4([x; 4])
+    }
+    #[inline(always)]
+    pub fn lanes(v: F4) -> [f64; 4] {
+        v.0
+    }
+    #[inline(always)]
+    pub fn sqrt(a: F4) -> F4 {
+        F4(a.0.map(super::sqrt))
+    }
+    #[inline(always)]
+    pub fn neg(a: F4) -> F4 {
+        F4(a.0.map(|x| -x))
     }
 
-    macro_rules! lanewise {
-        ($($Trait:ident $f:ident $op:tt;)*) => {$(
-            impl core::ops::$Trait for F4 {
-                type Output = F4;
-                #[inline(always)]
-                fn $f(self, b: F4) -> F4 {
-                    let (a, b) = (self.0, b.0);
-                    F4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
-                }
+    macro_rules! binary {
+        ($($f:ident $op:tt;)*) => {$(
+            #[inline(always)]
+            pub fn $f(a: F4, b: F4) -> F4 {
+                let (a, b) = (a.0, b.0);
+                F4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
             }
         )*};
     }
 
-    lanewise! {
-        Add add +;
-        Sub sub -;
-        Mul mul *;
-        Div div /;
-    }
-
-    impl core::ops::Neg for F4 {
-        type Output = F4;
-        #[inline(always)]
-        fn neg(self) -> F4 {
-            let [a, b, c, d] = self.0;
-            F4([-a, -b, -c, -d])
-        }
+    binary! {
+        add +;
+        sub -;
+        mul *;
+        div /;
     }
 }
 
-/// The lanes of the AVX2 bodies: four `f64` in one 256-bit register, each
-/// op the IEEE op of the scalar code (same digits as [`F4`]). Functions, not
-/// operators: a `#[target_feature]` function cannot implement a trait.
+/// The lanes of the AVX2 bodies: one 256-bit register. Functions with the
+/// target feature, inlined into the `#[target_feature(enable = "avx2")]`
+/// bodies; safe to call only where AVX is enabled, as in those bodies.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[allow(dead_code, unused_unsafe, clippy::missing_safety_doc)]
 pub mod x4 {
@@ -360,26 +344,6 @@ pub mod x4 {
     }
     #[inline]
     #[target_feature(enable = "avx")]
-    pub fn add(a: __m256d, b: __m256d) -> __m256d {
-        unsafe { _mm256_add_pd(a, b) }
-    }
-    #[inline]
-    #[target_feature(enable = "avx")]
-    pub fn sub(a: __m256d, b: __m256d) -> __m256d {
-        unsafe { _mm256_sub_pd(a, b) }
-    }
-    #[inline]
-    #[target_feature(enable = "avx")]
-    pub fn mul(a: __m256d, b: __m256d) -> __m256d {
-        unsafe { _mm256_mul_pd(a, b) }
-    }
-    #[inline]
-    #[target_feature(enable = "avx")]
-    pub fn div(a: __m256d, b: __m256d) -> __m256d {
-        unsafe { _mm256_div_pd(a, b) }
-    }
-    #[inline]
-    #[target_feature(enable = "avx")]
     pub fn sqrt(a: __m256d) -> __m256d {
         unsafe { _mm256_sqrt_pd(a) }
     }
@@ -388,6 +352,23 @@ pub mod x4 {
     #[target_feature(enable = "avx")]
     pub fn neg(a: __m256d) -> __m256d {
         unsafe { _mm256_xor_pd(a, _mm256_set1_pd(-0.0)) }
+    }
+
+    macro_rules! binary {
+        ($($f:ident $op:ident;)*) => {$(
+            #[inline]
+            #[target_feature(enable = "avx")]
+            pub fn $f(a: __m256d, b: __m256d) -> __m256d {
+                unsafe { $op(a, b) }
+            }
+        )*};
+    }
+
+    binary! {
+        add _mm256_add_pd;
+        sub _mm256_sub_pd;
+        mul _mm256_mul_pd;
+        div _mm256_div_pd;
     }
 }
 

@@ -70,7 +70,7 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
     let split = emit_module(&fns, &split_opts).unwrap();
     assert!(split.contains("fn end_jacobian_impl_part2("), "{split}");
     assert!(
-        src.contains("let lanes_0 = ") && src.contains("m::F4") && src.contains("m::x4::"),
+        src.contains("let lanes_0 = ") && src.contains("m::f4::") && src.contains("m::x4::"),
         "{src}"
     );
     assert!(
