@@ -84,8 +84,17 @@ impl LanePlan {
     /// statements could not be ordered.
     pub(crate) fn new(nodes: &[Op], groups: &[Vec<Option<NodeId>>]) -> LanePlan {
         let mut plan = LanePlan::default();
-        for grp in groups.iter().filter(|g| g.len() == WIDTH) {
+        // a region of any width runs WIDTH lanes at a time, the last padded
+        let chunks = groups.iter().flat_map(|g| g.chunks(WIDTH)).map(|c| {
+            let mut grp = [None; WIDTH];
+            grp[..c.len()].copy_from_slice(c);
+            grp
+        });
+        for grp in chunks {
             let live: Vec<NodeId> = grp.iter().flatten().copied().collect();
+            if live.len() < 2 {
+                continue;
+            }
             let kind = LaneKind::of(&nodes[live[0] as usize]);
             let Some(kind) = kind else { continue };
             let mut distinct = live.clone();
@@ -310,46 +319,52 @@ mod tests {
 
     /// The legs' loads and mass run as lanes: most of each leg's operations
     /// (about 360 of the ID's per leg) are one op on four lanes, and the
-    /// order of statements kept them (no cycle dropped them).
+    /// order of statements kept them (no cycle dropped them). Narrower
+    /// regions (the mass matrix's column forces) fill at least two lanes.
     #[test]
     fn the_legs_run_as_four_lanes() {
         for kind in [TailKind::Pendulum, TailKind::R3, TailKind::Usrt] {
             let code = crate::trace_model(&Model::builtin(kind)).unwrap();
             for f in &code.functions {
                 let r = &f.report;
+                let full: Vec<&super::LaneOp> = (f.lanes.ops.iter())
+                    .filter(|o| o.lanes.iter().all(Option::is_some))
+                    .collect();
+                let gathers = (full.iter().flat_map(|o| &o.args))
+                    .filter(|a| matches!(a, super::Src::Gather(_)))
+                    .count();
                 eprintln!(
-                    "{kind} {}: {} ops, {} lane ops for {} nodes, {} gathers",
+                    "{kind} {}: {} ops, {} lane ops for {} nodes ({} on four lanes, {gathers} gathers), {} gathers",
                     f.name,
                     r.after.ops(),
                     r.lane_ops,
                     r.lane_nodes,
+                    full.len(),
                     r.lane_gathers
                 );
-                assert_eq!(
-                    r.lane_nodes,
-                    4 * r.lane_ops,
-                    "{kind} {}: every lane used",
+                assert!(
+                    r.lane_nodes >= 2 * r.lane_ops && r.lane_nodes <= 4 * r.lane_ops,
+                    "{kind} {}: lanes used",
                     f.name
                 );
                 assert!(
-                    r.lane_ops >= 25,
+                    full.len() >= 25,
                     "{kind} {}: {} lane ops",
                     f.name,
-                    r.lane_ops
+                    full.len()
                 );
                 // the dynamics proper: few operands cross lanes
                 if ["inverse_dynamics", "mass_matrix", "bias"].contains(&f.name.as_str()) {
                     assert!(
-                        r.lane_ops >= 250,
-                        "{kind} {}: {} lane ops",
+                        full.len() >= 250,
+                        "{kind} {}: {} four-lane ops",
                         f.name,
-                        r.lane_ops
+                        full.len()
                     );
                     assert!(
-                        r.lane_gathers * 5 < r.lane_ops,
-                        "{kind} {}: {} gathers",
-                        f.name,
-                        r.lane_gathers
+                        gathers * 5 < full.len(),
+                        "{kind} {}: {gathers} gathers",
+                        f.name
                     );
                 }
             }

@@ -203,17 +203,21 @@ impl quadtail_model::Real for Sym {
     /// Each lane's op calls are noted, so that the k-th calls of the lanes
     /// can be emitted as one SIMD operation (a nested region is traced flat).
     fn lanes<T, const N: usize>(mut f: impl FnMut(usize) -> T) -> [T; N] {
-        let region = with_graph(&[], |g| g.begin_lanes(N));
-        let out = core::array::from_fn(|i| {
+        let mut out: [Option<T>; N] = core::array::from_fn(|_| None);
+        Self::lanes_for(N, |i| out[i] = Some(f(i)));
+        out.map(|x| x.expect("every lane ran"))
+    }
+    fn lanes_for(n: usize, mut f: impl FnMut(usize)) {
+        let region = with_graph(&[], |g| g.begin_lanes(n));
+        for i in 0..n {
             if region {
                 with_graph(&[], |g| g.set_lane(i));
             }
-            f(i)
-        });
+            f(i);
+        }
         if region {
             with_graph(&[], |g| g.end_lanes());
         }
-        out
     }
 }
 

@@ -2,7 +2,6 @@
 //! whose inertia is lumped on its two end points (Eq. 53–59), and their
 //! contributions to the mass matrix (Eq. 81–83).
 
-use crate::chain::SpatialInertia;
 use crate::kin::{add_jt_a_j, add_jt_f, add_jt_j, mc, v3, FrameKin, PointKin};
 use crate::Real;
 use nalgebra::{Matrix3, Vector3};
@@ -125,31 +124,6 @@ impl<S: Real> Body<S> {
                 add_jt_j(m, n, m3, &e2.j, &e2.j);
                 add_jt_j(m, n, m6, &e1.j, &e2.j);
                 add_jt_j(m, n, m6, &e2.j, &e1.j);
-            }
-        }
-    }
-
-    /// The body's inertia about the point `o` (Eq. 81–83 in composite form,
-    /// for [`crate::chain::composite_mass`]). Rigid: `m`, `m(C − o)` and
-    /// `I_S + m(c·c 1 − c cᵀ)`; bar: the ends' mass tensor `m/3, m/6` (Eq. 56–57)
-    /// gives `m`, `m/2 (x₁ + x₂)` and `Σ_ij m_ij (x_i·x_j 1 − x_i x_jᵀ)`.
-    pub fn spatial_inertia(&self, o: &Vector3<S>) -> SpatialInertia<S> {
-        let pair = |a: &Vector3<S>, b: &Vector3<S>| {
-            Matrix3::from_diagonal_element(a.dot(b)) - a * b.transpose()
-        };
-        match self {
-            Body::Rigid(b) => {
-                let c = b.com.p - o;
-                let m = S::c(b.mass);
-                SpatialInertia {
-                    m,
-                    h: c * m,
-                    i: b.world_inertia() + pair(&c, &c) * m,
-                }
-            }
-            Body::Bar(b) => {
-                let (x1, x2) = (b.ends[0].p - o, b.ends[1].p - o);
-                SpatialInertia::of_pair(&x1, &x2, b.mass / 3.0, b.mass / 3.0, b.mass / 6.0)
             }
         }
     }

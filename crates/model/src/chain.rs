@@ -1,8 +1,8 @@
 //! Generalized forces of loads on a serial chain of links (a tail) without
 //! forming any 3×n Jacobian: the virtual-work sum `Σ Jᵀ f` (Eq. 51–67)
 //! reordered as in the recursive Newton–Euler algorithm (the inverse
-//! dynamics does it in link coordinates, [`crate::local`]), central force
-//! pairs (springs, cables) and the composite mass matrix.
+//! dynamics does it in link coordinates, [`crate::local`]) and central force
+//! pairs (springs, cables).
 //!
 //! Why it equals `Σ Jᵀ f`. Link ℓ hangs on link ℓ−1 (link −1 is the torso) by
 //! a joint with pivot `o_ℓ` and axes `u` ([`JointAxis`]). By construction of
@@ -21,8 +21,8 @@
 //! and `N_ℓ` is accumulated from the tip: the wrench of links ℓ+1… about
 //! `o_{ℓ+1}`, moved to `o_ℓ` (`N += (o_{ℓ+1} − o_ℓ) × F`), plus link ℓ's own.
 //! Equal to round-off. The mass matrix of the chain is done the same way, by
-//! composite inertias ([`composite_mass`]); the 3×n Jacobians remain the
-//! definition (and serve the torso's and legs' share of Eq. 80–83).
+//! composite inertias in link coordinates ([`crate::local::crba`]); the 3×n
+//! Jacobians remain the definition (and serve the legs' share of Eq. 80–83).
 
 use crate::kin::JointAxis;
 use crate::Real;
@@ -87,149 +87,5 @@ impl<S: Real> ChainLink<S> {
         let mut w = Wrench::zero(self.pivot);
         w.add_force(b, f);
         self.add_axis_forces(&w, out);
-    }
-}
-
-/// The inertia of bodies for motions `(ω; v_O)` about a point O (world axes):
-/// `T = ½(m|v_O|² + 2 v_O·(ω × h) + ωᵀ I ω)`, `h = Σ m (X − O)` the first
-/// moment and `I` the rotational inertia about O.
-#[derive(Clone, Debug)]
-pub struct SpatialInertia<S: Real> {
-    pub m: S,
-    pub h: Vector3<S>,
-    pub i: nalgebra::Matrix3<S>,
-}
-
-impl<S: Real> SpatialInertia<S> {
-    pub fn zero() -> Self {
-        SpatialInertia {
-            m: S::zero(),
-            h: Vector3::zeros(),
-            i: nalgebra::Matrix3::zeros(),
-        }
-    }
-    pub fn add(&mut self, o: &SpatialInertia<S>) {
-        self.m += o.m;
-        self.h += o.h;
-        self.i += o.i;
-    }
-    /// Two points `x₁, x₂` (from O) with the mass tensor `m₁₁, m₂₂, m₁₂`
-    /// (`T = ½ Σ_ij m_ij v_i·v_j`): `m = Σ m_ij`, `h = Σ m_ij x_j`,
-    /// `I = Σ_ij m_ij (x_i·x_j 1 − x_i x_jᵀ)`.
-    pub fn of_pair(x1: &Vector3<S>, x2: &Vector3<S>, m11: f64, m22: f64, m12: f64) -> Self {
-        let pair = |a: &Vector3<S>, b: &Vector3<S>| {
-            nalgebra::Matrix3::from_diagonal_element(a.dot(b)) - a * b.transpose()
-        };
-        let cross = pair(x1, x2);
-        SpatialInertia {
-            m: S::c(m11 + m22 + 2.0 * m12),
-            h: x1 * S::c(m11 + m12) + x2 * S::c(m22 + m12),
-            i: pair(x1, x1) * S::c(m11)
-                + pair(x2, x2) * S::c(m22)
-                + (cross + cross.transpose()) * S::c(m12),
-        }
-    }
-
-    /// Adds the 6×6 block of the twist's `[v; ω]` (O = P) to `m` (n×n, row-major).
-    pub fn add_to_torso_block(&self, m: &mut [S], n: usize) {
-        for k in 0..6 {
-            let mut e = [Vector3::zeros(), Vector3::zeros()]; // (ω; v)
-            e[usize::from(k < 3)][k % 3] = S::one();
-            let (fw, fv) = self.momentum(&e[0], &e[1]);
-            for r in 0..3 {
-                m[r * n + k] += fv[r];
-                m[(3 + r) * n + k] += fw[r];
-            }
-        }
-    }
-
-    /// The momentum `(I ω + h × v; m v + ω × h)` of the motion `(ω; v)`, i.e.
-    /// `∂T/∂(ω; v)`.
-    pub fn momentum(&self, w: &Vector3<S>, v: &Vector3<S>) -> (Vector3<S>, Vector3<S>) {
-        (self.i * w + self.h.cross(v), v * self.m + w.cross(&self.h))
-    }
-}
-
-/// One joint axis as a motion about the reference point: `coef·(u; (o − O) × u)`.
-struct Motion<S: Real> {
-    link: usize,
-    col: usize,
-    w: Vector3<S>,
-    v: Vector3<S>,
-}
-
-/// `m[r][c] += x` and, off the diagonal, `m[c][r] += x`.
-fn add_sym<S: Real>(m: &mut [S], n: usize, r: usize, c: usize, x: S) {
-    m[r * n + c] += x;
-    if r != c {
-        m[c * n + r] += x;
-    }
-}
-
-/// The chain's share of the mass matrix w.r.t. the twist (Eq. 80–83, composite
-/// rigid-body form), added to `m` (n×n, row-major). `inertia(ℓ, I)` adds the
-/// inertia of link ℓ's bodies about `about` (the torso point P) to `I`.
-///
-/// Why it equals `Σ Jᵀ A J`: with the Jacobian columns of the module note,
-/// column c moves a body on link ℓ by the motion `Σ S_a` about P over the axes
-/// a of c at or inboard of ℓ, `S_a = coef·(u; (o − P) × u)`; a torso column by
-/// the unit motion `(0; e_k)` (v) or `(e_k; 0)` (ω). The body's share of
-/// `M[c, d]` is `Σ_{a, b} S_aᵀ I_body S_b` (its kinetic energy is `½ SᵀI S`), so
-/// summing over the bodies moved by both a and b — those outboard of the
-/// outer of the two, link ℓ_b — gives `S_aᵀ I^c_{ℓ_b} S_b` with the composite
-/// inertia `I^c_ℓ` of links ℓ, ℓ+1, … (accumulated from the tip).
-pub fn composite_mass<S: Real>(
-    links: &[ChainLink<S>],
-    about: Vector3<S>,
-    mut inertia: impl FnMut(usize, &mut SpatialInertia<S>),
-    m: &mut [S],
-    n: usize,
-) {
-    let mut ic = vec![SpatialInertia::zero(); links.len()];
-    let mut acc = SpatialInertia::zero();
-    for l in (0..links.len()).rev() {
-        let mut own = SpatialInertia::zero();
-        inertia(l, &mut own);
-        acc.add(&own);
-        ic[l] = acc.clone();
-    }
-    let motions: Vec<Motion<S>> = links
-        .iter()
-        .enumerate()
-        .flat_map(|(l, link)| {
-            let d = link.pivot - about;
-            link.axes.iter().map(move |ax| {
-                let k = S::c(ax.coef);
-                Motion {
-                    link: l,
-                    col: ax.col,
-                    w: ax.u * k,
-                    v: d.cross(&ax.u) * k,
-                }
-            })
-        })
-        .collect();
-    for (ib, b) in motions.iter().enumerate() {
-        let (fw, fv) = ic[b.link].momentum(&b.w, &b.v);
-        for k in 0..3 {
-            add_sym(m, n, k, b.col, fv[k]);
-            add_sym(m, n, 3 + k, b.col, fw[k]);
-        }
-        for (ia, a) in motions[..=ib].iter().enumerate() {
-            let x = a.w.dot(&fw) + a.v.dot(&fv);
-            if ia == ib {
-                m[b.col * n + b.col] += x;
-            } else {
-                add_sym(m, n, a.col, b.col, x);
-                if a.col == b.col {
-                    // two axes of one coordinate (the R3's gears): both orders
-                    m[b.col * n + b.col] += x;
-                }
-            }
-        }
-    }
-    // torso × torso: the whole chain moved by the unit motions of ν's first six
-    if let Some(ic0) = ic.first() {
-        ic0.add_to_torso_block(m, n);
     }
 }

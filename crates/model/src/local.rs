@@ -15,7 +15,7 @@
 use crate::body::Bar;
 use crate::kin::{vc, Axis};
 use crate::Real;
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Matrix6, Vector3};
 
 /// A rotation about a principal axis by the angle whose sine and cosine
 /// are `s` and `c`: `Rx`, `Ry` or `Rz` of [`crate::kin`].
@@ -194,6 +194,205 @@ pub fn body_load<S: Real>(
             (fe[0] + fe[1], x[0].cross(&fe[0]) + x[1].cross(&fe[1]))
         }
     }
+}
+
+/// The inertia of bodies for motions `(ω; v_O)` about a point O, in some
+/// axes: `T = ½(m|v_O|² + 2 v_O·(ω × h) + ωᵀ I ω)`, `h = Σ m (X − O)` the
+/// first moment and `I` the rotational inertia about O.
+#[derive(Clone, Debug)]
+pub struct SpatialInertia<S: Real> {
+    pub m: S,
+    pub h: Vector3<S>,
+    pub i: Matrix3<S>,
+}
+
+/// `(a·b) 1 − a bᵀ`: `Σ m pair(x, x)` is the inertia of point masses.
+fn pair<S: Real>(a: &Vector3<S>, b: &Vector3<S>) -> Matrix3<S> {
+    Matrix3::from_diagonal_element(a.dot(b)) - a * b.transpose()
+}
+
+/// The upper triangle of `a`, mirrored (the lower one is never computed).
+fn symmetric<S: Real>(a: &Matrix3<S>) -> Matrix3<S> {
+    Matrix3::from_fn(|r, c| if r <= c { a[(r, c)] } else { a[(c, r)] })
+}
+
+impl<S: Real> SpatialInertia<S> {
+    pub fn zero() -> Self {
+        SpatialInertia {
+            m: S::zero(),
+            h: Vector3::zeros(),
+            i: Matrix3::zeros(),
+        }
+    }
+
+    pub fn add(&mut self, o: &SpatialInertia<S>) {
+        self.m += o.m;
+        self.h += o.h;
+        self.i += o.i;
+    }
+
+    /// Two points `x₁, x₂` (from O) with the mass tensor `m₁₁, m₂₂, m₁₂`
+    /// (`T = ½ Σ_ij m_ij v_i·v_j`): `m = Σ m_ij`, `h = Σ m_ij x_j`,
+    /// `I = Σ_ij m_ij pair(x_i, x_j)`.
+    pub fn of_pair(x1: &Vector3<S>, x2: &Vector3<S>, m11: f64, m22: f64, m12: f64) -> Self {
+        let cross = pair(x1, x2);
+        SpatialInertia {
+            m: S::c(m11 + m22 + 2.0 * m12),
+            h: x1 * S::c(m11 + m12) + x2 * S::c(m22 + m12),
+            i: pair(x1, x1) * S::c(m11)
+                + pair(x2, x2) * S::c(m22)
+                + (cross + cross.transpose()) * S::c(m12),
+        }
+    }
+
+    /// A body of a link about the link's pivot, in its axes (constants):
+    /// rigid `m`, `m c`, `I_c + m pair(c, c)`; a bar's ends with the mass
+    /// tensor `m/3, m/6` (Eq. 56–57).
+    pub fn of_body(body: &LocalBody) -> Self {
+        let f = match body {
+            LocalBody::Rigid { mass, com, inertia } => SpatialInertia {
+                m: *mass,
+                h: com * *mass,
+                i: Matrix3::from_diagonal(inertia) + pair(com, com) * *mass,
+            },
+            LocalBody::Bar { mass, ends } => {
+                SpatialInertia::of_pair(&ends[0], &ends[1], mass / 3.0, mass / 3.0, mass / 6.0)
+            }
+        };
+        SpatialInertia {
+            m: S::c(f.m),
+            h: vc(&f.h),
+            i: f.i.map(S::c),
+        }
+    }
+
+    /// The same bodies in the axes before the rotation `rot` (x ↦ R x):
+    /// `h ↦ R h`, `I ↦ R I Rᵀ = R (R I)ᵀ` (I symmetric).
+    pub fn rotated(&self, rot: &Rot<S>) -> Self {
+        let ri = Matrix3::from_columns(&[0, 1, 2].map(|c| rot.apply(&self.i.column(c).into())));
+        let i = Matrix3::from_columns(&[0, 1, 2].map(|c| rot.apply(&ri.row(c).transpose())));
+        SpatialInertia {
+            m: self.m,
+            h: rot.apply(&self.h),
+            i: symmetric(&i),
+        }
+    }
+
+    /// The same bodies about O' = O − d (d from O' to O, constant):
+    /// `h + m d`, `I + pair(h, d) + pair(d, h) + m pair(d, d)`.
+    pub fn shifted(&self, d: &Vector3<f64>) -> Self {
+        let ds = vc::<S>(d);
+        let hd = pair(&self.h, &ds);
+        SpatialInertia {
+            m: self.m,
+            h: self.h + ds * self.m,
+            i: symmetric(&(self.i + hd + hd.transpose() + pair(&ds, &ds) * self.m)),
+        }
+    }
+
+    /// The momentum `(I ω + h × v; m v + ω × h)` of the motion `(ω; v)`,
+    /// i.e. `∂T/∂(ω; v)`.
+    pub fn momentum(&self, w: &Vector3<S>, v: &Vector3<S>) -> (Vector3<S>, Vector3<S>) {
+        (self.i * w + self.h.cross(v), v * self.m + w.cross(&self.h))
+    }
+
+    /// Adds the inertia as the 6×6 block of motions `[v; ω]` to `m`.
+    pub fn add_to_twist_block(&self, m: &mut Matrix6<S>) {
+        for k in 0..6 {
+            let mut e = [Vector3::zeros(), Vector3::zeros()]; // (ω; v)
+            e[usize::from(k < 3)][k % 3] = S::one();
+            let (fw, fv) = self.momentum(&e[0], &e[1]);
+            for r in 0..3 {
+                m[(r, k)] += fv[r];
+                m[(3 + r, k)] += fw[r];
+            }
+        }
+    }
+}
+
+/// A column of the mass matrix as a force on the torso: the momentum `n`
+/// (about the current pivot) and `f` that a unit rate of coordinate `col`
+/// gives the bodies it moves, in the current link's axes.
+#[derive(Clone, Copy, Debug)]
+pub struct ColumnForce<S> {
+    pub col: usize,
+    pub n: Vector3<S>,
+    pub f: Vector3<S>,
+}
+
+/// `m[r][c] += x` and, off the diagonal, `m[c][r] += x`.
+fn add_sym<S: Real>(m: &mut [S], n: usize, r: usize, c: usize, x: S) {
+    m[r * n + c] += x;
+    if r != c {
+        m[c * n + r] += x;
+    }
+}
+
+/// The chain's share of the mass matrix w.r.t. the twist (Eq. 80–83) by
+/// composite rigid bodies in link coordinates (Featherstone, §6.2): adds
+/// the rows and columns of the tail coordinates to `m` (n×n, row-major) and
+/// returns the chain's composite inertia about P in P's axes and each tail
+/// column's force at P in P's axes (the torso rows of that column, before
+/// they are turned to world axes).
+///
+/// From the tip inward the composite inertia `I^c` of the links outboard of
+/// a joint is in that joint's axes; the joint's motion is its unit axis at
+/// the pivot, so its column force is `(I^c e; e × h)` and `M_jj = e·I^c e`.
+/// Every force is carried inward (rotated, moved to the parent's pivot),
+/// and each joint it passes reads its row `M_aj = e_a·n`. A coordinate that
+/// drives several joints (the R3's gears) keeps one summed force; the pairs
+/// of its own joints count in both orders.
+pub fn crba<S: Real>(
+    links: &[LocalLink<S>],
+    m: &mut [S],
+    n: usize,
+) -> (SpatialInertia<S>, Vec<ColumnForce<S>>) {
+    let mut ic = SpatialInertia::zero();
+    let mut cols: Vec<ColumnForce<S>> = Vec::with_capacity(n);
+    for link in links.iter().rev() {
+        for body in &link.bodies {
+            ic.add(&SpatialInertia::of_body(body));
+        }
+        for j in link.joints.iter().rev() {
+            let k = S::c(j.coef);
+            for c in &cols {
+                let x = component(&c.n, j.rot.axis) * k;
+                add_sym(m, n, j.col, c.col, x);
+                if c.col == j.col {
+                    m[j.col * n + j.col] += x; // two joints of one coordinate
+                }
+            }
+            let e = j.rot.axis.unit::<S>() * k;
+            let (fw, fv) = ic.momentum(&e, &Vector3::zeros());
+            m[j.col * n + j.col] += component(&fw, j.rot.axis) * k;
+            match cols.iter_mut().find(|c| c.col == j.col) {
+                Some(c) => {
+                    c.n += fw;
+                    c.f += fv;
+                }
+                None => cols.push(ColumnForce {
+                    col: j.col,
+                    n: fw,
+                    f: fv,
+                }),
+            }
+            // into the axes before the joint: every force the same rotation
+            ic = ic.rotated(&j.rot);
+            S::lanes_for(cols.len(), |i| {
+                let c = &mut cols[i];
+                c.n = j.rot.apply(&c.n);
+                c.f = j.rot.apply(&c.f);
+            });
+        }
+        // about the parent's pivot
+        ic = ic.shifted(&link.offset);
+        let d = vc::<S>(&link.offset);
+        S::lanes_for(cols.len(), |i| {
+            let c = &mut cols[i];
+            c.n += d.cross(&c.f);
+        });
+    }
+    (ic, cols)
 }
 
 #[cfg(test)]

@@ -228,15 +228,23 @@ impl Model {
     }
 
     /// Mass matrix w.r.t. the twist, composite form (Eq. 80–83), row-major:
-    /// `Σ JᵀAJ` for the torso and the legs' bars, composite inertias for the
-    /// tail chain ([`crate::chain::composite_mass`]).
+    /// `Σ JᵀAJ` for the torso and the legs' bars, composite inertias in link
+    /// coordinates for the tail chain ([`crate::local::crba`]).
     pub fn mass_matrix_twist<S: Real>(&self, q: &[S]) -> Vec<S> {
         let n = self.n();
         let z = vec![S::zero(); n];
-        let k = self.kinematics(q, &z, &z);
         let quad = &self.file.quadruped;
+        let (torso, p) = self.torso_kinematics(q, &z, &z);
         let mut m = vec![S::zero(); n * n];
-        // torso (COM at P, Eq. 81–82) and legs in P's axes: diag(m_b·1, I_b) + Σ legs
+        // the tail's rows and columns, its share of the torso block in P's axes
+        let x = TailState {
+            q: &q[6..],
+            qd: &z[6..],
+            qdd: &z[6..],
+        };
+        let links = with_tail!(&self.file.tail, t => t.local_links(&quad.tail_base.into(), x));
+        let (tail, mut cols) = crate::local::crba(&links, &mut m, n);
+        // torso (COM at P, Eq. 81–82), legs and tail in P's axes
         let mut mp = Matrix6::<S>::zeros();
         for k in 0..3 {
             mp[(k, k)] = S::c(quad.torso_mass);
@@ -245,27 +253,41 @@ impl Model {
             .copy_from(&crate::kin::mc(&quad.torso_inertia()));
         let legs: [Matrix6<S>; 4] = S::lanes(|i| {
             let mut ml = Matrix6::zeros();
-            quad.add_leg_mass(&k.legs[i], &mut ml);
+            quad.add_leg_mass(&quad.leg(i, &torso, &p), &mut ml);
             ml
         });
         for ml in &legs {
             mp += ml;
         }
+        tail.add_to_twist_block(&mut mp);
         // to world axes: B mp Bᵀ, B = blkdiag(R, R), upper triangle mirrored
+        let r = &torso.r;
         let mut b = Matrix6::<S>::zeros();
-        b.fixed_view_mut::<3, 3>(0, 0).copy_from(&k.torso.r);
-        b.fixed_view_mut::<3, 3>(3, 3).copy_from(&k.torso.r);
+        b.fixed_view_mut::<3, 3>(0, 0).copy_from(r);
+        b.fixed_view_mut::<3, 3>(3, 3).copy_from(r);
         let bm = b * mp;
-        for r in 0..6 {
-            for c in r..6 {
-                let x = bm.row(r).dot(&b.row(c));
-                m[r * n + c] += x;
-                if c != r {
-                    m[c * n + r] += x;
+        for i in 0..6 {
+            for c in i..6 {
+                let x = bm.row(i).dot(&b.row(c));
+                m[i * n + c] += x;
+                if c != i {
+                    m[c * n + i] += x;
                 }
             }
         }
-        k.tail.add_mass(k.p.p, &mut m, n);
+        // the tail columns' torso rows, B·(f; n)
+        S::lanes_for(cols.len(), |i| {
+            let c = &mut cols[i];
+            (c.f, c.n) = (r * c.f, r * c.n);
+        });
+        for c in &cols {
+            for k in 0..3 {
+                m[k * n + c.col] += c.f[k];
+                m[c.col * n + k] += c.f[k];
+                m[(3 + k) * n + c.col] += c.n[k];
+                m[c.col * n + 3 + k] += c.n[k];
+            }
+        }
         m
     }
 

@@ -64,6 +64,14 @@ pub trait Real:
     fn lanes<T, const N: usize>(f: impl FnMut(usize) -> T) -> [T; N] {
         core::array::from_fn(f)
     }
+
+    /// `f(0); …; f(n − 1)`, as [`lanes`](Self::lanes) but for a count known
+    /// only at run time and for effects (`f` writes its lane's results): the
+    /// generator runs them side by side four at a time.
+    #[inline]
+    fn lanes_for(n: usize, f: impl FnMut(usize)) {
+        (0..n).for_each(f)
+    }
 }
 
 /// Angles through `libm`: the generated code's math does too (faster than

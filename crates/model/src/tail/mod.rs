@@ -7,7 +7,7 @@ pub mod r3;
 pub mod usrt;
 
 use crate::body::Body;
-use crate::chain::{composite_mass, ChainLink, SpatialInertia};
+use crate::chain::ChainLink;
 use crate::kin::{FrameKin, JointAxis, PointKin};
 use crate::local::{LocalBody, LocalJoint, LocalLink, Rot};
 use crate::Real;
@@ -35,26 +35,6 @@ pub struct TailKin<S: Real> {
     /// The links as a chain for [`crate::chain`]: `links[ℓ]` hangs on
     /// `links[ℓ−1]` (on the torso for ℓ = 0) by its joint.
     pub links: Vec<ChainLink<S>>,
-    /// The link each body is fixed to (`bodies[k]` on `links[body_link[k]]`).
-    pub body_link: Vec<usize>,
-}
-
-impl<S: Real> TailKin<S> {
-    /// The tail bodies' share of the mass matrix w.r.t. the twist (Eq. 80–83)
-    /// by composite inertias about `about` (the torso point P), [`composite_mass`].
-    pub fn add_mass(&self, about: Vector3<S>, m: &mut [S], n: usize) {
-        let inertia = |l: usize, i: &mut SpatialInertia<S>| {
-            for (b, _) in self
-                .bodies
-                .iter()
-                .zip(&self.body_link)
-                .filter(|(_, &bl)| bl == l)
-            {
-                i.add(&b.spatial_inertia(&about));
-            }
-        };
-        composite_mass(&self.links, about, inertia, m, n)
-    }
 }
 
 /// The joint rotation about `axis` by tail coordinate `k` (column `6 + k`).
@@ -238,7 +218,6 @@ impl<S: Real> TailKin<S> {
             .expect("a tail starts at its base point T")
             .clone();
         self.links.push(ChainLink { pivot: j.p, axes });
-        self.body_link.push(self.links.len() - 1);
         let com = j.offset_local(&frame, &crate::kin::v3(0.0, -com_offset, 0.0));
         self.bodies.push(Body::Rigid(crate::body::RigidBody {
             mass: link.mass,

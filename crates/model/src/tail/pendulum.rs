@@ -53,7 +53,6 @@ impl TailTopology for Pendulum {
                 pivot: t.p,
                 axes: vec![ax_a, ax_b],
             }],
-            body_link: vec![0],
         }
     }
 

@@ -59,7 +59,6 @@ impl TailTopology for R3 {
                 pivot: t.p,
                 axes: vec![ax_alpha],
             }],
-            body_link: vec![0],
             bodies: vec![Body::Rigid(RigidBody {
                 mass: self.base_link.mass,
                 inertia: self.base_link.matrix(),

@@ -168,7 +168,6 @@ impl TailTopology for Usrt {
             frames: vec![torso.clone()],
             joints: vec![t.clone()],
             links: Vec::new(),
-            body_link: Vec::new(),
         };
         for i in 0..self.joints {
             let (ct, cp) = (2 * i, 2 * i + 1);
