@@ -276,7 +276,7 @@ impl Emitter<'_> {
         steps
             .iter()
             .any(|st| match st {
-                Step::SinCos { .. } | Step::Lanes(_) => true,
+                Step::SinCos { .. } | Step::SinCos4(_) | Step::Lanes(_) => true,
                 Step::Let(id) => calls_math(&self.f.nodes[*id as usize]),
             })
             .then(|| quote!(use #math as m;))
@@ -322,6 +322,35 @@ impl Emitter<'_> {
                 let (s, c, x) = (self.name(sin), self.name(cos), self.operand(arg));
                 quote!(let (#s, #c) = m::sin_cos(#x);)
             }
+            Step::SinCos4(pairs) => {
+                let l = self.lanes_module();
+                let name = |p: Option<(NodeId, NodeId)>, cos: bool| match p {
+                    Some((s, c)) => {
+                        let n = self.name(if cos { c } else { s });
+                        quote!(#n)
+                    }
+                    None => quote!(_),
+                };
+                let (s, c) = (pairs.map(|p| name(p, false)), pairs.map(|p| name(p, true)));
+                // an empty lane repeats the first angle (a 0 would leave the kernels)
+                let first = pairs[0].expect("a batch starts with a pair");
+                let x = pairs.map(|p| {
+                    let Op::Sin(arg) = self.f.nodes[p.unwrap_or(first).0 as usize] else {
+                        unreachable!("a pair starts from a sine")
+                    };
+                    self.operand(arg)
+                });
+                quote!(let ([#(#s),*], [#(#c),*]) = #l::sin_cos([#(#x),*]);)
+            }
+        }
+    }
+
+    /// One interface, the baseline's or the AVX2 body's registers.
+    fn lanes_module(&self) -> TokenStream {
+        if self.avx {
+            quote!(m::x4)
+        } else {
+            quote!(m::f4)
         }
     }
 
@@ -331,12 +360,7 @@ impl Emitter<'_> {
         let plan = &self.f.lanes;
         let op = &plan.ops[k];
         let v = ident(&self.s.lane_names[k]);
-        // one interface, the baseline's or the AVX2 body's registers
-        let l = if self.avx {
-            quote!(m::x4)
-        } else {
-            quote!(m::f4)
-        };
+        let l = self.lanes_module();
         let gather = |xs: &[Option<NodeId>; WIDTH]| {
             let xs = xs
                 .iter()

@@ -5,7 +5,7 @@ use std::collections::{BTreeMap, HashSet};
 
 use crate::function::Function;
 use crate::graph::{NodeId, Op};
-use crate::lanes::Item;
+use crate::lanes::{Item, WIDTH};
 
 /// One statement of the function body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -14,6 +14,9 @@ pub(crate) enum Step {
     Let(NodeId),
     /// `let (s, c) = m::sin_cos(arg);`, placed at the first of the pair.
     SinCos { sin: NodeId, cos: NodeId },
+    /// `let ([s0, …], [c0, …]) = m::f4::sin_cos([a0, …]);`: up to four pairs of
+    /// inputs' angles side by side, placed at the first of them.
+    SinCos4([Option<(NodeId, NodeId)>; WIDTH]),
     /// `let lanes_k = m::f4::add(a, b);` on four lanes, then `let [x, y, z, w] = m::f4::lanes(lanes_k);`
     Lanes(usize),
 }
@@ -97,6 +100,27 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
     let lane_names = (0..f.lanes.ops.len())
         .map(|k| namer.fresh(format!("lanes_{k}")))
         .collect();
+    // the pairs of inputs' angles (ready at once), four at a time, in the
+    // order they are first needed
+    let mut batch_of = BTreeMap::new();
+    let mut batches: Vec<Vec<(NodeId, NodeId)>> = Vec::new();
+    for item in &order {
+        let Item::Node(id) = *item else { continue };
+        let Some(&(sin, cos)) = partner.get(&id) else {
+            continue;
+        };
+        let Op::Sin(arg) = f.nodes[sin as usize] else {
+            unreachable!("a pair starts from a sine")
+        };
+        if batch_of.contains_key(&sin) || !matches!(f.nodes[arg as usize], Op::Input { .. }) {
+            continue;
+        }
+        if batches.last().is_none_or(|b| b.len() == WIDTH) {
+            batches.push(Vec::new());
+        }
+        batch_of.insert(sin, batches.len() - 1);
+        batches.last_mut().expect("just pushed").push((sin, cos));
+    }
     let mut steps = Vec::new();
     let mut paired = HashSet::new();
     for item in order {
@@ -109,11 +133,22 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
         };
         match partner.get(&id) {
             // the pair at the first of the two in the order
-            Some(&(sin, cos)) => {
-                if paired.insert(sin) {
-                    steps.push(Step::SinCos { sin, cos });
+            Some(&(sin, cos)) => match batch_of.get(&sin) {
+                Some(&b) if batches[b].len() > 1 => {
+                    if paired.insert(batches[b][0].0) {
+                        let mut lanes = [None; WIDTH];
+                        for (l, &p) in lanes.iter_mut().zip(&batches[b]) {
+                            *l = Some(p);
+                        }
+                        steps.push(Step::SinCos4(lanes));
+                    }
                 }
-            }
+                _ => {
+                    if paired.insert(sin) {
+                        steps.push(Step::SinCos { sin, cos });
+                    }
+                }
+            },
             None => steps.push(Step::Let(id)),
         }
     }

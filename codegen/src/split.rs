@@ -16,6 +16,7 @@ fn defs(e: &Emitter, step: Step) -> Vec<NodeId> {
     match step {
         Step::Let(id) => vec![id],
         Step::SinCos { sin, cos } => vec![sin, cos],
+        Step::SinCos4(pairs) => pairs.iter().flatten().flat_map(|&(s, c)| [s, c]).collect(),
         Step::Lanes(k) => {
             let plan = &e.f.lanes;
             (plan.ops[k].lanes.iter().enumerate())
@@ -32,6 +33,11 @@ fn uses(e: &Emitter, step: Step) -> Vec<NodeId> {
     let args: Vec<NodeId> = match step {
         Step::Let(id) => op(id).args().collect(),
         Step::SinCos { sin, .. } => op(sin).args().collect(),
+        Step::SinCos4(pairs) => pairs
+            .iter()
+            .flatten()
+            .flat_map(|&(s, _)| op(s).args())
+            .collect(),
         Step::Lanes(k) => {
             let plan = &e.f.lanes;
             let mut v = Vec::new();

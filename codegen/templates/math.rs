@@ -149,23 +149,10 @@ fn atan_abs(t: f64) -> f64 {
 #[inline(always)] // else it stays a call, compiled for the baseline
 #[allow(dead_code, clippy::excessive_precision)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    // |x| ≤ 0x3fe921fb... (π/4), and not below 2⁻²⁷·√2 where libm returns (x, 1)
-    let ix = (x.to_bits() >> 32) as u32 & 0x7fff_ffff;
-    if !(0x3e46_a09e..=0x3fe9_21fb).contains(&ix) {
+    if !in_kernel(x) {
         return libm::sincos(x);
     }
-    const S1: f64 = -1.66666666666666324348e-01;
-    const S2: f64 = 8.33333333332248946124e-03;
-    const S3: f64 = -1.98412698298579493134e-04;
-    const S4: f64 = 2.75573137070700676789e-06;
-    const S5: f64 = -2.50507602534068634195e-08;
-    const S6: f64 = 1.58969099521155010221e-10;
-    const C1: f64 = 4.16666666666666019037e-02;
-    const C2: f64 = -1.38888888888741095749e-03;
-    const C3: f64 = 2.48015872894767294178e-05;
-    const C4: f64 = -2.75573143513906633035e-07;
-    const C5: f64 = 2.08757232129817482790e-09;
-    const C6: f64 = -1.13596475577881948265e-11;
+    use sc::*;
     let z = x * x;
     let w = z * z;
     let r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
@@ -175,6 +162,65 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     let w = 1.0 - hz;
     let c = w + (((1.0 - w) - hz) + z * r);
     (s, c)
+}
+
+/// Whether `sin_cos` uses its kernels at `x`: |x| ≤ 0x3fe921fb... (π/4), and
+/// not below 2⁻²⁷·√2, where libm returns (x, 1).
+#[inline(always)]
+#[allow(dead_code)]
+fn in_kernel(x: f64) -> bool {
+    let ix = (x.to_bits() >> 32) as u32 & 0x7fff_ffff;
+    (0x3e46_a09e..=0x3fe9_21fb).contains(&ix)
+}
+
+/// The coefficients of libm's `__sin` and `__cos`.
+#[allow(dead_code, clippy::excessive_precision)]
+mod sc {
+    pub const S1: f64 = -1.66666666666666324348e-01;
+    pub const S2: f64 = 8.33333333332248946124e-03;
+    pub const S3: f64 = -1.98412698298579493134e-04;
+    pub const S4: f64 = 2.75573137070700676789e-06;
+    pub const S5: f64 = -2.50507602534068634195e-08;
+    pub const S6: f64 = 1.58969099521155010221e-10;
+    pub const C1: f64 = 4.16666666666666019037e-02;
+    pub const C2: f64 = -1.38888888888741095749e-03;
+    pub const C3: f64 = 2.48015872894767294178e-05;
+    pub const C4: f64 = -2.75573143513906633035e-07;
+    pub const C5: f64 = 2.08757232129817482790e-09;
+    pub const C6: f64 = -1.13596475577881948265e-11;
+}
+
+/// `sin_cos` of four angles in the lanes module where it is expanded: the
+/// kernels of [`sin_cos`] op for op on four lanes (the same digits) when
+/// every angle is in their range, else [`sin_cos`] lane by lane.
+macro_rules! sin_cos4 {
+    ($(#[$attr:meta])*) => {
+        $(#[$attr])*
+        pub fn sin_cos(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
+            if !x.iter().all(|&x| super::in_kernel(x)) {
+                let r = x.map(super::sin_cos);
+                return (r.map(|p| p.0), r.map(|p| p.1));
+            }
+            use super::sc::*;
+            let x = new(x);
+            let z = mul(x, x);
+            let w = mul(z, z);
+            // S2 + z·(S3 + z·S4) + z·w·(S5 + z·S6), as the scalar code groups it
+            let r = add(
+                add(splat(S2), mul(z, add(splat(S3), mul(z, splat(S4))))),
+                mul(mul(z, w), add(splat(S5), mul(z, splat(S6)))),
+            );
+            let s = add(x, mul(mul(z, x), add(splat(S1), mul(z, r))));
+            let r = add(
+                mul(z, add(splat(C1), mul(z, add(splat(C2), mul(z, splat(C3)))))),
+                mul(mul(w, w), add(splat(C4), mul(z, add(splat(C5), mul(z, splat(C6)))))),
+            );
+            let hz = mul(splat(0.5), z);
+            let w = sub(splat(1.0), hz);
+            let c = add(w, add(sub(sub(splat(1.0), w), hz), mul(z, r)));
+            (lanes(s), lanes(c))
+        }
+    };
 }
 
 /// `x / sin x` given `s = sin x`, continued by 1 at `x = 0`; the same series
@@ -226,6 +272,7 @@ pub mod f4 {
     use core::arch::x86_64::*;
 
     // SAFETY (every block): SSE2 is part of the x86-64 baseline.
+    sin_cos4!(#[inline(always)]);
     #[inline(always)]
     pub fn new(x: [f64; 4]) -> F4 {
         unsafe { F4(_mm_set_pd(x[1], x[0]), _mm_set_pd(x[3], x[2])) }
@@ -278,6 +325,7 @@ pub mod f4 {
 #[allow(dead_code)]
 pub mod f4 {
     pub use super::F4;
+    sin_cos4!(#[inline(always)]);
 
     #[inline(always)]
     pub fn new(x: [f64; 4]) -> F4 {
@@ -325,6 +373,7 @@ pub mod f4 {
 #[allow(dead_code, unused_unsafe, clippy::missing_safety_doc)]
 pub mod x4 {
     use core::arch::x86_64::*;
+    sin_cos4!(#[inline] #[target_feature(enable = "avx")]);
 
     #[inline]
     #[target_feature(enable = "avx")]

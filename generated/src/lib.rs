@@ -60,6 +60,47 @@ mod tests {
         assert!(math::sin_cos(f64::NAN).0.is_nan());
     }
 
+    /// Four angles at once give `libm::sincos`'s digits in every lane, in
+    /// the baseline lanes and (where the CPU has it) the AVX2 ones: all in
+    /// the kernels' range, and with one lane outside it (lane by lane then).
+    #[test]
+    fn sin_cos_of_four_lanes_is_libms() {
+        let mut x = -1.0_f64;
+        let mut cases = 0;
+        while x < 1.0 {
+            let all_in = [x, 0.5 * x + 0.1, -0.7 * x, 0.3 - 0.2 * x];
+            for (k, odd) in [(0, 2.0), (1, 0.0), (2, 1e-9), (3, f64::NAN)] {
+                for a in [all_in, {
+                    let mut a = all_in;
+                    a[k] = odd;
+                    a
+                }] {
+                    let want = a.map(libm::sincos);
+                    let check = |(s, c): ([f64; 4], [f64; 4])| {
+                        let same = |g: f64, w: f64| {
+                            g.to_bits() == w.to_bits() || (g.is_nan() && w.is_nan())
+                        };
+                        for i in 0..4 {
+                            assert!(
+                                same(s[i], want[i].0) && same(c[i], want[i].1),
+                                "lane {i} of {a:?}"
+                            );
+                        }
+                    };
+                    check(math::f4::sin_cos(a));
+                    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+                    if math::has_avx2() {
+                        // SAFETY: the CPU has AVX2
+                        check(unsafe { math::x4::sin_cos(a) });
+                    }
+                    cases += 1;
+                }
+            }
+            x += 1.0e-3 * core::f64::consts::E;
+        }
+        assert!(cases > 5000, "{cases} cases");
+    }
+
     /// The inline `atan2` gives `libm::atan2`'s digits in all four quadrants,
     /// across atan's reduction ranges, and at the edges it leaves to libm.
     #[test]
