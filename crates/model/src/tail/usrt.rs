@@ -208,7 +208,8 @@ impl TailTopology for Usrt {
 
     fn add_passive_loads<S: Real>(&self, links: &[LocalLink<S>], x: TailState<S>, out: &mut [S]) {
         let (k, c) = (S::c(self.compression_stiffness), S::c(self.damping));
-        for i in 0..self.joints {
+        // every joint's springs by the same law: side by side as lanes
+        S::lanes_for(self.joints, |i| {
             let (ct, cp) = (2 * i, 2 * i + 1);
             let (th, ph) = (x.q[ct], x.q[cp]);
             let (sigma, sin, sin2) = Self::bending(th, ph);
@@ -230,7 +231,7 @@ impl TailTopology for Usrt {
                     out[6 + cp] += f * g[1];
                 }
             }
-        }
+        });
         // Eq. 65: extension springs, exact: the force along AB at both anchors,
         // a central pair between links i−1 and i, so only joint i's θ_i, φ_i
         // rows get it (LocalLink::add_central_pair). In frame i−1 from J_i:
@@ -239,13 +240,14 @@ impl TailTopology for Usrt {
         let pa = vc::<S>(&es.anchor_a.into());
         let pb =
             vc::<S>(&(Vector3::from(es.anchor_b) - Vector3::new(0.0, self.joint_spacing, 0.0)));
-        for (i, link) in links.iter().enumerate() {
+        S::lanes_for(links.len(), |i| {
+            let link = &links[i];
             let b = link.to_parent(&pb);
             let d = b - pa;
             let len = norm(&d);
             let f = d * (S::c(es.stiffness[i]) * (len - S::c(es.rest_length[i])) / len);
             link.add_central_pair(&b, &f, out);
-        }
+        });
     }
 
     /// Eq. 74–78, exact: column j is `−∂(cable length)/∂ν` (a cable only pulls):
