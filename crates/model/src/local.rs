@@ -144,11 +144,13 @@ pub fn rnea<S: Real>(
         for j in &link.joints {
             // ω_c = Rᵀω + e q̇, ω̇_c = Rᵀω̇ + e q̈ + (Rᵀω) × e q̇ (Eq. 33, 36, 40, 45–47)
             let e: Vector3<S> = j.rot.axis.unit::<S>() * S::c(j.coef);
-            let (wr, dwr) = (j.rot.apply_t(&w), j.rot.apply_t(&dw));
+            let mut v = [w, dw, a];
+            S::lanes_for(3, |i| v[i] = j.rot.apply_t(&v[i]));
+            let [wr, dwr, ar] = v;
             let wq = e * j.rate;
             dw = dwr + e * j.acc + wr.cross(&wq);
             w = wr + wq;
-            a = j.rot.apply_t(&a);
+            a = ar;
         }
         state.push((w, dw, a));
     }
@@ -162,8 +164,9 @@ pub fn rnea<S: Real>(
         }
         for j in link.joints.iter().rev() {
             out[j.col] += component(&n, j.rot.axis) * S::c(j.coef);
-            f = j.rot.apply(&f);
-            n = j.rot.apply(&n);
+            let mut v = [f, n];
+            S::lanes_for(2, |i| v[i] = j.rot.apply(&v[i]));
+            [f, n] = v;
         }
         // about the parent's pivot
         n += vc::<S>(&link.offset).cross(&f);
