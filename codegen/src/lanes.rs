@@ -75,22 +75,50 @@ pub(crate) struct LaneOp {
 pub(crate) struct LanePlan {
     pub(crate) ops: Vec<LaneOp>,
     pub(crate) owner: HashMap<NodeId, (usize, usize)>,
+    /// The chunk of lane groups each op came from.
+    chunk: Vec<usize>,
 }
 
 impl LanePlan {
     /// Chooses the lane ops of a function with `nodes` and `groups`: a group
     /// whose computed lanes are one arithmetic op, at least two distinct
-    /// nodes, none already owned by an earlier group; none at all if their
-    /// statements could not be ordered.
+    /// nodes, none already owned by an earlier group. Lane ops reusing each
+    /// other's nodes crosswise could make a cycle: then one op of the cycle
+    /// is dropped (its nodes become statements of their own), until the
+    /// statements can be ordered.
     pub(crate) fn new(nodes: &[Op], groups: &[Vec<Option<NodeId>>]) -> LanePlan {
-        let mut plan = LanePlan::default();
         // a region of any width runs WIDTH lanes at a time, the last padded
-        let chunks = groups.iter().flat_map(|g| g.chunks(WIDTH)).map(|c| {
-            let mut grp = [None; WIDTH];
-            grp[..c.len()].copy_from_slice(c);
-            grp
-        });
-        for grp in chunks {
+        let chunks: Vec<[Option<NodeId>; WIDTH]> = groups
+            .iter()
+            .flat_map(|g| g.chunks(WIDTH))
+            .map(|c| {
+                let mut grp = [None; WIDTH];
+                grp[..c.len()].copy_from_slice(c);
+                grp
+            })
+            .collect();
+        let mut banned = std::collections::HashSet::new();
+        loop {
+            let plan = Self::build(nodes, &chunks, &banned);
+            match plan.try_order(nodes) {
+                Ok(_) => return plan,
+                Err(k) => {
+                    banned.insert(plan.chunk[k]);
+                }
+            }
+        }
+    }
+
+    fn build(
+        nodes: &[Op],
+        chunks: &[[Option<NodeId>; WIDTH]],
+        banned: &std::collections::HashSet<usize>,
+    ) -> LanePlan {
+        let mut plan = LanePlan::default();
+        for (c, grp) in chunks.iter().enumerate() {
+            if banned.contains(&c) {
+                continue;
+            }
             let live: Vec<NodeId> = grp.iter().flatten().copied().collect();
             if live.len() < 2 {
                 continue;
@@ -109,27 +137,21 @@ impl LanePlan {
                 continue;
             }
             let k = plan.ops.len();
-            let mut lanes = [None; WIDTH];
             for (i, &id) in grp.iter().enumerate() {
-                lanes[i] = id;
                 if let Some(id) = id {
                     plan.owner.entry(id).or_insert((k, i));
                 }
             }
             plan.ops.push(LaneOp {
                 kind,
-                lanes,
+                lanes: *grp,
                 args: Vec::new(),
             });
+            plan.chunk.push(c);
         }
         for k in 0..plan.ops.len() {
             let args = plan.operands(nodes, k);
             plan.ops[k].args = args;
-        }
-        // lanes reusing each other's nodes crosswise could make a cycle: then
-        // none is kept and every node is a statement of its own
-        if plan.try_order(nodes).is_none() {
-            return LanePlan::default();
         }
         plan
     }
@@ -213,7 +235,7 @@ impl LanePlan {
             .expect("LanePlan::new keeps only plans without cycles")
     }
 
-    fn try_order(&self, nodes: &[Op]) -> Option<Vec<Item>> {
+    fn try_order(&self, nodes: &[Op]) -> Result<Vec<Item>, usize> {
         use std::cmp::Reverse;
         use std::collections::BinaryHeap;
         let n = nodes.len();
@@ -285,7 +307,29 @@ impl LanePlan {
             }
         }
         let total = (0..deps.len()).filter(|&i| active(i)).count();
-        (order.len() == total).then_some(order)
+        if order.len() == total {
+            return Ok(order);
+        }
+        // every item left waits on another one left: walk back to a cycle
+        let left = |i: usize| active(i) && pending[i] > 0;
+        let mut seen = vec![usize::MAX; deps.len()];
+        let mut path = Vec::new();
+        let mut at = (0..deps.len()).find(|&i| left(i)).expect("an item is left");
+        while seen[at] == usize::MAX {
+            seen[at] = path.len();
+            path.push(at);
+            at = *deps[at]
+                .iter()
+                .find(|&&d| left(d))
+                .expect("it waits on one left");
+        }
+        let cycle = &path[seen[at]..];
+        Err(cycle
+            .iter()
+            .filter(|&&i| i >= n)
+            .map(|&i| i - n)
+            .max()
+            .expect("only lane ops can close a cycle"))
     }
 
     /// Nodes computed by lane ops.
@@ -316,6 +360,35 @@ fn cost(args: &[Src]) -> usize {
 #[cfg(test)]
 mod tests {
     use quadtail_model::{Model, TailKind};
+
+    /// Two lane ops that each need the other's result in one lane: one is
+    /// dropped, the other kept, and every node still gets a statement.
+    #[test]
+    fn a_cycle_drops_one_lane_op_not_all() {
+        use super::{Item, LanePlan};
+        use crate::graph::Op;
+        let nodes = [
+            Op::Input { arg: 0, index: 0 },
+            Op::Input { arg: 0, index: 1 },
+            Op::Add(0, 1), // n1
+            Op::Mul(0, 1), // m1
+            Op::Add(3, 0), // n2 needs m1
+            Op::Mul(2, 1), // m2 needs n1
+        ];
+        let groups = [vec![Some(2), Some(4)], vec![Some(3), Some(5)]];
+        let plan = LanePlan::new(&nodes, &groups);
+        assert_eq!(plan.ops.len(), 1);
+        let order = plan.order(&nodes);
+        let mut stated: Vec<u32> = order
+            .iter()
+            .flat_map(|it| match *it {
+                Item::Node(id) => vec![id],
+                Item::Lanes(k) => plan.ops[k].lanes.iter().flatten().copied().collect(),
+            })
+            .collect();
+        stated.sort_unstable();
+        assert_eq!(stated, [0, 1, 2, 3, 4, 5]);
+    }
 
     /// The legs' loads and mass run as lanes: most of each leg's operations
     /// (about 360 of the ID's per leg) are one op on four lanes, and the
