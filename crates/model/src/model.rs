@@ -244,6 +244,13 @@ impl Model {
         };
         let links = with_tail!(&self.file.tail, t => t.local_links(&quad.tail_base.into(), x));
         let (tail, mut cols) = crate::local::crba(&links, &mut m, n);
+        // the tail columns' torso rows in world axes, B·(f; n), while the
+        // forces are at hand
+        let r = &torso.r;
+        S::lanes_for(cols.len(), |i| {
+            let c = &mut cols[i];
+            (c.f, c.n) = (r * c.f, r * c.n);
+        });
         // torso (COM at P, Eq. 81–82), legs and tail in P's axes
         let mut mp = Matrix6::<S>::zeros();
         for k in 0..3 {
@@ -261,7 +268,6 @@ impl Model {
         }
         tail.add_to_twist_block(&mut mp);
         // to world axes: B mp Bᵀ, B = blkdiag(R, R), upper triangle mirrored
-        let r = &torso.r;
         let mut b = Matrix6::<S>::zeros();
         b.fixed_view_mut::<3, 3>(0, 0).copy_from(r);
         b.fixed_view_mut::<3, 3>(3, 3).copy_from(r);
@@ -275,11 +281,6 @@ impl Model {
                 }
             }
         }
-        // the tail columns' torso rows, B·(f; n)
-        S::lanes_for(cols.len(), |i| {
-            let c = &mut cols[i];
-            (c.f, c.n) = (r * c.f, r * c.n);
-        });
         for c in &cols {
             for k in 0..3 {
                 m[k * n + c.col] += c.f[k];
