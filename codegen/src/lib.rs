@@ -12,9 +12,12 @@
 //! longer than [`EmitOptions::max_statements`] is cut into parts that pass
 //! their live values on in one array (rustc's debug info overflows its
 //! stack on ~10 000 nested `let`s).
-//! **Lanes** — a region the model marks with `Real::lanes` (the four legs)
-//! is traced lane by lane; where the four lanes make the same arithmetic op
-//! it is emitted as one op on four lanes (`math::F4`, two SSE2 registers).
+//! **Lanes** — a region the model marks with `Real::lanes` or
+//! `Real::lanes_for` (the four legs, the USRT's joints, the column forces of
+//! the mass matrix) is traced lane by lane; where the lanes make the same
+//! arithmetic op it is emitted as one op on four lanes at a time (`math::F4`,
+//! two SSE2 registers). The sines and cosines of the inputs are computed
+//! four at a time (`math::f4::sin_cos`).
 //! Each function has two bodies of the same statements: the baseline one and
 //! one compiled for AVX2 with the lanes in 256-bit registers (`math::x4`);
 //! with `std` on x86-64 the public function picks by the CPU at run time.

@@ -54,6 +54,14 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
     });
     let mut lane_out = lanes.to_vec();
     lane_out.push(lanes[0] * lanes[3] - lanes[1] / lanes[2]);
+    // six lanes (four, then two padded) on the sines and cosines of both
+    // inputs (one batch of two angles)
+    let mut six = [Sym::c(0.0); 6];
+    Sym::lanes_for(6, |i| {
+        let l = Sym::c(0.3 * (i + 1) as f64);
+        six[i] = (x.sin() * l - y.cos()) / (y.sin() * y.sin() + l) + x.cos() * l;
+    });
+    lane_out.extend(six);
     let lane_fn = FnSpec::new("lane_ops", &["q"], Output::Vector(lane_out));
     let fns = [
         t.function(pos).unwrap(),
@@ -76,6 +84,10 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
     assert!(
         split.contains("fn lane_ops_impl_part2(") && split.contains("fn lane_ops_avx2_part2("),
         "{split}"
+    );
+    assert!(
+        src.contains("= m::f4::sin_cos([") && src.contains("= m::x4::sin_cos(["),
+        "{src}"
     );
 
     let dir = std::env::temp_dir().join(format!("quadtail-codegen-build-{}", std::process::id()));
