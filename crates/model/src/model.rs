@@ -267,17 +267,22 @@ impl Model {
             mp += ml;
         }
         tail.add_to_twist_block(&mut mp);
-        // to world axes: B mp Bᵀ, B = blkdiag(R, R), upper triangle mirrored
-        let mut b = Matrix6::<S>::zeros();
-        b.fixed_view_mut::<3, 3>(0, 0).copy_from(r);
-        b.fixed_view_mut::<3, 3>(3, 3).copy_from(r);
-        let bm = b * mp;
-        for i in 0..6 {
-            for c in i..6 {
-                let x = bm.row(i).dot(&b.row(c));
-                m[i * n + c] += x;
-                if c != i {
-                    m[c * n + i] += x;
+        // to world axes: B mp Bᵀ, B = blkdiag(R, R), by 3×3 blocks R X Rᵀ of
+        // the (v, v), (v, ω) and (ω, ω) blocks side by side; the (ω, v) block
+        // is the transpose of (v, ω)
+        let at = [(0, 0), (0, 3), (3, 3)];
+        let mut blocks = at.map(|(i, c)| mp.fixed_view::<3, 3>(i, c).into_owned());
+        S::lanes_for(3, |k| blocks[k] = r * blocks[k] * r.transpose());
+        for ((i0, c0), x) in at.iter().zip(&blocks) {
+            for i in 0..3 {
+                for c in 0..3 {
+                    let (row, col) = (i0 + i, c0 + c);
+                    if row <= col {
+                        m[row * n + col] += x[(i, c)];
+                        if row != col {
+                            m[col * n + row] += x[(i, c)];
+                        }
+                    }
                 }
             }
         }
