@@ -386,8 +386,18 @@ impl Emitter<'_> {
             LaneKind::Div => "div",
             LaneKind::Neg => "neg",
             LaneKind::Sqrt => "sqrt",
+            LaneKind::Atan2 => "atan2",
+            LaneKind::XOverSin => "x_over_sin",
         });
         let args = op.args.iter().map(src);
+        // atan2 leaves its fast path for a bad argument: the lanes in use
+        let live = (op.kind == LaneKind::Atan2).then(|| {
+            let mask = (op.lanes.iter().enumerate())
+                .filter(|(_, l)| l.is_some())
+                .fold(0i32, |m, (i, _)| m | 1 << i);
+            let mask = Literal::i32_unsuffixed(mask);
+            quote!(::<#mask>)
+        });
         let pats = op.lanes.iter().enumerate().map(|(i, l)| match l {
             Some(id) if plan.owner.get(id) == Some(&(k, i)) => {
                 let n = self.name(*id);
@@ -396,7 +406,7 @@ impl Emitter<'_> {
             _ => quote!(_),
         });
         quote! {
-            let #v = #l::#f(#(#args),*);
+            let #v = #l::#f #live(#(#args),*);
             let [#(#pats),*] = #l::lanes(#v);
         }
     }

@@ -22,6 +22,8 @@ pub(crate) enum LaneKind {
     Div,
     Neg,
     Sqrt,
+    Atan2,
+    XOverSin,
 }
 
 impl LaneKind {
@@ -33,6 +35,8 @@ impl LaneKind {
             Op::Div(..) => LaneKind::Div,
             Op::Neg(_) => LaneKind::Neg,
             Op::Sqrt(_) => LaneKind::Sqrt,
+            Op::Atan2(..) => LaneKind::Atan2,
+            Op::XOverSin(..) => LaneKind::XOverSin,
             _ => return None,
         })
     }

@@ -64,8 +64,7 @@ pub fn cos(x: f64) -> f64 {
 #[inline(always)] // a call would run the baseline code inside an AVX2 body
 #[allow(dead_code, clippy::excessive_precision)]
 pub fn atan2(y: f64, x: f64) -> f64 {
-    const PI: f64 = core::f64::consts::PI;
-    const PI_LO: f64 = 1.2246467991473531772E-16;
+    use at::{PI, PI_LO};
     let (ix, iy) = ((x.to_bits() >> 32) as u32, (y.to_bits() >> 32) as u32);
     let (ax, ay) = (ix & 0x7fff_ffff, iy & 0x7fff_ffff);
     // finite, normal, |y/x| in (2⁻⁶⁴, 2⁶⁴) by the exponents (libm's tests)
@@ -88,23 +87,24 @@ pub fn atan2(y: f64, x: f64) -> f64 {
     }
 }
 
-/// `libm::atan(t)` for `t ≥ 0` (the caller handles the sign).
-#[inline(always)]
-#[allow(clippy::excessive_precision)]
-fn atan_abs(t: f64) -> f64 {
-    const ATANHI: [f64; 4] = [
+/// The constants of libm's `atan` and `atan2`.
+#[allow(dead_code, clippy::excessive_precision)]
+mod at {
+    pub const PI: f64 = core::f64::consts::PI;
+    pub const PI_LO: f64 = 1.2246467991473531772E-16;
+    pub const ATANHI: [f64; 4] = [
         4.63647609000806093515e-01,
         core::f64::consts::FRAC_PI_4, // atan(1) hi, 0x3FE921FB54442D18
         9.82793723247329054082e-01,
         core::f64::consts::FRAC_PI_2, // atan(inf) hi, 0x3FF921FB54442D18
     ];
-    const ATANLO: [f64; 4] = [
+    pub const ATANLO: [f64; 4] = [
         2.26987774529616870924e-17,
         3.06161699786838301793e-17,
         1.39033110312309984516e-17,
         6.12323399573676603587e-17,
     ];
-    const AT: [f64; 11] = [
+    pub const AT: [f64; 11] = [
         3.33333333333329318027e-01,
         -1.99999999998764832476e-01,
         1.42857142725034663711e-01,
@@ -117,6 +117,13 @@ fn atan_abs(t: f64) -> f64 {
         -3.65315727442169155270e-02,
         1.62858201153657823623e-02,
     ];
+}
+
+/// `libm::atan(t)` for `t ≥ 0` (the caller handles the sign).
+#[inline(always)]
+#[allow(clippy::excessive_precision)]
+fn atan_abs(t: f64) -> f64 {
+    use at::{AT, ATANHI, ATANLO};
     let ix = (t.to_bits() >> 32) as u32;
     if !(0x3e40_0000..0x4410_0000).contains(&ix) {
         return libm::atan(t); // t < 2⁻²⁷ or t ≥ 2⁶⁶
@@ -223,6 +230,29 @@ macro_rules! sin_cos4 {
     };
 }
 
+/// `atan2` and `x_over_sin` of four lanes, lane by lane (the baseline's).
+macro_rules! lane_by_lane {
+    ($(#[$attr:meta])*) => {
+        /// `LIVE`: the lanes in use, bit i for lane i (the others give 0).
+        $(#[$attr])*
+        pub fn atan2<const LIVE: i32>(y: F4, x: F4) -> F4 {
+            let (y, x) = (lanes(y), lanes(x));
+            new(core::array::from_fn(|i| {
+                if LIVE >> i & 1 == 1 {
+                    super::atan2(y[i], x[i])
+                } else {
+                    0.0
+                }
+            }))
+        }
+        $(#[$attr])*
+        pub fn x_over_sin(x: F4, s: F4) -> F4 {
+            let (x, s) = (lanes(x), lanes(s));
+            new(core::array::from_fn(|i| super::x_over_sin(x[i], s[i])))
+        }
+    };
+}
+
 /// `x / sin x` given `s = sin x`, continued by 1 at `x = 0`; the same series
 /// and switch as `quadtail_model::scalar::x_over_sin`.
 #[inline]
@@ -273,6 +303,7 @@ pub mod f4 {
 
     // SAFETY (every block): SSE2 is part of the x86-64 baseline.
     sin_cos4!(#[inline(always)]);
+    lane_by_lane!(#[inline(always)]);
     #[inline(always)]
     pub fn new(x: [f64; 4]) -> F4 {
         unsafe { F4(_mm_set_pd(x[1], x[0]), _mm_set_pd(x[3], x[2])) }
@@ -326,6 +357,7 @@ pub mod f4 {
 pub mod f4 {
     pub use super::F4;
     sin_cos4!(#[inline(always)]);
+    lane_by_lane!(#[inline(always)]);
 
     #[inline(always)]
     pub fn new(x: [f64; 4]) -> F4 {
@@ -401,6 +433,114 @@ pub mod x4 {
     #[target_feature(enable = "avx")]
     pub fn neg(a: __m256d) -> __m256d {
         unsafe { _mm256_xor_pd(a, _mm256_set1_pd(-0.0)) }
+    }
+
+    /// `x_over_sin` on four lanes: both branches, each lane picks its own.
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn x_over_sin(x: __m256d, s: __m256d) -> __m256d {
+        unsafe {
+            let x2 = _mm256_mul_pd(x, x);
+            let c = _mm256_set1_pd;
+            let series = _mm256_add_pd(
+                c(1.0),
+                _mm256_mul_pd(
+                    x2,
+                    _mm256_add_pd(
+                        c(1.0 / 6.0),
+                        _mm256_mul_pd(
+                            x2,
+                            _mm256_add_pd(c(7.0 / 360.0), _mm256_mul_pd(x2, c(31.0 / 15120.0))),
+                        ),
+                    ),
+                ),
+            );
+            let small = _mm256_cmp_pd::<_CMP_LT_OQ>(x2, c(1e-4));
+            _mm256_blendv_pd(_mm256_div_pd(x, s), series, small)
+        }
+    }
+
+    /// `atan2` on four lanes by libm's steps where a lane takes the scalar
+    /// code's inline path (tested conservatively: normal finite arguments,
+    /// `x ≠ 1`, `2⁻²⁶ ≤ |y/x| ≤ 2⁶⁰`); a live lane (`LIVE`, bit i for lane
+    /// i) off it gets the scalar code. Each lane's reduction case is picked
+    /// by blends, every case written as `(a t − b) / (c t + d)` with the
+    /// same bits as the scalar formula.
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn atan2<const LIVE: i32>(y: __m256d, x: __m256d) -> __m256d {
+        use super::at::*;
+        unsafe {
+            let c = _mm256_set1_pd;
+            let sign = c(-0.0);
+            let (ax, ay) = (_mm256_andnot_pd(sign, x), _mm256_andnot_pd(sign, y));
+            let t = _mm256_andnot_pd(sign, _mm256_div_pd(y, x));
+            let normal = |a| {
+                _mm256_and_pd(
+                    _mm256_cmp_pd::<_CMP_GE_OQ>(a, c(f64::MIN_POSITIVE)),
+                    _mm256_cmp_pd::<_CMP_LT_OQ>(a, c(f64::INFINITY)),
+                )
+            };
+            let ok = _mm256_and_pd(
+                _mm256_and_pd(normal(ax), normal(ay)),
+                _mm256_and_pd(
+                    _mm256_cmp_pd::<_CMP_NEQ_OQ>(x, c(1.0)),
+                    _mm256_and_pd(
+                        _mm256_cmp_pd::<_CMP_GE_OQ>(t, c(f64::from_bits(0x3e50_0000_0000_0000))),
+                        _mm256_cmp_pd::<_CMP_LE_OQ>(t, c(f64::from_bits(0x43b0_0000_0000_0000))),
+                    ),
+                ),
+            );
+            // a live lane off the inline path: the scalar code for it, afterwards
+            let off = !_mm256_movemask_pd(ok) & LIVE;
+            // the reduction of atan_abs: case 3, then 2, 1, 0, none as t shrinks
+            // (none, 0, 1, 2, 3): num = a t − b, den = c t + d, atan = hi − ((x p − lo) − x)
+            const A: [f64; 5] = [1.0, 2.0, 1.0, 1.0, 0.0];
+            const B: [f64; 5] = [0.0, 1.0, 1.0, 1.5, 1.0];
+            const C: [f64; 5] = [0.0, 1.0, 1.0, 1.5, 1.0];
+            const D: [f64; 5] = [1.0, 2.0, 1.0, 1.0, 0.0];
+            let hi = [0.0, ATANHI[0], ATANHI[1], ATANHI[2], ATANHI[3]];
+            let lo = [0.0, ATANLO[0], ATANLO[1], ATANLO[2], ATANLO[3]];
+            let below = [0.4375, 0.6875, 1.1875, 2.4375].map(|b| _mm256_cmp_pd::<_CMP_LT_OQ>(t, c(b)));
+            let pick = |k: &[f64; 5]| {
+                let mut v = c(k[4]);
+                for case in (0..4).rev() {
+                    v = _mm256_blendv_pd(v, c(k[case]), below[case]);
+                }
+                v
+            };
+            let num = _mm256_sub_pd(_mm256_mul_pd(pick(&A), t), pick(&B));
+            let den = _mm256_add_pd(_mm256_mul_pd(pick(&C), t), pick(&D));
+            let xr = _mm256_div_pd(num, den);
+            let z = _mm256_mul_pd(xr, xr);
+            let w = _mm256_mul_pd(z, z);
+            let poly = |k: &[usize]| {
+                let mut v = c(AT[k[k.len() - 1]]);
+                for &i in k[..k.len() - 1].iter().rev() {
+                    v = _mm256_add_pd(c(AT[i]), _mm256_mul_pd(w, v));
+                }
+                v
+            };
+            let s1 = _mm256_mul_pd(z, poly(&[0, 2, 4, 6, 8, 10]));
+            let s2 = _mm256_mul_pd(w, poly(&[1, 3, 5, 7, 9]));
+            let p = _mm256_mul_pd(xr, _mm256_add_pd(s1, s2));
+            let za = _mm256_sub_pd(pick(&hi), _mm256_sub_pd(_mm256_sub_pd(p, pick(&lo)), xr));
+            // the quadrant by the signs of y and x, as the scalar `match`
+            let u = _mm256_sub_pd(za, c(PI_LO));
+            let left = _mm256_blendv_pd(_mm256_sub_pd(c(PI), u), _mm256_sub_pd(u, c(PI)), y);
+            let right = _mm256_blendv_pd(za, _mm256_xor_pd(za, sign), y);
+            let r = _mm256_blendv_pd(right, left, x);
+            if off == 0 {
+                return r;
+            }
+            let (mut r, y, x) = (lanes(r), lanes(y), lanes(x));
+            for (i, r) in r.iter_mut().enumerate() {
+                if off >> i & 1 == 1 {
+                    *r = super::atan2(y[i], x[i]);
+                }
+            }
+            new(r)
+        }
     }
 
     macro_rules! binary {

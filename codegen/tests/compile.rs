@@ -59,7 +59,9 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
     let mut six = [Sym::c(0.0); 6];
     Sym::lanes_for(6, |i| {
         let l = Sym::c(0.3 * (i + 1) as f64);
-        six[i] = (x.sin() * l - y.cos()) / (y.sin() * y.sin() + l) + x.cos() * l;
+        let a = (x.sin() * l - y.cos()) / (y.sin() * y.sin() + l) + x.cos() * l;
+        // the lane ops with a scalar path of their own (atan2 off its fast path)
+        six[i] = a.atan2(y * l - Sym::c(0.2)) + (x * l).x_over_sin((x * l).sin());
     });
     lane_out.extend(six);
     let lane_fn = FnSpec::new("lane_ops", &["q"], Output::Vector(lane_out));
@@ -87,6 +89,12 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
     );
     assert!(
         src.contains("= m::f4::sin_cos([") && src.contains("= m::x4::sin_cos(["),
+        "{src}"
+    );
+    assert!(
+        src.contains("m::x4::atan2::<15>(")
+            && src.contains("m::x4::atan2::<3>(")
+            && src.contains("m::f4::x_over_sin("),
         "{src}"
     );
 

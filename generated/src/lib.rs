@@ -153,5 +153,58 @@ mod tests {
                 check(a, b);
             }
         }
+        // four at a time: every lane libm's, whether its neighbours leave
+        // the fast path or not; a lane not in use is 0
+        let same = |g: f64, w: f64| g.to_bits() == w.to_bits() || (g.is_nan() && w.is_nan());
+        for round in 0..6_000 {
+            let mut y: [f64; 4] = core::array::from_fn(|_| next());
+            let x: [f64; 4] = core::array::from_fn(|_| next());
+            if round % 3 == 0 {
+                y[round % 4] = specials[round % specials.len()];
+            }
+            let want: [f64; 4] = core::array::from_fn(|i| libm::atan2(y[i], x[i]));
+            let check4 = |got: [f64; 4], live: i32| {
+                for i in 0..4 {
+                    let w = if live >> i & 1 == 1 { want[i] } else { 0.0 };
+                    assert!(same(got[i], w), "lane {i} of atan2({y:?}, {x:?}): {got:?}");
+                }
+            };
+            let (fy, fx) = (math::f4::new(y), math::f4::new(x));
+            check4(math::f4::lanes(math::f4::atan2::<0b1111>(fy, fx)), 0b1111);
+            check4(math::f4::lanes(math::f4::atan2::<0b0011>(fy, fx)), 0b0011);
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            if math::has_avx2() {
+                // SAFETY: the CPU has AVX2
+                unsafe {
+                    let (vy, vx) = (math::x4::new(y), math::x4::new(x));
+                    check4(math::x4::lanes(math::x4::atan2::<0b1111>(vy, vx)), 0b1111);
+                    let two = math::x4::lanes(math::x4::atan2::<0b0011>(vy, vx));
+                    assert!(same(two[0], want[0]) && same(two[1], want[1]));
+                }
+            }
+        }
+    }
+
+    /// `x / sin x` four at a time has the scalar function's digits on both
+    /// sides of its switch to the series (x² = 1e-4).
+    #[test]
+    fn x_over_sin_of_four_lanes_is_the_scalars() {
+        let mut x = -0.05_f64;
+        while x < 0.05 {
+            let a = [x, -x, 0.5 * x, 1e-3 + x];
+            let s = a.map(libm::sin);
+            let want = core::array::from_fn::<f64, 4, _>(|i| math::x_over_sin(a[i], s[i]));
+            let got = math::f4::lanes(math::f4::x_over_sin(math::f4::new(a), math::f4::new(s)));
+            assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "{a:?}");
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            if math::has_avx2() {
+                // SAFETY: the CPU has AVX2
+                let got = unsafe {
+                    math::x4::lanes(math::x4::x_over_sin(math::x4::new(a), math::x4::new(s)))
+                };
+                assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "{a:?}");
+            }
+            x += 1.0e-5 * core::f64::consts::E;
+        }
     }
 }
