@@ -430,7 +430,9 @@ mod tests {
                     f.name,
                     full.len()
                 );
-                // the dynamics proper: few operands cross lanes
+                // the dynamics proper: the legs' four lanes, and fewer gathered
+                // operands than lane ops (a gather costs about what a lane op
+                // saves; the tail's regions gather more than the legs do)
                 if ["inverse_dynamics", "mass_matrix", "bias"].contains(&f.name.as_str()) {
                     assert!(
                         full.len() >= 250,
@@ -439,9 +441,11 @@ mod tests {
                         full.len()
                     );
                     assert!(
-                        gathers * 5 < full.len(),
-                        "{kind} {}: {gathers} gathers",
-                        f.name
+                        r.lane_gathers < r.lane_ops,
+                        "{kind} {}: {} gathers for {} lane ops",
+                        f.name,
+                        r.lane_gathers,
+                        r.lane_ops
                     );
                 }
             }

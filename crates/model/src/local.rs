@@ -152,16 +152,24 @@ pub fn rnea<S: Real>(
             w = wr + wq;
             a = ar;
         }
-        state.push((w, dw, a));
+        state.push([w, dw, a]);
     }
-    // inward: each subtree's wrench about its pivot, in its link's axes
-    let (mut f, mut n) = (Vector3::zeros(), Vector3::zeros());
-    for (link, (w, dw, a)) in links.iter().zip(&state).rev() {
-        for body in &link.bodies {
-            let (fb, nb) = body_load(body, w, dw, a);
+    // every link's own loads, side by side (the same law on each link)
+    S::lanes_for(links.len(), |l| {
+        let [w, dw, a] = state[l];
+        let (mut f, mut n) = (Vector3::zeros(), Vector3::zeros());
+        for body in &links[l].bodies {
+            let (fb, nb) = body_load(body, &w, &dw, &a);
             f += fb;
             n += nb;
         }
+        state[l] = [f, n, Vector3::zeros()];
+    });
+    // inward: each subtree's wrench about its pivot, in its link's axes
+    let (mut f, mut n) = (Vector3::zeros(), Vector3::zeros());
+    for (link, [fl, nl, _]) in links.iter().zip(&state).rev() {
+        f += fl;
+        n += nl;
         for j in link.joints.iter().rev() {
             out[j.col] += component(&n, j.rot.axis) * S::c(j.coef);
             let mut v = [f, n];
