@@ -13,7 +13,7 @@
 //! axis is that joint's row.
 
 use crate::body::Bar;
-use crate::kin::{vc, Axis};
+use crate::kin::{add_sym, vc, Axis};
 use crate::Real;
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
@@ -144,37 +144,33 @@ pub fn rnea<S: Real>(
         for j in &link.joints {
             // ω_c = Rᵀω + e q̇, ω̇_c = Rᵀω̇ + e q̈ + (Rᵀω) × e q̇ (Eq. 33, 36, 40, 45–47)
             let e: Vector3<S> = j.rot.axis.unit::<S>() * S::c(j.coef);
-            let mut v = [w, dw, a];
-            S::lanes_for(3, |i| v[i] = j.rot.apply_t(&v[i]));
-            let [wr, dwr, ar] = v;
+            let v = [w, dw, a];
+            let [wr, dwr, ar] = S::lanes(|i| j.rot.apply_t(&v[i]));
             let wq = e * j.rate;
             dw = dwr + e * j.acc + wr.cross(&wq);
             w = wr + wq;
             a = ar;
         }
-        state.push([w, dw, a]);
+        state.push(([w, dw, a], [Vector3::zeros(); 2]));
     }
     // every link's own loads, side by side (the same law on each link)
     S::lanes_for(links.len(), |l| {
-        let [w, dw, a] = state[l];
-        let (mut f, mut n) = (Vector3::zeros(), Vector3::zeros());
+        let ([w, dw, a], loads) = &mut state[l];
         for body in &links[l].bodies {
-            let (fb, nb) = body_load(body, &w, &dw, &a);
-            f += fb;
-            n += nb;
+            let (fb, nb) = body_load(body, w, dw, a);
+            loads[0] += fb;
+            loads[1] += nb;
         }
-        state[l] = [f, n, Vector3::zeros()];
     });
     // inward: each subtree's wrench about its pivot, in its link's axes
     let (mut f, mut n) = (Vector3::zeros(), Vector3::zeros());
-    for (link, [fl, nl, _]) in links.iter().zip(&state).rev() {
+    for (link, (_, [fl, nl])) in links.iter().zip(&state).rev() {
         f += fl;
         n += nl;
         for j in link.joints.iter().rev() {
             out[j.col] += component(&n, j.rot.axis) * S::c(j.coef);
-            let mut v = [f, n];
-            S::lanes_for(2, |i| v[i] = j.rot.apply(&v[i]));
-            [f, n] = v;
+            let v = [f, n];
+            [f, n] = S::lanes(|i| j.rot.apply(&v[i]));
         }
         // about the parent's pivot
         n += vc::<S>(&link.offset).cross(&f);
@@ -329,14 +325,6 @@ pub struct ColumnForce<S> {
     pub col: usize,
     pub n: Vector3<S>,
     pub f: Vector3<S>,
-}
-
-/// `m[r][c] += x` and, off the diagonal, `m[c][r] += x`.
-fn add_sym<S: Real>(m: &mut [S], n: usize, r: usize, c: usize, x: S) {
-    m[r * n + c] += x;
-    if r != c {
-        m[c * n + r] += x;
-    }
 }
 
 /// The chain's share of the mass matrix w.r.t. the twist (Eq. 80–83) by

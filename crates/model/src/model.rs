@@ -4,7 +4,7 @@
 use crate::body::Body;
 use crate::chain::Wrench;
 use crate::file::ModelFile;
-use crate::kin::{rot_x, rot_y, rot_z, v3, FrameKin, Jac, PointKin};
+use crate::kin::{add_sym, rot_x, rot_y, rot_z, v3, FrameKin, Jac, PointKin};
 use crate::local::LocalBody;
 use crate::quadruped::LegKin;
 use crate::tail::{TailKin, TailParams, TailState, TailTopology};
@@ -271,27 +271,23 @@ impl Model {
         // the (v, v), (v, ω) and (ω, ω) blocks side by side; the (ω, v) block
         // is the transpose of (v, ω)
         let at = [(0, 0), (0, 3), (3, 3)];
-        let mut blocks = at.map(|(i, c)| mp.fixed_view::<3, 3>(i, c).into_owned());
-        S::lanes_for(3, |k| blocks[k] = r * blocks[k] * r.transpose());
+        let blocks: [Matrix3<S>; 3] = S::lanes(|k| {
+            let (i, c) = at[k];
+            r * mp.fixed_view::<3, 3>(i, c) * r.transpose()
+        });
         for ((i0, c0), x) in at.iter().zip(&blocks) {
             for i in 0..3 {
                 for c in 0..3 {
-                    let (row, col) = (i0 + i, c0 + c);
-                    if row <= col {
-                        m[row * n + col] += x[(i, c)];
-                        if row != col {
-                            m[col * n + row] += x[(i, c)];
-                        }
+                    if i0 + i <= c0 + c {
+                        add_sym(&mut m, n, i0 + i, c0 + c, x[(i, c)]);
                     }
                 }
             }
         }
         for c in &cols {
             for k in 0..3 {
-                m[k * n + c.col] += c.f[k];
-                m[c.col * n + k] += c.f[k];
-                m[(3 + k) * n + c.col] += c.n[k];
-                m[c.col * n + 3 + k] += c.n[k];
+                add_sym(&mut m, n, k, c.col, c.f[k]);
+                add_sym(&mut m, n, 3 + k, c.col, c.n[k]);
             }
         }
         m
