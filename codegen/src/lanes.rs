@@ -79,8 +79,6 @@ pub(crate) struct LaneOp {
 pub(crate) struct LanePlan {
     pub(crate) ops: Vec<LaneOp>,
     pub(crate) owner: HashMap<NodeId, (usize, usize)>,
-    /// The chunk of lane groups each op came from.
-    chunk: Vec<usize>,
 }
 
 impl LanePlan {
@@ -103,11 +101,11 @@ impl LanePlan {
             .collect();
         let mut banned = std::collections::HashSet::new();
         loop {
-            let plan = Self::build(nodes, &chunks, &banned);
+            let (plan, chunk_of) = Self::build(nodes, &chunks, &banned);
             match plan.try_order(nodes) {
                 Ok(_) => return plan,
                 Err(k) => {
-                    banned.insert(plan.chunk[k]);
+                    banned.insert(chunk_of[k]);
                 }
             }
         }
@@ -117,8 +115,10 @@ impl LanePlan {
         nodes: &[Op],
         chunks: &[[Option<NodeId>; WIDTH]],
         banned: &std::collections::HashSet<usize>,
-    ) -> LanePlan {
+    ) -> (LanePlan, Vec<usize>) {
+        // and the chunk each op came from
         let mut plan = LanePlan::default();
+        let mut chunk_of = Vec::new();
         for (c, grp) in chunks.iter().enumerate() {
             if banned.contains(&c) {
                 continue;
@@ -151,13 +151,13 @@ impl LanePlan {
                 lanes: *grp,
                 args: Vec::new(),
             });
-            plan.chunk.push(c);
+            chunk_of.push(c);
         }
         for k in 0..plan.ops.len() {
             let args = plan.operands(nodes, k);
             plan.ops[k].args = args;
         }
-        plan
+        (plan, chunk_of)
     }
 
     /// The operand vectors of lane op `k`, commutative operands swapped lane
@@ -407,11 +407,8 @@ mod tests {
                 let full: Vec<&super::LaneOp> = (f.lanes.ops.iter())
                     .filter(|o| o.lanes.iter().all(Option::is_some))
                     .collect();
-                let gathers = (full.iter().flat_map(|o| &o.args))
-                    .filter(|a| matches!(a, super::Src::Gather(_)))
-                    .count();
                 eprintln!(
-                    "{kind} {}: {} ops, {} lane ops for {} nodes ({} on four lanes, {gathers} gathers), {} gathers",
+                    "{kind} {}: {} ops, {} lane ops for {} nodes ({} on four lanes), {} gathers",
                     f.name,
                     r.after.ops(),
                     r.lane_ops,

@@ -101,9 +101,9 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
         .map(|k| namer.fresh(format!("lanes_{k}")))
         .collect();
     // the pairs of inputs' angles (ready at once), four at a time, in the
-    // order they are first needed
-    let mut batch_of = BTreeMap::new();
+    // order they are first needed; a batch of one stays a scalar call
     let mut batches: Vec<Vec<(NodeId, NodeId)>> = Vec::new();
+    let mut batched = HashSet::new();
     for item in &order {
         let Item::Node(id) = *item else { continue };
         let Some(&(sin, cos)) = partner.get(&id) else {
@@ -112,15 +112,17 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
         let Op::Sin(arg) = f.nodes[sin as usize] else {
             unreachable!("a pair starts from a sine")
         };
-        if batch_of.contains_key(&sin) || !matches!(f.nodes[arg as usize], Op::Input { .. }) {
-            continue;
+        if matches!(f.nodes[arg as usize], Op::Input { .. }) && batched.insert(sin) {
+            if batches.last().is_none_or(|b| b.len() == WIDTH) {
+                batches.push(Vec::new());
+            }
+            batches.last_mut().expect("just pushed").push((sin, cos));
         }
-        if batches.last().is_none_or(|b| b.len() == WIDTH) {
-            batches.push(Vec::new());
-        }
-        batch_of.insert(sin, batches.len() - 1);
-        batches.last_mut().expect("just pushed").push((sin, cos));
     }
+    let batch_of: BTreeMap<NodeId, usize> = (batches.iter().enumerate())
+        .filter(|(_, b)| b.len() > 1)
+        .flat_map(|(k, b)| b.iter().map(move |&(sin, _)| (sin, k)))
+        .collect();
     let mut steps = Vec::new();
     let mut paired = HashSet::new();
     for item in order {
@@ -131,25 +133,26 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
             }
             Item::Node(id) => id,
         };
-        match partner.get(&id) {
-            // the pair at the first of the two in the order
-            Some(&(sin, cos)) => match batch_of.get(&sin) {
-                Some(&b) if batches[b].len() > 1 => {
-                    if paired.insert(batches[b][0].0) {
-                        let mut lanes = [None; WIDTH];
-                        for (l, &p) in lanes.iter_mut().zip(&batches[b]) {
-                            *l = Some(p);
-                        }
-                        steps.push(Step::SinCos4(lanes));
+        let Some(&(sin, cos)) = partner.get(&id) else {
+            steps.push(Step::Let(id));
+            continue;
+        };
+        // the pair (or its batch) at the first of them in the order
+        match batch_of.get(&sin) {
+            Some(&b) => {
+                if paired.insert(batches[b][0].0) {
+                    let mut lanes = [None; WIDTH];
+                    for (l, &p) in lanes.iter_mut().zip(&batches[b]) {
+                        *l = Some(p);
                     }
+                    steps.push(Step::SinCos4(lanes));
                 }
-                _ => {
-                    if paired.insert(sin) {
-                        steps.push(Step::SinCos { sin, cos });
-                    }
+            }
+            None => {
+                if paired.insert(sin) {
+                    steps.push(Step::SinCos { sin, cos });
                 }
-            },
-            None => steps.push(Step::Let(id)),
+            }
         }
     }
     Schedule {

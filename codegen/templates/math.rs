@@ -464,7 +464,7 @@ pub mod x4 {
     /// code's inline path (tested conservatively: normal finite arguments,
     /// `x ≠ 1`, `2⁻²⁶ ≤ |y/x| ≤ 2⁶⁰`); a live lane (`LIVE`, bit i for lane
     /// i) off it gets the scalar code. Each lane's reduction case is picked
-    /// by blends, every case written as `(a t − b) / (c t + d)` with the
+    /// by blends, every case written as `(a t − b) / (b t + a)` with the
     /// same bits as the scalar formula.
     #[inline]
     #[target_feature(enable = "avx")]
@@ -494,11 +494,10 @@ pub mod x4 {
             // a live lane off the inline path: the scalar code for it, afterwards
             let off = !_mm256_movemask_pd(ok) & LIVE;
             // the reduction of atan_abs: case 3, then 2, 1, 0, none as t shrinks
-            // (none, 0, 1, 2, 3): num = a t − b, den = c t + d, atan = hi − ((x p − lo) − x)
+            // (none, 0, 1, 2, 3): x = (a t − b) / (b t + a) (t, (2t − 1)/(2 + t),
+            // (t − 1)/(t + 1), (t − 1.5)/(1 + 1.5t), −1/t), atan = hi − ((x p − lo) − x)
             const A: [f64; 5] = [1.0, 2.0, 1.0, 1.0, 0.0];
             const B: [f64; 5] = [0.0, 1.0, 1.0, 1.5, 1.0];
-            const C: [f64; 5] = [0.0, 1.0, 1.0, 1.5, 1.0];
-            const D: [f64; 5] = [1.0, 2.0, 1.0, 1.0, 0.0];
             let hi = [0.0, ATANHI[0], ATANHI[1], ATANHI[2], ATANHI[3]];
             let lo = [0.0, ATANLO[0], ATANLO[1], ATANLO[2], ATANLO[3]];
             let below = [0.4375, 0.6875, 1.1875, 2.4375].map(|b| _mm256_cmp_pd::<_CMP_LT_OQ>(t, c(b)));
@@ -509,8 +508,9 @@ pub mod x4 {
                 }
                 v
             };
-            let num = _mm256_sub_pd(_mm256_mul_pd(pick(&A), t), pick(&B));
-            let den = _mm256_add_pd(_mm256_mul_pd(pick(&C), t), pick(&D));
+            let (a, b) = (pick(&A), pick(&B));
+            let num = _mm256_sub_pd(_mm256_mul_pd(a, t), b);
+            let den = _mm256_add_pd(_mm256_mul_pd(b, t), a);
             let xr = _mm256_div_pd(num, den);
             let z = _mm256_mul_pd(xr, xr);
             let w = _mm256_mul_pd(z, z);
