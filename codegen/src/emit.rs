@@ -7,6 +7,7 @@ use quote::quote;
 
 use crate::error::CodegenError;
 use crate::function::{Function, Shape};
+use crate::fuse::{FmaKind, Fusion};
 use crate::graph::{NodeId, Op};
 use crate::lanes::{LaneKind, Src, WIDTH};
 use crate::schedule::{schedule, Schedule, Step};
@@ -83,10 +84,10 @@ pub(crate) struct Body {
     pub(crate) avx: bool,
 }
 
-/// The public function, which runs the body compiled for AVX2 where the CPU
-/// has it (with `std` on x86-64: the check needs `std`) and the baseline
-/// body otherwise. The two bodies are the same statements; the AVX2 one runs
-/// the lanes in 256-bit registers.
+/// The public function, which runs the body compiled for AVX2 and FMA where
+/// the CPU has them (with `std` on x86-64: the check needs `std`) and the
+/// baseline body otherwise. The two bodies are the same statements; the AVX2
+/// one runs the lanes in 256-bit registers and fuses multiply–adds.
 fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> TokenStream {
     let s = schedule(f);
     let avx_cfg = quote!(#[cfg(all(feature = "std", target_arch = "x86_64"))]);
@@ -97,7 +98,7 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
     };
     let avx2 = Body {
         name: ident(&format!("{}_avx2", f.name)),
-        attrs: quote!(#avx_cfg #[target_feature(enable = "avx2")] #[inline]),
+        attrs: quote!(#avx_cfg #[target_feature(enable = "avx2,fma")] #[inline]),
         avx: true,
     };
     let bodies = [&base, &avx2].map(|b| body_tokens(f, &s, math, max_statements, b));
@@ -117,7 +118,7 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
         pub fn #name(#(#params),*) -> #ret_ty {
             #avx_cfg
             if #math::has_avx2() {
-                // SAFETY: the CPU has AVX2, checked just now
+                // SAFETY: the CPU has AVX2 and FMA, checked just now
                 return unsafe { #avx2(#(#args),*) };
             }
             #imp(#(#args),*)
@@ -147,8 +148,9 @@ fn body_tokens(
         }
     }
     let params = e.params(None);
-    let use_math = e.use_math(&s.steps, math);
-    let stmts = s.steps.iter().map(|&st| e.step(st));
+    let steps = e.stated(&s.steps);
+    let use_math = e.use_math(&steps, math);
+    let stmts = steps.iter().map(|&st| e.step(st));
     let (ret_ty, ret) = e.output();
     let allow = allow_lints(!f.lanes.ops.is_empty());
     let (name, attrs) = (&body.name, &body.attrs);
@@ -271,13 +273,35 @@ impl Emitter<'_> {
             .collect()
     }
 
+    /// The multiply–adds this body fuses: the AVX2 body's, none in the baseline.
+    pub(crate) fn fusion(&self) -> Option<&Fusion> {
+        self.avx.then_some(&self.f.fusion)
+    }
+
+    /// `steps` without the products that a fused multiply–add computes.
+    pub(crate) fn stated(&self, steps: &[Step]) -> Vec<Step> {
+        let Some(fu) = self.fusion() else {
+            return steps.to_vec();
+        };
+        (steps.iter().copied())
+            .filter(|st| match st {
+                Step::Let(id) => !fu.absorbed.contains(id),
+                Step::Lanes(k) => !fu.absorbed_ops.contains(k),
+                _ => true,
+            })
+            .collect()
+    }
+
     /// `use <math> as m;` if any of `steps` calls math.
     pub(crate) fn use_math(&self, steps: &[Step], math: &TokenStream) -> Option<TokenStream> {
         steps
             .iter()
             .any(|st| match st {
                 Step::SinCos { .. } | Step::SinCos4(_) | Step::Lanes(_) => true,
-                Step::Let(id) => calls_math(&self.f.nodes[*id as usize]),
+                Step::Let(id) => {
+                    calls_math(&self.f.nodes[*id as usize])
+                        || self.fusion().is_some_and(|fu| fu.nodes.contains_key(id))
+                }
             })
             .then(|| quote!(use #math as m;))
     }
@@ -312,7 +336,18 @@ impl Emitter<'_> {
             Step::Lanes(k) => self.lane_step(k, local),
             Step::Let(id) => {
                 let name = self.name(id);
-                let expr = self.expr(self.f.nodes[id as usize]);
+                let expr = match self.fusion().and_then(|fu| fu.nodes.get(&id)) {
+                    Some(fma) => {
+                        let f = ident(fma_name(fma.kind, false));
+                        let (x, y, c) = (
+                            self.operand(fma.x),
+                            self.operand(fma.y),
+                            self.operand(fma.c),
+                        );
+                        quote!(m::x4::#f(#x, #y, #c))
+                    }
+                    None => self.expr(self.f.nodes[id as usize]),
+                };
                 quote!(let #name = #expr;)
             }
             Step::SinCos { sin, cos } => {
@@ -389,7 +424,21 @@ impl Emitter<'_> {
             LaneKind::Atan2 => "atan2",
             LaneKind::XOverSin => "x_over_sin",
         });
-        let args = op.args.iter().map(src);
+        let fused = self.fusion().and_then(|fu| fu.lane_ops.get(&k));
+        let (f, args): (Ident, Vec<TokenStream>) = match fused {
+            // `h`'s operands and this op's other one
+            Some(&(h, j)) => {
+                let kind = match (op.kind, j) {
+                    (LaneKind::Add, _) => FmaKind::Add,
+                    (_, 0) => FmaKind::Sub,
+                    _ => FmaKind::NegAdd,
+                };
+                let prod = plan.ops[h].args.iter().map(src);
+                let args = prod.chain(std::iter::once(src(&op.args[1 - j]))).collect();
+                (ident(fma_name(kind, true)), args)
+            }
+            None => (f, op.args.iter().map(src).collect()),
+        };
         // atan2 leaves its fast path for a bad argument: the lanes in use
         let live = (op.kind == LaneKind::Atan2).then(|| {
             let mask = (op.lanes.iter().enumerate())
@@ -459,6 +508,18 @@ impl Emitter<'_> {
                 (quote!([[f64; #c]; #r]), quote!([#(#rows_ts),*]))
             }
         }
+    }
+}
+
+/// The math function of a fused multiply–add, scalar or on lanes.
+fn fma_name(kind: FmaKind, lanes: bool) -> &'static str {
+    match (kind, lanes) {
+        (FmaKind::Add, false) => "mul_add",
+        (FmaKind::Sub, false) => "mul_sub",
+        (FmaKind::NegAdd, false) => "neg_mul_add",
+        (FmaKind::Add, true) => "fmadd",
+        (FmaKind::Sub, true) => "fmsub",
+        (FmaKind::NegAdd, true) => "fnmadd",
     }
 }
 

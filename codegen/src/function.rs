@@ -2,6 +2,7 @@
 //! for one set of outputs, self-contained so it outlives the tracer.
 
 use crate::error::CodegenError;
+use crate::fuse::Fusion;
 use crate::graph::{live_set, Graph, NodeId, Op};
 use crate::lanes::LanePlan;
 use crate::report::{critical_path, OpCounts, Report};
@@ -92,6 +93,8 @@ pub struct Function {
     pub(crate) outputs: Vec<NodeId>,
     /// The lane ops ([`crate::lanes`]) chosen from the trace's lane groups.
     pub(crate) lanes: LanePlan,
+    /// The multiply–adds the AVX2 body fuses ([`crate::fuse`]).
+    pub(crate) fusion: Fusion,
     pub(crate) report: Report,
 }
 
@@ -170,7 +173,7 @@ impl Function {
             nodes.push(op);
             hints.push(g.names[id].clone());
         }
-        let outputs = syms.iter().map(|s| local[s.id() as usize]).collect();
+        let outputs: Vec<NodeId> = syms.iter().map(|s| local[s.id() as usize]).collect();
         let lane_groups = g
             .lane_groups
             .iter()
@@ -183,6 +186,7 @@ impl Function {
             .collect::<Vec<_>>();
         // the trace's groups in this function's numbering (`None`: not computed here)
         let lanes = LanePlan::new(&nodes, &lane_groups);
+        let fusion = Fusion::new(&nodes, &outputs, &lanes);
 
         let raw_live = live_set(&g.raw, syms.iter().map(|s| s.raw()));
         let report = Report {
@@ -194,6 +198,8 @@ impl Function {
             lane_ops: lanes.ops.len(),
             lane_nodes: lanes.covered(),
             lane_gathers: lanes.gathers(),
+            fused: fusion.absorbed.len(),
+            fused_lane_ops: fusion.lane_ops.len(),
         };
         let inputs = args
             .iter()
@@ -214,6 +220,7 @@ impl Function {
             hints,
             outputs,
             lanes,
+            fusion,
             report,
         })
     }

@@ -8,8 +8,18 @@ use crate::graph::Op;
 
 impl Function {
     /// The outputs (row-major for matrices) for one value slice per input
-    /// argument, in parameter order.
+    /// argument, in parameter order: the bits of the baseline body.
     pub fn eval(&self, inputs: &[&[f64]]) -> Result<Vec<f64>, CodegenError> {
+        self.run(inputs, false)
+    }
+
+    /// As [`Function::eval`], with the multiply–adds fused as the body
+    /// compiled for AVX2 and FMA fuses them: that body's bits.
+    pub fn eval_fma(&self, inputs: &[&[f64]]) -> Result<Vec<f64>, CodegenError> {
+        self.run(inputs, true)
+    }
+
+    fn run(&self, inputs: &[&[f64]], fma: bool) -> Result<Vec<f64>, CodegenError> {
         if inputs.len() != self.inputs.len() {
             return Err(CodegenError::InputCount {
                 function: self.name.clone(),
@@ -27,11 +37,13 @@ impl Function {
                 });
             }
         }
-        let mut vals = Vec::with_capacity(self.nodes.len());
-        for op in &self.nodes {
-            let v = match *op {
-                Op::Input { arg, index } => inputs[arg as usize][index as usize],
-                op => op.eval(|a| vals[a as usize]),
+        let mut vals: Vec<f64> = Vec::with_capacity(self.nodes.len());
+        for (id, op) in self.nodes.iter().enumerate() {
+            let fused = fma.then(|| self.fusion.nodes.get(&(id as u32))).flatten();
+            let v = match (*op, fused) {
+                (Op::Input { arg, index }, _) => inputs[arg as usize][index as usize],
+                (_, Some(f)) => f.eval(|a| vals[a as usize]),
+                (op, None) => op.eval(|a| vals[a as usize]),
             };
             vals.push(v);
         }

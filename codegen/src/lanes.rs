@@ -102,7 +102,7 @@ impl LanePlan {
         let mut banned = std::collections::HashSet::new();
         loop {
             let (plan, chunk_of) = Self::build(nodes, &chunks, &banned);
-            match plan.try_order(nodes) {
+            match plan.try_order(nodes, None) {
                 Ok(_) => return plan,
                 Err(k) => {
                     banned.insert(chunk_of[k]);
@@ -233,13 +233,15 @@ impl LanePlan {
     }
 
     /// The statements in dependency order: each non-constant node not
-    /// computed by a lane op, and each lane op, earliest node first.
-    pub(crate) fn order(&self, nodes: &[Op]) -> Vec<Item> {
-        self.try_order(nodes)
+    /// computed by a lane op, and each lane op; of those ready, the lowest
+    /// `rank` first (a lane op: its lowest lane's).
+    pub(crate) fn order(&self, nodes: &[Op], rank: &[NodeId]) -> Vec<Item> {
+        self.try_order(nodes, Some(rank))
             .expect("LanePlan::new keeps only plans without cycles")
     }
 
-    fn try_order(&self, nodes: &[Op]) -> Result<Vec<Item>, usize> {
+    fn try_order(&self, nodes: &[Op], rank: Option<&[NodeId]>) -> Result<Vec<Item>, usize> {
+        let rank_of = |id: NodeId| rank.map_or(id, |r| r[id as usize]);
         use std::cmp::Reverse;
         use std::collections::BinaryHeap;
         let n = nodes.len();
@@ -270,13 +272,13 @@ impl LanePlan {
         }
         let key = |item: usize| {
             if item < n {
-                item as NodeId
+                rank_of(item as NodeId)
             } else {
                 self.ops[item - n]
                     .lanes
                     .iter()
                     .flatten()
-                    .copied()
+                    .map(|&id| rank_of(id))
                     .min()
                     .unwrap_or(0)
             }
@@ -382,7 +384,7 @@ mod tests {
         let groups = [vec![Some(2), Some(4)], vec![Some(3), Some(5)]];
         let plan = LanePlan::new(&nodes, &groups);
         assert_eq!(plan.ops.len(), 1);
-        let order = plan.order(&nodes);
+        let order = plan.order(&nodes, &[0, 1, 2, 3, 4, 5]);
         let mut stated: Vec<u32> = order
             .iter()
             .flat_map(|it| match *it {

@@ -19,8 +19,11 @@
 //! two SSE2 registers). The sines and cosines of the inputs are computed
 //! four at a time (`math::f4::sin_cos`).
 //! Each function has two bodies of the same statements: the baseline one and
-//! one compiled for AVX2 with the lanes in 256-bit registers (`math::x4`);
+//! one compiled for AVX2 and FMA with the lanes in 256-bit registers
+//! (`math::x4`) and a product read only by one add fused into it (`fuse`);
 //! with `std` on x86-64 the public function picks by the CPU at run time.
+//! [`Function::eval`] gives the baseline's bits, [`Function::eval_fma`] the
+//! fused body's.
 //!
 //! For the quadruped–tail model: [`trace_model`] traces the six functions
 //! of a model ([`FUNCTION_NAMES`], twist coordinates), [`emit_model_module`]
@@ -54,6 +57,7 @@
 mod emit;
 mod error;
 mod function;
+mod fuse;
 mod generate;
 mod graph;
 mod interp;

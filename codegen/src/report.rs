@@ -70,6 +70,9 @@ pub struct Report {
     pub lane_ops: usize,
     pub lane_nodes: usize,
     pub lane_gathers: usize,
+    /// Multiply–adds the AVX2 body fuses: scalar ones and lane ops.
+    pub fused: usize,
+    pub fused_lane_ops: usize,
 }
 
 /// Rough latency in cycles of one op on a current x86-64 core (Agner Fog's
@@ -122,6 +125,11 @@ impl fmt::Display for Report {
             f,
             "  lanes: {} ops on 4 lanes for {} nodes, {} operands gathered",
             self.lane_ops, self.lane_nodes, self.lane_gathers
+        )?;
+        writeln!(
+            f,
+            "  fused multiply-adds (AVX2 body): {} scalar, {} on lanes",
+            self.fused, self.fused_lane_ops
         )?;
         writeln!(f, "  critical path: ~{} cycles", self.critical_path)
     }

@@ -30,8 +30,12 @@ fn defs(e: &Emitter, step: Step) -> Vec<NodeId> {
 /// that a vector from an earlier part can be rebuilt from them).
 fn uses(e: &Emitter, step: Step) -> Vec<NodeId> {
     let op = |id: NodeId| e.f.nodes[id as usize];
+    let fusion = e.fusion();
     let args: Vec<NodeId> = match step {
-        Step::Let(id) => op(id).args().collect(),
+        Step::Let(id) => match fusion.and_then(|fu| fu.nodes.get(&id)) {
+            Some(fma) => vec![fma.x, fma.y, fma.c],
+            None => op(id).args().collect(),
+        },
         Step::SinCos { sin, .. } => op(sin).args().collect(),
         Step::SinCos4(pairs) => pairs
             .iter()
@@ -41,7 +45,13 @@ fn uses(e: &Emitter, step: Step) -> Vec<NodeId> {
         Step::Lanes(k) => {
             let plan = &e.f.lanes;
             let mut v = Vec::new();
-            for src in &plan.ops[k].args {
+            // a fused op reads its product's operands instead of the product
+            let mut srcs: Vec<&Src> = plan.ops[k].args.iter().collect();
+            if let Some(&(h, j)) = fusion.and_then(|fu| fu.lane_ops.get(&k)) {
+                srcs.remove(j);
+                srcs.extend(&plan.ops[h].args);
+            }
+            for src in srcs {
                 match src {
                     Src::Vector(h) => v.extend(plan.ops[*h].lanes.iter().flatten()),
                     Src::Splat(x) => v.push(*x),
@@ -67,12 +77,9 @@ pub(crate) fn split_tokens(
     let f = e.f;
     let is_input = |id: NodeId| matches!(f.nodes[id as usize], Op::Input { .. });
     // inputs are not statements of a part: each part binds the ones it reads
-    let steps: Vec<Step> =
-        e.s.steps
-            .iter()
-            .copied()
-            .filter(|&st| !matches!(st, Step::Let(id) if is_input(id)))
-            .collect();
+    let steps: Vec<Step> = (e.stated(&e.s.steps).into_iter())
+        .filter(|&st| !matches!(st, Step::Let(id) if is_input(id)))
+        .collect();
     if steps.len() <= max {
         return None;
     }

@@ -399,8 +399,9 @@ pub mod f4 {
 }
 
 /// The lanes of the AVX2 bodies: one 256-bit register. Functions with the
-/// target feature, inlined into the `#[target_feature(enable = "avx2")]`
-/// bodies; safe to call only where AVX is enabled, as in those bodies.
+/// target feature, inlined into the `#[target_feature(enable = "avx2,fma")]`
+/// bodies; safe to call only where AVX (and FMA, for the fused ones) is
+/// enabled, as in those bodies.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[allow(dead_code, unused_unsafe, clippy::missing_safety_doc)]
 pub mod x4 {
@@ -559,13 +560,36 @@ pub mod x4 {
         mul _mm256_mul_pd;
         div _mm256_div_pd;
     }
+    macro_rules! fused {
+        ($($f:ident $lane:ident $v:ident $s:ident;)*) => {$(
+            /// Rounded once, on four lanes.
+            #[inline]
+            #[target_feature(enable = "avx,fma")]
+            pub fn $lane(a: __m256d, b: __m256d, c: __m256d) -> __m256d {
+                unsafe { $v(a, b, c) }
+            }
+            /// Rounded once.
+            #[inline]
+            #[target_feature(enable = "avx,fma")]
+            pub fn $f(a: f64, b: f64, c: f64) -> f64 {
+                unsafe { _mm_cvtsd_f64($s(_mm_set_sd(a), _mm_set_sd(b), _mm_set_sd(c))) }
+            }
+        )*};
+    }
+
+    // a b + c, a b − c, c − a b
+    fused! {
+        mul_add fmadd _mm256_fmadd_pd _mm_fmadd_sd;
+        mul_sub fmsub _mm256_fmsub_pd _mm_fmsub_sd;
+        neg_mul_add fnmadd _mm256_fnmadd_pd _mm_fnmadd_sd;
+    }
 }
 
-/// Whether the CPU has AVX2: the generated functions then run their AVX2
-/// build (`is_x86_feature_detected!` caches the answer).
+/// Whether the CPU has AVX2 and FMA: the generated functions then run their
+/// AVX2 build (`is_x86_feature_detected!` caches the answer).
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[inline]
 #[allow(dead_code)]
 pub fn has_avx2() -> bool {
-    std::is_x86_feature_detected!("avx2")
+    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 }

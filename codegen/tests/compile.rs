@@ -13,6 +13,14 @@ use quadtail_model::Real;
 // includes y = 0 for div_or_zero and x − y = 0 for the x_over_sin series
 const QS: [[f64; 2]; 4] = [[0.0, 0.0], [0.3, -1.2], [2.5, 0.7], [0.4, 0.4]];
 
+/// Whether the emitted functions run their AVX2 and FMA body on this CPU.
+fn dispatches_to_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
 fn write(dir: &Path, rel: &str, text: &str) {
     let path = dir.join(rel);
     std::fs::create_dir_all(path.parent().unwrap()).unwrap();
@@ -97,6 +105,12 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
             && src.contains("m::f4::x_over_sin("),
         "{src}"
     );
+    // the AVX2 body fuses multiply–adds, scalar and on lanes
+    assert!(
+        src.contains("m::x4::mul_add(")
+            && (src.contains("m::x4::fmadd(") || src.contains("m::x4::fmsub(")),
+        "{src}"
+    );
 
     let dir = std::env::temp_dir().join(format!("quadtail-codegen-build-{}", std::process::id()));
     write(
@@ -170,7 +184,7 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         String::from_utf8_lossy(&clippy.stderr)
     );
     // without std: no run-time dispatch (the baseline body), libm's sqrt;
-    // the same bits but NaN signs (std's and libm's acos of |x| > 1 differ)
+    // the interpreter's bits but NaN signs (std's and libm's acos of |x| > 1 differ)
     let nan_as_one = |v: &[u64]| -> Vec<u64> {
         v.iter()
             .map(|&b| {
@@ -183,30 +197,44 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
             .collect()
     };
     let plain = run(&["--no-default-features"]);
-    let (with_std, without) = (nan_as_one(&got), nan_as_one(&plain));
-    let differ = with_std
-        .iter()
-        .zip(&without)
+    // the interpreter's bits of the baseline body, or of the fused AVX2 one
+    let want = |fused: bool| -> Vec<u64> {
+        QS.iter()
+            .flat_map(|q| {
+                let eval = |f: &quadtail_codegen::Function| {
+                    if fused {
+                        f.eval_fma(&[q]).unwrap()
+                    } else {
+                        f.eval(&[q]).unwrap()
+                    }
+                };
+                let mut v: Vec<f64> = fns.iter().flat_map(eval).collect();
+                let once = v.clone();
+                v.extend(once);
+                v
+            })
+            .map(f64::to_bits)
+            .collect()
+    };
+    let (baseline, fused) = (want(false), want(true));
+    // fusing rounds differently somewhere, so the check below tells them apart
+    assert_ne!(baseline, fused);
+    assert_eq!(
+        got,
+        if dispatches_to_avx2() {
+            fused
+        } else {
+            baseline.clone()
+        }
+    );
+    let (without, expected) = (nan_as_one(&plain), nan_as_one(&baseline));
+    let differ = (without.iter().zip(&expected))
         .filter(|(a, b)| a != b)
         .count();
     assert!(
-        differ == 0 && with_std.len() == without.len(),
-        "baseline (no std) and dispatched builds differ in {differ} values"
+        differ == 0 && without.len() == expected.len(),
+        "the baseline build (no std) and the interpreter differ in {differ} values"
     );
-    let want: Vec<u64> = QS
-        .iter()
-        .flat_map(|q| {
-            let mut v = fns[0].eval(&[q]).unwrap();
-            v.extend(fns[1].eval(&[q]).unwrap());
-            v.extend(fns[2].eval(&[q]).unwrap());
-            v.extend(fns[3].eval(&[q]).unwrap());
-            let once = v.clone();
-            v.extend(once);
-            v
-        })
-        .map(f64::to_bits)
-        .collect();
-    assert_eq!(got, want);
     // KEEP_GEN=1 keeps the crate for a look
     if std::env::var_os("KEEP_GEN").is_none() {
         let _ = std::fs::remove_dir_all(&dir);
