@@ -144,8 +144,10 @@ pub fn rnea<S: Real>(
         for j in &link.joints {
             // ω_c = Rᵀω + e q̇, ω̇_c = Rᵀω̇ + e q̈ + (Rᵀω) × e q̇ (Eq. 33, 36, 40, 45–47)
             let e: Vector3<S> = j.rot.axis.unit::<S>() * S::c(j.coef);
-            let v = [w, dw, a];
-            let [wr, dwr, ar] = S::lanes(|i| j.rot.apply_t(&v[i]));
+            // not as lanes: this chain runs through every joint, and moving
+            // its values between lanes and scalars at each joint costs more
+            // than the lanes save (USRT ID ~7 % slower as lanes)
+            let (wr, dwr, ar) = (j.rot.apply_t(&w), j.rot.apply_t(&dw), j.rot.apply_t(&a));
             let wq = e * j.rate;
             dw = dwr + e * j.acc + wr.cross(&wq);
             w = wr + wq;
@@ -169,8 +171,7 @@ pub fn rnea<S: Real>(
         n += nl;
         for j in link.joints.iter().rev() {
             out[j.col] += component(&n, j.rot.axis) * S::c(j.coef);
-            let v = [f, n];
-            [f, n] = S::lanes(|i| j.rot.apply(&v[i]));
+            (f, n) = (j.rot.apply(&f), j.rot.apply(&n)); // not as lanes, as outward
         }
         // about the parent's pivot
         n += vc::<S>(&link.offset).cross(&f);
