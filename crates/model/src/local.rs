@@ -400,6 +400,25 @@ mod tests {
     use super::*;
 
     #[test]
+    fn rotated_inertia_is_r_i_rt() {
+        let i = Matrix3::new(2.0, 0.3, -0.4, 0.3, 1.5, 0.25, -0.4, 0.25, 0.9);
+        let body = SpatialInertia {
+            m: 1.7,
+            h: Vector3::new(0.1, -0.2, 0.3),
+            i,
+        };
+        for axis in [Axis::X, Axis::Y, Axis::Z] {
+            for angle in [0.0, 0.4, -2.1, 3.0] {
+                let (r, m) = (Rot::new(axis, angle), axis.rot::<f64>(angle));
+                let got = body.rotated(&r);
+                assert!((got.i - m * i * m.transpose()).amax() < 1e-15, "{axis:?} {angle}");
+                assert!((got.h - m * body.h).amax() < 1e-15);
+                assert_eq!(got.m, body.m);
+            }
+        }
+    }
+
+    #[test]
     fn elementary_rotations_match_the_rotation_matrices() {
         let v = Vector3::new(0.3, -1.2, 0.7);
         for axis in [Axis::X, Axis::Y, Axis::Z] {
