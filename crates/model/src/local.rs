@@ -411,7 +411,10 @@ mod tests {
             for angle in [0.0, 0.4, -2.1, 3.0] {
                 let (r, m) = (Rot::new(axis, angle), axis.rot::<f64>(angle));
                 let got = body.rotated(&r);
-                assert!((got.i - m * i * m.transpose()).amax() < 1e-15, "{axis:?} {angle}");
+                assert!(
+                    (got.i - m * i * m.transpose()).amax() < 1e-15,
+                    "{axis:?} {angle}"
+                );
                 assert!((got.h - m * body.h).amax() < 1e-15);
                 assert_eq!(got.m, body.m);
             }
