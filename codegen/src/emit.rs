@@ -426,16 +426,12 @@ impl Emitter<'_> {
         });
         let fused = self.fusion().and_then(|fu| fu.lane_ops.get(&k));
         let (f, args): (Ident, Vec<TokenStream>) = match fused {
-            // `h`'s operands and this op's other one
-            Some(&(h, j)) => {
-                let kind = match (op.kind, j) {
-                    (LaneKind::Add, _) => FmaKind::Add,
-                    (_, 0) => FmaKind::Sub,
-                    _ => FmaKind::NegAdd,
-                };
-                let prod = plan.ops[h].args.iter().map(src);
-                let args = prod.chain(std::iter::once(src(&op.args[1 - j]))).collect();
-                (ident(fma_name(kind, true)), args)
+            // the product's operands and this op's other one
+            Some(l) => {
+                let prod = plan.ops[l.prod].args.iter().map(src);
+                let other = src(&op.args[1 - l.operand]);
+                let args = prod.chain(std::iter::once(other)).collect();
+                (ident(fma_name(l.kind, true)), args)
             }
             None => (f, op.args.iter().map(src).collect()),
         };

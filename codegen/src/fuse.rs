@@ -37,6 +37,14 @@ impl Fma {
     }
 }
 
+/// A lane op fused with the product lane op `prod`, its operand `operand`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct LaneFma {
+    pub(crate) prod: usize,
+    pub(crate) operand: usize,
+    pub(crate) kind: FmaKind,
+}
+
 /// The fusions of one function.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Fusion {
@@ -44,8 +52,8 @@ pub(crate) struct Fusion {
     pub(crate) nodes: HashMap<NodeId, Fma>,
     /// Scalar products not stated: their one reader fuses them.
     pub(crate) absorbed: HashSet<NodeId>,
-    /// Lane op → (the product lane op it fuses, which of its operands that is).
-    pub(crate) lane_ops: HashMap<usize, (usize, usize)>,
+    /// Fused lane ops by index.
+    pub(crate) lane_ops: HashMap<usize, LaneFma>,
     /// Product lane ops not stated.
     pub(crate) absorbed_ops: HashSet<usize>,
 }
@@ -129,12 +137,22 @@ impl Fusion {
                 ok.then_some((h, j))
             });
             let Some((h, j)) = found else { continue };
+            let mut kind = None;
             for (p, s) in plan.ops[h].lanes.iter().zip(&op.lanes) {
                 if let (Some(p), Some(s)) = (p, s) {
-                    fusion.nodes.insert(*s, fma_of(*s, *p));
+                    let fma = fma_of(*s, *p);
+                    debug_assert!(kind.is_none_or(|k| k == fma.kind), "one kind per op");
+                    kind = Some(fma.kind);
+                    fusion.nodes.insert(*s, fma);
                 }
             }
-            fusion.lane_ops.insert(k, (h, j));
+            let kind = kind.expect("a product op has a lane");
+            let lane = LaneFma {
+                prod: h,
+                operand: j,
+                kind,
+            };
+            fusion.lane_ops.insert(k, lane);
             fusion.absorbed_ops.insert(h);
         }
         fusion

@@ -47,9 +47,9 @@ fn uses(e: &Emitter, step: Step) -> Vec<NodeId> {
             let mut v = Vec::new();
             // a fused op reads its product's operands instead of the product
             let mut srcs: Vec<&Src> = plan.ops[k].args.iter().collect();
-            if let Some(&(h, j)) = fusion.and_then(|fu| fu.lane_ops.get(&k)) {
-                srcs.remove(j);
-                srcs.extend(&plan.ops[h].args);
+            if let Some(l) = fusion.and_then(|fu| fu.lane_ops.get(&k)) {
+                srcs.remove(l.operand);
+                srcs.extend(&plan.ops[l.prod].args);
             }
             for src in srcs {
                 match src {
