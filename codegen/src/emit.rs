@@ -117,7 +117,7 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
         #[must_use]
         pub fn #name(#(#params),*) -> #ret_ty {
             #avx_cfg
-            if #math::has_avx2() {
+            if #math::has_avx2_fma() {
                 // SAFETY: the CPU has AVX2 and FMA, checked just now
                 return unsafe { #avx2(#(#args),*) };
             }

@@ -125,7 +125,6 @@ impl Fusion {
                 let Src::Vector(h) = *src else { return None };
                 let ok = plan.ops[h].kind == LaneKind::Mul
                     && vector_uses[h] == 1
-                    && !fusion.absorbed_ops.contains(&h)
                     && owns_all(h)
                     && (plan.ops[h].lanes.iter().zip(&op.lanes)).all(|(p, s)| match (p, s) {
                         (None, _) => true,

@@ -590,6 +590,6 @@ pub mod x4 {
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[inline]
 #[allow(dead_code)]
-pub fn has_avx2() -> bool {
+pub fn has_avx2_fma() -> bool {
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 }

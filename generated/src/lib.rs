@@ -89,7 +89,7 @@ mod tests {
                     };
                     check(math::f4::sin_cos(a));
                     #[cfg(all(feature = "std", target_arch = "x86_64"))]
-                    if math::has_avx2() {
+                    if math::has_avx2_fma() {
                         // SAFETY: the CPU has AVX2
                         check(unsafe { math::x4::sin_cos(a) });
                     }
@@ -173,7 +173,7 @@ mod tests {
             check4(math::f4::lanes(math::f4::atan2::<0b1111>(fy, fx)), 0b1111);
             check4(math::f4::lanes(math::f4::atan2::<0b0011>(fy, fx)), 0b0011);
             #[cfg(all(feature = "std", target_arch = "x86_64"))]
-            if math::has_avx2() {
+            if math::has_avx2_fma() {
                 // SAFETY: the CPU has AVX2
                 unsafe {
                     let (vy, vx) = (math::x4::new(y), math::x4::new(x));
@@ -197,7 +197,7 @@ mod tests {
             let got = math::f4::lanes(math::f4::x_over_sin(math::f4::new(a), math::f4::new(s)));
             assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "{a:?}");
             #[cfg(all(feature = "std", target_arch = "x86_64"))]
-            if math::has_avx2() {
+            if math::has_avx2_fma() {
                 // SAFETY: the CPU has AVX2
                 let got = unsafe {
                     math::x4::lanes(math::x4::x_over_sin(math::x4::new(a), math::x4::new(s)))

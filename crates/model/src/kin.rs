@@ -167,7 +167,6 @@ impl<S: Real> PointKin<S> {
     }
 }
 
-/// `Jᵀ f` added into the generalized force vector `out` (virtual work).
 /// `m[r][c] += x` and, off the diagonal, `m[c][r] += x` (n×n, row-major).
 pub fn add_sym<S: Real>(m: &mut [S], n: usize, r: usize, c: usize, x: S) {
     m[r * n + c] += x;
@@ -176,6 +175,7 @@ pub fn add_sym<S: Real>(m: &mut [S], n: usize, r: usize, c: usize, x: S) {
     }
 }
 
+/// `Jᵀ f` added into the generalized force vector `out` (virtual work).
 pub fn add_jt_f<S: Real>(out: &mut [S], j: &Jac<S>, f: &Vector3<S>) {
     for (k, o) in out.iter_mut().enumerate() {
         *o += j.column(k).dot(f);
