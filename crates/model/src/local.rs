@@ -106,8 +106,9 @@ impl<S: Real> LocalLink<S> {
     }
 
     /// Adds this joint's rows of a central force pair between this link and
-    /// the parent ([`crate::chain::ChainLink::add_central_pair`]): `f` at the
-    /// point `at` of this link, both in the parent's axes from the pivot.
+    /// the parent ([`crate::chain::ChainLink::add_central_pair`]): `f` on this
+    /// link along a line through `at` (any point of the line gives the same
+    /// moment), both in the parent's axes from the pivot.
     /// Joint axis k in the parent's axes is `R₁…R_{k−1} e_k`, so the moment
     /// is resolved one rotation further for each axis.
     pub fn add_central_pair(&self, at: &Vector3<S>, f: &Vector3<S>, out: &mut [S]) {
@@ -119,10 +120,20 @@ impl<S: Real> LocalLink<S> {
     }
 }
 
-/// `a + ω̇ × r + ω × (ω × r)`: the acceleration of the point `r` from a point
-/// accelerating by `a` on a body turning with `ω`, `ω̇` (all in one frame).
-fn moved<S: Real>(a: &Vector3<S>, w: &Vector3<S>, dw: &Vector3<S>, r: &Vector3<S>) -> Vector3<S> {
-    a + dw.cross(r) + w.cross(&w.cross(r))
+/// `K = ω̃̇ + ω̃ω̃` of a body turning with `ω`, `ω̇`: the point `r` from a
+/// point accelerating by `a` accelerates by `a + ω̇ × r + ω × (ω × r) = a + K r`.
+/// One `K` serves every point of the body (`ω̃ω̃ = ω ωᵀ − |ω|² 1`, its
+/// diagonal summed without the term that cancels).
+pub fn accel_field<S: Real>(w: &Vector3<S>, dw: &Vector3<S>) -> Matrix3<S> {
+    let (xx, yy, zz) = (w.x * w.x, w.y * w.y, w.z * w.z);
+    let (xy, xz, yz) = (w.x * w.y, w.x * w.z, w.y * w.z);
+    #[rustfmt::skip]
+    let k = Matrix3::new(
+        -(yy + zz), xy - dw.z, xz + dw.y,
+        xy + dw.z, -(xx + zz), yz - dw.x,
+        xz - dw.y, yz + dw.x, -(xx + yy),
+    );
+    k
 }
 
 /// The inverse dynamics of the chain `links` on the torso, whose `ω`, `ω̇`
@@ -138,9 +149,10 @@ pub fn rnea<S: Real>(
 ) -> (Vector3<S>, Vector3<S>) {
     // outward: ω, ω̇ and the pivot's acceleration, in each link's axes
     let (mut w, mut dw, mut a) = (*w0, *dw0, *a0);
+    let mut k = accel_field(&w, &dw);
     let mut state = Vec::with_capacity(links.len());
     for link in links {
-        a = moved(&a, &w, &dw, &vc(&link.offset));
+        a += k * vc::<S>(&link.offset);
         for j in &link.joints {
             // ω_c = Rᵀω + e q̇, ω̇_c = Rᵀω̇ + e q̈ + (Rᵀω) × e q̇ (Eq. 33, 36, 40, 45–47)
             let e: Vector3<S> = j.rot.axis.unit::<S>() * S::c(j.coef);
@@ -153,20 +165,21 @@ pub fn rnea<S: Real>(
             w = wr + wq;
             a = ar;
         }
-        state.push(([w, dw, a], [Vector3::zeros(); 2]));
+        k = accel_field(&w, &dw);
+        state.push(([w, dw, a], k, [Vector3::zeros(); 2]));
     }
     // every link's own loads, side by side (the same law on each link)
     S::lanes_for(links.len(), |l| {
-        let ([w, dw, a], loads) = &mut state[l];
+        let ([w, dw, a], k, loads) = &mut state[l];
         for body in &links[l].bodies {
-            let (fb, nb) = body_load(body, w, dw, a);
+            let (fb, nb) = body_load(body, w, dw, a, k);
             loads[0] += fb;
             loads[1] += nb;
         }
     });
     // inward: each subtree's wrench about its pivot, in its link's axes
     let (mut f, mut n) = (Vector3::zeros(), Vector3::zeros());
-    for (link, (_, [fl, nl])) in links.iter().zip(&state).rev() {
+    for (link, (_, _, [fl, nl])) in links.iter().zip(&state).rev() {
         f += fl;
         n += nl;
         for j in link.joints.iter().rev() {
@@ -180,24 +193,26 @@ pub fn rnea<S: Real>(
 }
 
 /// A body's inertia and gravity load (Eq. 51, 58, 60, 62) about its link's
-/// pivot, in the link's axes (`a` already holds `+g e_z`).
+/// pivot, in the link's axes (`a` already holds `+g e_z`; `k` is
+/// [`accel_field`] of `w`, `dw`).
 pub fn body_load<S: Real>(
     body: &LocalBody,
     w: &Vector3<S>,
     dw: &Vector3<S>,
     a: &Vector3<S>,
+    k: &Matrix3<S>,
 ) -> (Vector3<S>, Vector3<S>) {
     match body {
         LocalBody::Rigid { mass, com, inertia } => {
             let c = vc::<S>(com);
-            let f = moved(a, w, dw, &c) * S::c(*mass);
+            let f = (a + k * c) * S::c(*mass);
             let i = vc::<S>(inertia);
             let iw = w.component_mul(&i);
             (f, dw.component_mul(&i) + w.cross(&iw) + c.cross(&f))
         }
         LocalBody::Bar { mass, ends } => {
             let x = ends.map(|e| vc::<S>(&e));
-            let acc = x.map(|xi| moved(a, w, dw, &xi));
+            let acc = x.map(|xi| a + k * xi);
             let fe = Bar::end_forces(*mass, &acc[0], &acc[1], &Vector3::zeros());
             (fe[0] + fe[1], x[0].cross(&fe[0]) + x[1].cross(&fe[1]))
         }
@@ -398,6 +413,20 @@ pub fn crba<S: Real>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn accel_field_gives_the_acceleration_of_a_point() {
+        let (w, dw) = (Vector3::new(0.7, -1.3, 2.1), Vector3::new(-4.0, 0.5, 3.2));
+        let k = accel_field(&w, &dw);
+        for r in [
+            Vector3::x(),
+            Vector3::new(0.0, -0.08, 0.0),
+            Vector3::new(0.3, -0.2, 0.45),
+        ] {
+            let want = dw.cross(&r) + w.cross(&w.cross(&r));
+            assert!((k * r - want).amax() < 1e-14, "{r:?}");
+        }
+    }
 
     #[test]
     fn rotated_inertia_is_r_i_rt() {

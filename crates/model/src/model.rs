@@ -192,7 +192,8 @@ impl Model {
             com: Vector3::zeros(),
             inertia: quad.torso_inertia().diagonal(),
         };
-        let (f, n) = crate::local::body_load(&torso_body, &wp, &dwp, &a0);
+        let k = crate::local::accel_field(&wp, &dwp);
+        let (f, n) = crate::local::body_load(&torso_body, &wp, &dwp, &a0, &k);
         let mut w = Wrench {
             f,
             n,

@@ -132,6 +132,8 @@ impl QuadrupedParams {
         let th_k = (ck.acos() - S::c(std::f64::consts::PI)).named(LEG_ANGLE_NAMES[i][2]);
         // each denominator is inverted once (a division costs several products)
         let inv_sn = S::one() / sn;
+        let rho2 = sx * sx + sz * sz;
+        let rho = rho2.sqrt();
         let chb = (S::c(lth * lth - lsh * lsh) + s2) * inv_sn * S::c(1.0 / (2.0 * lth));
         let sb = sy * inv_sn;
         let th_hb = (chb.acos() + sb.asin()).named(LEG_ANGLE_NAMES[i][1]);
@@ -141,11 +143,10 @@ impl QuadrupedParams {
         let one = S::one();
         let (s_k, c_k) = (-(one - ck * ck).sqrt(), -ck);
         let (ca, sa) = (chb, (one - chb * chb).sqrt());
-        let cb = (one - sb * sb).sqrt();
+        let cb = rho * inv_sn; // √(1 − sb²) = ρ/‖s‖, ρ = √(s_x² + s_z²)
         let (s_hb, c_hb) = (sa * cb + ca * sb, ca * cb - sa * sb);
         let (s_khb, c_khb) = (s_k * c_hb + c_k * s_hb, c_k * c_hb - s_k * s_hb);
         // G = ∂θ/∂s: rows of Eq. 11, 12 and 14 before the factor j_s
-        let rho2 = sx * sx + sz * sz;
         let inv_rho2 = S::one() / rho2;
         let inv_k = S::one() / (lthlsh * s_k);
         let g_ha = RowVector3::new(sz, S::zero(), -sx) * inv_rho2;
@@ -184,7 +185,6 @@ impl QuadrupedParams {
         let hip = p.offset_local(frame, &a);
         // Knee K = H + R b (Eq. 20–23); b, ḃ, b̈ in P from the thigh's rates
         let ey: Vector3<S> = v3(0.0, 1.0, 0.0);
-        let rho = rho2.sqrt();
         let inv_rho = S::one() / rho;
         let (s_ha, c_ha) = (-sx * inv_rho, -sz * inv_rho);
         let xp = Vector3::new(c_ha, S::zero(), -s_ha); // Ry(θ_ha)·e_x, the hb and knee axis
@@ -196,13 +196,14 @@ impl QuadrupedParams {
         // position and Jacobian as a point offset by R b; its rates (Eq. 21, 23)
         // with the torso's rates in P (one rotation):
         // v_K = v_H + R(ω_P × b + ḃ), a_K = a_H + R(ω̇_P × b + ω_P × (ω_P × b + 2ḃ) + b̈)
+        // (ω̇_P × b + ω_P × (ω_P × b) = K b, K of the torso in P's axes)
         let mut knee = hip.offset_local(frame, &b);
-        let wb = wp.cross(&b);
-        let ak_rel = dwp.cross(&b) + wp.cross(&(wb + bd * S::c(2.0))) + bdd;
-        knee.v = hip.v + frame.r * (wb + bd);
+        let k_p = crate::local::accel_field(&wp, &dwp);
+        let ak_rel = k_p * b + wp.cross(&bd) * S::c(2.0) + bdd;
+        knee.v = hip.v + frame.r * (wp.cross(&b) + bd);
         knee.a = hip.a + frame.r * ak_rel;
         // the hip's acceleration in P's axes: a_P + ω̇_P × a + ω_P × (ω_P × a)
-        let ah_p = ap + dwp.cross(&a) + wp.cross(&wp.cross(&a));
+        let ah_p = ap + k_p * a;
         // ∂b/∂θ_ha = e_y × b, ∂b/∂θ_hb = x' × b, mapped by j_θ (Eq. 22)
         let db_p = [ey.cross(&b), xp.cross(&b)];
         let (db_ha, db_hb) = (frame.r * db_p[0], frame.r * db_p[1]);

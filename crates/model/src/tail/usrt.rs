@@ -136,7 +136,8 @@ impl Usrt {
     /// in the form that keeps its digits near σ = 0.
     pub fn bending<S: Real>(theta: S, phi: S) -> (S, S, S) {
         let (st, ct, sp, cp) = (theta.sin(), theta.cos(), phi.sin(), phi.cos());
-        let sin2 = st * st + ct * ct * sp * sp;
+        let ct_sp = ct * sp; // also a factor of ∂σ/∂q (add_passive_loads)
+        let sin2 = st * st + ct_sp * ct_sp;
         let sin = sin2.sqrt();
         (sin.atan2(ct * cp), sin, sin2)
     }
@@ -236,6 +237,8 @@ impl TailTopology for Usrt {
         // a central pair between links i−1 and i, so only joint i's θ_i, φ_i
         // rows get it (LocalLink::add_central_pair). In frame i−1 from J_i:
         // A_i = p_JA, B_i = i−1_R_i·(p_JB − L_J2J y) (B_i is given from J_{i+1}).
+        // The pair's moment is the same about any point of the line AB: taken
+        // at A, whose coordinates are constants.
         let es = &self.extension_springs;
         let pa = vc::<S>(&es.anchor_a.into());
         let pb =
@@ -246,7 +249,7 @@ impl TailTopology for Usrt {
             let d = b - pa;
             let len = norm(&d);
             let f = d * (S::c(es.stiffness[i]) * (len - S::c(es.rest_length[i])) / len);
-            link.add_central_pair(&b, &f, out);
+            link.add_central_pair(&pa, &f, out);
         });
     }
 
