@@ -6,6 +6,7 @@
 //! exactly its own node's op on its own node's operands (gathered from
 //! wherever they are); the grouping only decides how much runs side by side.
 
+use std::cmp::Reverse;
 use std::collections::HashMap;
 
 use crate::graph::{NodeId, Op};
@@ -82,9 +83,11 @@ pub(crate) struct LanePlan {
 }
 
 impl LanePlan {
-    /// Chooses the lane ops of a function with `nodes` and `groups`: a group
-    /// whose computed lanes are one arithmetic op, at least two distinct
-    /// nodes, none already owned by an earlier group. Lane ops reusing each
+    /// Chooses the lane ops of a function with `nodes` and `groups`: of a
+    /// group, the lanes that make its most common arithmetic op and that no
+    /// earlier group owns, if they are at least two distinct nodes (a lane
+    /// that folded to another op sits out and is a statement of its own).
+    /// Lane ops reusing each
     /// other's nodes crosswise could make a cycle: then one op of the cycle
     /// is dropped (its nodes become statements of their own), until the
     /// statements can be ordered.
@@ -123,21 +126,27 @@ impl LanePlan {
             if banned.contains(&c) {
                 continue;
             }
-            let live: Vec<NodeId> = grp.iter().flatten().copied().collect();
-            if live.len() < 2 {
+            // the lanes that make the group's most common op (a lane whose
+            // node folded to something else, or is another op's, sits out)
+            let free = |id: &NodeId| !plan.owner.contains_key(id);
+            let kinds: Vec<LaneKind> = (grp.iter().flatten().filter(|id| free(id)))
+                .filter_map(|&id| LaneKind::of(&nodes[id as usize]))
+                .collect();
+            let Some(&kind) = kinds.iter().max_by_key(|k| {
+                (
+                    kinds.iter().filter(|x| x == k).count(),
+                    Reverse(kinds.iter().position(|x| x == *k)),
+                )
+            }) else {
                 continue;
-            }
-            let kind = LaneKind::of(&nodes[live[0] as usize]);
-            let Some(kind) = kind else { continue };
-            let mut distinct = live.clone();
+            };
+            let grp = grp.map(|l| {
+                l.filter(|id| free(id) && LaneKind::of(&nodes[*id as usize]) == Some(kind))
+            });
+            let mut distinct: Vec<NodeId> = grp.iter().flatten().copied().collect();
             distinct.sort_unstable();
             distinct.dedup();
-            if distinct.len() < 2
-                || live
-                    .iter()
-                    .any(|&id| LaneKind::of(&nodes[id as usize]) != Some(kind))
-                || live.iter().any(|id| plan.owner.contains_key(id))
-            {
+            if distinct.len() < 2 {
                 continue;
             }
             let k = plan.ops.len();
@@ -148,7 +157,7 @@ impl LanePlan {
             }
             plan.ops.push(LaneOp {
                 kind,
-                lanes: *grp,
+                lanes: grp,
                 args: Vec::new(),
             });
             chunk_of.push(c);
@@ -394,6 +403,27 @@ mod tests {
             .collect();
         stated.sort_unstable();
         assert_eq!(stated, [0, 1, 2, 3, 4, 5]);
+    }
+
+    /// A lane whose node folded to another op (here a constant's sum where
+    /// the others are products) sits out; the rest still run side by side.
+    #[test]
+    fn a_lane_of_another_op_sits_out() {
+        use super::LanePlan;
+        use crate::graph::Op;
+        let nodes = [
+            Op::Input { arg: 0, index: 0 },
+            Op::Input { arg: 0, index: 1 },
+            Op::constant(2.0),
+            Op::Mul(0, 1), // 3
+            Op::Mul(1, 1), // 4
+            Op::Add(2, 0), // 5: the odd one out
+            Op::Mul(0, 0), // 6
+        ];
+        let plan = LanePlan::new(&nodes, &[vec![Some(3), Some(4), Some(5), Some(6)]]);
+        assert_eq!(plan.ops.len(), 1);
+        assert_eq!(plan.ops[0].lanes, [Some(3), Some(4), None, Some(6)]);
+        assert!(!plan.owner.contains_key(&5));
     }
 
     /// The legs' loads and mass run as lanes: most of each leg's operations

@@ -82,11 +82,6 @@ impl Graph {
         }
     }
 
-    /// `c` if the node is a constant below zero.
-    fn negative_const(&self, id: NodeId) -> Option<f64> {
-        self.as_const(id).filter(|&c| c < 0.0)
-    }
-
     /// Argument order of commutative ops: constant first, then by index.
     fn ordered(&self, a: NodeId, b: NodeId) -> (NodeId, NodeId) {
         let key = |id: NodeId| (self.as_const(id).is_none(), id);
@@ -117,10 +112,6 @@ impl Graph {
         if let Some(x) = self.negated(a) {
             return Node(self.make(Op::Sub(b, x)));
         }
-        if let Some(c) = self.negative_const(a) {
-            let c = self.constant(-c);
-            return Node(self.make(Op::Sub(b, c)));
-        }
         if let (Some(c1), Some((c2, x))) = (self.as_const(a), self.const_and(b, false)) {
             let c = self.constant(c1 + c2);
             return Node(self.make(Op::Add(c, x)));
@@ -138,16 +129,18 @@ impl Graph {
         if a == b {
             return Node(self.constant(0.0));
         }
+        // x − c = (−c) + x exactly: one form whatever the constant's sign, so
+        // that the legs' `x ± c` (their corners' signs differ) run as lanes
+        if let Some(c) = self.as_const(b) {
+            let c = self.constant(-c);
+            return Node(self.make(Op::Add(c, a)));
+        }
         // a − b where b − a exists: its negation (one node for both signs)
         if let Some(&ba) = self.intern_id(Op::Sub(b, a)) {
             return New(Op::Neg(ba));
         }
         if let Some(y) = self.negated(b) {
             return Node(self.make(Op::Add(a, y)));
-        }
-        if let Some(c) = self.negative_const(b) {
-            let c = self.constant(-c);
-            return Node(self.make(Op::Add(a, c)));
         }
         if let Some(x) = self.negated(a) {
             let s = self.make(Op::Add(x, b));
@@ -315,12 +308,15 @@ mod tests {
     }
 
     #[test]
-    fn adding_a_negative_constant_becomes_a_subtraction() {
+    fn subtracting_a_constant_is_adding_its_negation() {
         let (mut g, x) = graph_with_inputs(1);
-        let m = g.constant(-0.5);
-        let s = g.make(Op::Add(x[0], m));
-        let h = g.constant(0.5);
-        assert_eq!(g.op(s), Op::Sub(x[0], h));
+        let (m, h) = (g.constant(-0.5), g.constant(0.5));
+        let s = g.make(Op::Sub(x[0], h));
+        assert_eq!(g.op(s), Op::Add(m, x[0]));
+        assert_eq!(g.make(Op::Add(x[0], m)), s);
+        // and it folds into a constant sum
+        let t = g.make(Op::Sub(s, m));
+        assert_eq!(t, x[0]);
     }
 
     #[test]
