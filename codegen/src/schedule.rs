@@ -1,11 +1,12 @@
 //! Scheduling: the order of `let`s (dependency order, longest chains
-//! first), sine/cosine pairing, and variable names.
+//! first, each input read where it is first needed), sine/cosine pairing,
+//! and variable names.
 
 use std::collections::{BTreeMap, HashSet};
 
 use crate::function::Function;
 use crate::graph::{NodeId, Op};
-use crate::lanes::{Item, WIDTH};
+use crate::lanes::{Item, Src, WIDTH};
 
 /// One statement of the function body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -96,7 +97,7 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
         partner.insert(s, (s, c));
         partner.insert(c, (s, c));
     }
-    let order = f.lanes.order(&f.nodes, &height_rank(&f.nodes));
+    let order = inputs_at_first_use(f, f.lanes.order(&f.nodes, &height_rank(&f.nodes)));
     let lane_names = (0..f.lanes.ops.len())
         .map(|k| namer.fresh(format!("lanes_{k}")))
         .collect();
@@ -125,6 +126,7 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
         .collect();
     let mut steps = Vec::new();
     let mut paired = HashSet::new();
+    let mut read = HashSet::new(); // the inputs read so far
     for item in order {
         let id = match item {
             Item::Lanes(k) => {
@@ -134,7 +136,9 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
             Item::Node(id) => id,
         };
         let Some(&(sin, cos)) = partner.get(&id) else {
-            steps.push(Step::Let(id));
+            if !matches!(f.nodes[id as usize], Op::Input { .. }) || read.insert(id) {
+                steps.push(Step::Let(id));
+            }
             continue;
         };
         // the pair (or its batch) at the first of them in the order
@@ -144,6 +148,14 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
                     let mut lanes = [None; WIDTH];
                     for (l, &p) in lanes.iter_mut().zip(&batches[b]) {
                         *l = Some(p);
+                        // its angles read first (the later ones are read
+                        // where their own sines were first needed)
+                        let Op::Sin(arg) = f.nodes[p.0 as usize] else {
+                            unreachable!("a pair starts from a sine")
+                        };
+                        if read.insert(arg) {
+                            steps.push(Step::Let(arg));
+                        }
                     }
                     steps.push(Step::SinCos4(lanes));
                 }
@@ -188,6 +200,38 @@ fn height_rank(nodes: &[Op]) -> Vec<NodeId> {
         rank[id] = r as NodeId;
     }
     rank
+}
+
+/// The order with each input read just before its first user: read at the
+/// top, an input stays live, and is spilled, until it is needed (USRT ID:
+/// ~40 inputs stored to the stack and loaded again).
+fn inputs_at_first_use(f: &Function, order: Vec<Item>) -> Vec<Item> {
+    let is_input = |id: NodeId| matches!(f.nodes[id as usize], Op::Input { .. });
+    let mut read = HashSet::new();
+    let mut out = Vec::with_capacity(order.len());
+    for item in order {
+        let args: Vec<NodeId> = match item {
+            Item::Node(id) if is_input(id) => continue,
+            Item::Node(id) => f.nodes[id as usize].args().collect(),
+            Item::Lanes(k) => (f.lanes.ops[k].args.iter())
+                .flat_map(|src| match src {
+                    Src::Splat(x) => vec![*x],
+                    Src::Gather(xs) => xs.iter().flatten().copied().collect(),
+                    Src::Vector(_) => Vec::new(),
+                })
+                .collect(),
+        };
+        for a in args {
+            if is_input(a) && read.insert(a) {
+                out.push(Item::Node(a));
+            }
+        }
+        out.push(item);
+    }
+    // an input that is an output and nothing else
+    let left = (0..f.nodes.len() as NodeId).filter(|&id| is_input(id) && !read.contains(&id));
+    out.extend(left.map(Item::Node));
+    out
 }
 
 fn name_of(names: &[Option<String>], arg: NodeId, id: usize) -> String {
