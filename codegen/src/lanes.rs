@@ -87,10 +87,9 @@ impl LanePlan {
     /// group, the lanes that make its most common arithmetic op and that no
     /// earlier group owns, if they are at least two distinct nodes (a lane
     /// that folded to another op sits out and is a statement of its own).
-    /// Lane ops reusing each
-    /// other's nodes crosswise could make a cycle: then one op of the cycle
-    /// is dropped (its nodes become statements of their own), until the
-    /// statements can be ordered.
+    /// Lane ops reusing each other's nodes crosswise could make a cycle:
+    /// then one op of the cycle is dropped (its nodes become statements of
+    /// their own), until the statements can be ordered.
     pub(crate) fn new(nodes: &[Op], groups: &[Vec<Option<NodeId>>]) -> LanePlan {
         // a region of any width runs WIDTH lanes at a time, the last padded
         let chunks: Vec<[Option<NodeId>; WIDTH]> = groups
