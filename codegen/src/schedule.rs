@@ -278,6 +278,37 @@ pub(crate) fn sanitize(hint: &str) -> String {
 mod tests {
     use super::*;
 
+    /// An input is read right before the first statement that needs it, not
+    /// at the top: here `q2` waits for the chain on `q0`, `q1` to reach it.
+    #[test]
+    fn an_input_is_read_where_first_needed() {
+        use crate::{FnSpec, Output, Sym, Tracer};
+        use quadtail_model::Real;
+        let mut t = Tracer::new();
+        let q = t.input_indexed("q", 3);
+        let mut x = q[0] * q[1];
+        for _ in 0..5 {
+            x = x * x + q[0];
+        }
+        let y: Sym = x * q[2];
+        let f = t
+            .function(FnSpec::new("f", &["q"], Output::Vector(vec![y.sqrt()])))
+            .unwrap();
+        let s = schedule(&f);
+        let at = |pred: &dyn Fn(&Op) -> bool| {
+            (s.steps.iter())
+                .position(|st| matches!(st, Step::Let(id) if pred(&f.nodes[*id as usize])))
+                .expect("a step")
+        };
+        let read = |i: u32| at(&move |op: &Op| *op == Op::Input { arg: 0, index: i });
+        let uses_q2 = at(&|op: &Op| {
+            op.args()
+                .any(|a| f.nodes[a as usize] == Op::Input { arg: 0, index: 2 })
+        });
+        assert!(read(0) < read(2) && read(1) < read(2));
+        assert_eq!(read(2) + 1, uses_q2, "q2 read just before its user");
+    }
+
     #[test]
     fn sanitize_makes_identifiers() {
         assert_eq!(sanitize("theta_k_2"), "theta_k_2");
