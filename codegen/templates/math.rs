@@ -199,12 +199,13 @@ mod sc {
 
 /// `sin_cos` of four angles in the lanes module where it is expanded: the
 /// kernels of [`sin_cos`] op for op on four lanes (the same digits) when
-/// every angle is in their range, else [`sin_cos`] lane by lane.
+/// every angle is in their range (that module's `all_in_kernel`), else
+/// [`sin_cos`] lane by lane.
 macro_rules! sin_cos4 {
     ($(#[$attr:meta])*) => {
         $(#[$attr])*
         pub fn sin_cos(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
-            if !x.iter().all(|&x| super::in_kernel(x)) {
+            if !all_in_kernel(x) {
                 let r = x.map(super::sin_cos);
                 return (r.map(|p| p.0), r.map(|p| p.1));
             }
@@ -303,6 +304,10 @@ pub mod f4 {
 
     // SAFETY (every block): SSE2 is part of the x86-64 baseline.
     sin_cos4!(#[inline(always)]);
+    #[inline(always)]
+    fn all_in_kernel(x: [f64; 4]) -> bool {
+        x.iter().all(|&x| super::in_kernel(x))
+    }
     lane_by_lane!(#[inline(always)]);
     #[inline(always)]
     pub fn new(x: [f64; 4]) -> F4 {
@@ -357,6 +362,10 @@ pub mod f4 {
 pub mod f4 {
     pub use super::F4;
     sin_cos4!(#[inline(always)]);
+    #[inline(always)]
+    fn all_in_kernel(x: [f64; 4]) -> bool {
+        x.iter().all(|&x| super::in_kernel(x))
+    }
     lane_by_lane!(#[inline(always)]);
 
     #[inline(always)]
@@ -407,6 +416,24 @@ pub mod f4 {
 pub mod x4 {
     use core::arch::x86_64::*;
     sin_cos4!(#[inline] #[target_feature(enable = "avx")]);
+
+    /// [`super::in_kernel`] of four lanes at once: the high word of |x| in
+    /// its range is |x| ≥ 2⁻²⁷·√2's high word and < the word after π/4's
+    /// (NaN fails both).
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn all_in_kernel(x: [f64; 4]) -> bool {
+        unsafe {
+            let a = _mm256_andnot_pd(_mm256_set1_pd(-0.0), new(x));
+            let lo = f64::from_bits(0x3e46_a09e_0000_0000);
+            let hi = f64::from_bits(0x3fe9_21fc_0000_0000);
+            let ok = _mm256_and_pd(
+                _mm256_cmp_pd::<_CMP_GE_OQ>(a, _mm256_set1_pd(lo)),
+                _mm256_cmp_pd::<_CMP_LT_OQ>(a, _mm256_set1_pd(hi)),
+            );
+            _mm256_movemask_pd(ok) == 0b1111
+        }
+    }
 
     #[inline]
     #[target_feature(enable = "avx")]
@@ -592,4 +619,33 @@ pub mod x4 {
 #[allow(dead_code)]
 pub fn has_avx2_fma() -> bool {
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+}
+
+#[cfg(all(test, feature = "std", target_arch = "x86_64"))]
+mod tests {
+    /// The AVX check of four angles is the scalar `in_kernel` in every lane,
+    /// at both edges of the range, for signs, zeros, NaN and infinities.
+    #[test]
+    fn the_four_lane_kernel_check_is_the_scalar_one() {
+        if !super::has_avx2_fma() {
+            return;
+        }
+        let edge = |w: u64| {
+            [w << 32, (w << 32) - 1, (w + 1) << 32, ((w + 1) << 32) - 1].map(f64::from_bits)
+        };
+        let (low, high) = (edge(0x3e46_a09e), edge(0x3fe9_21fb));
+        let other = [0.0, f64::NAN, f64::INFINITY, f64::MIN_POSITIVE / 2.0, 0.5, 1.0, 3.0];
+        for &x in other.iter().chain(&low).chain(&high) {
+            for x in [x, -x] {
+                for lane in 0..4 {
+                    let mut a = [0.25; 4];
+                    a[lane] = x;
+                    let want = a.iter().all(|&v| super::in_kernel(v));
+                    // SAFETY: the CPU has AVX2, checked above
+                    let got = unsafe { super::x4::all_in_kernel(a) };
+                    assert_eq!(got, want, "{x:e} in lane {lane}");
+                }
+            }
+        }
+    }
 }
