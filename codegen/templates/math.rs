@@ -180,6 +180,14 @@ fn in_kernel(x: f64) -> bool {
     (0x3e46_a09e..=0x3fe9_21fb).contains(&ix)
 }
 
+/// [`in_kernel`] of four angles, for the baseline lanes (the AVX2 ones
+/// compare all four at once).
+#[inline(always)]
+#[allow(dead_code)]
+fn all_in_kernel(x: [f64; 4]) -> bool {
+    x.iter().all(|&x| in_kernel(x))
+}
+
 /// The coefficients of libm's `__sin` and `__cos`.
 #[allow(dead_code, clippy::excessive_precision)]
 mod sc {
@@ -304,10 +312,7 @@ pub mod f4 {
 
     // SAFETY (every block): SSE2 is part of the x86-64 baseline.
     sin_cos4!(#[inline(always)]);
-    #[inline(always)]
-    fn all_in_kernel(x: [f64; 4]) -> bool {
-        x.iter().all(|&x| super::in_kernel(x))
-    }
+    use super::all_in_kernel;
     lane_by_lane!(#[inline(always)]);
     #[inline(always)]
     pub fn new(x: [f64; 4]) -> F4 {
@@ -362,10 +367,7 @@ pub mod f4 {
 pub mod f4 {
     pub use super::F4;
     sin_cos4!(#[inline(always)]);
-    #[inline(always)]
-    fn all_in_kernel(x: [f64; 4]) -> bool {
-        x.iter().all(|&x| super::in_kernel(x))
-    }
+    use super::all_in_kernel;
     lane_by_lane!(#[inline(always)]);
 
     #[inline(always)]

@@ -124,16 +124,15 @@ impl<S: Real> LocalLink<S> {
 /// point accelerating by `a` accelerates by `a + ω̇ × r + ω × (ω × r) = a + K r`.
 /// One `K` serves every point of the body (`ω̃ω̃ = ω ωᵀ − |ω|² 1`, its
 /// diagonal summed without the term that cancels).
+#[rustfmt::skip]
 pub fn accel_field<S: Real>(w: &Vector3<S>, dw: &Vector3<S>) -> Matrix3<S> {
     let (xx, yy, zz) = (w.x * w.x, w.y * w.y, w.z * w.z);
     let (xy, xz, yz) = (w.x * w.y, w.x * w.z, w.y * w.z);
-    #[rustfmt::skip]
-    let k = Matrix3::new(
+    Matrix3::new(
         -(yy + zz), xy - dw.z, xz + dw.y,
         xy + dw.z, -(xx + zz), yz - dw.x,
         xz - dw.y, yz + dw.x, -(xx + yy),
-    );
-    k
+    )
 }
 
 /// The inverse dynamics of the chain `links` on the torso, whose `ω`, `ω̇`
