@@ -130,10 +130,14 @@ impl QuadrupedParams {
         let th_ha = (-sx).atan2(-sz).named(LEG_ANGLE_NAMES[i][0]);
         let ck = (S::c(lth * lth + lsh * lsh) - s2) / (lthlsh * S::c(2.0));
         let th_k = (ck.acos() - S::c(std::f64::consts::PI)).named(LEG_ANGLE_NAMES[i][2]);
-        // each denominator is inverted once (a division costs several products)
-        let inv_sn = S::one() / sn;
+        // each denominator is inverted once (a division costs several
+        // products); 1/‖s‖ = ‖s‖/s² and 1/ρ = ρ/ρ², so each division runs
+        // beside its square root instead of after it
+        let inv_sn = sn * (S::one() / s2);
         let rho2 = sx * sx + sz * sz;
         let rho = rho2.sqrt();
+        let inv_rho2 = S::one() / rho2;
+        let inv_rho = rho * inv_rho2;
         let chb = (S::c(lth * lth - lsh * lsh) + s2) * inv_sn * S::c(1.0 / (2.0 * lth));
         let sb = sy * inv_sn;
         let th_hb = (chb.acos() + sb.asin()).named(LEG_ANGLE_NAMES[i][1]);
@@ -147,11 +151,12 @@ impl QuadrupedParams {
         let (s_hb, c_hb) = (sa * cb + ca * sb, ca * cb - sa * sb);
         let (s_khb, c_khb) = (s_k * c_hb + c_k * s_hb, c_k * c_hb - s_k * s_hb);
         // G = ∂θ/∂s: rows of Eq. 11, 12 and 14 before the factor j_s
-        let inv_rho2 = S::one() / rho2;
         let inv_k = S::one() / (lthlsh * s_k);
         let g_ha = RowVector3::new(sz, S::zero(), -sx) * inv_rho2;
         let g_k = s.transpose() * -inv_k;
-        let inv_hb = S::one() / (S::c(lth) * c_hb + S::c(lsh) * c_khb);
+        // L_th cos θ_hb + L_sh cos(θ_hb + θ_k) is the foot's distance from
+        // the hip's y axis in the leg's plane, ρ (Eq. 8–10 solve s = b + shank)
+        let inv_hb = inv_rho;
         let g_hb =
             (RowVector3::new(S::zero(), S::one(), S::zero()) - g_k * (S::c(lsh) * c_khb)) * inv_hb;
         let th_d = Vector3::new(
@@ -185,7 +190,6 @@ impl QuadrupedParams {
         let hip = p.offset_local(frame, &a);
         // Knee K = H + R b (Eq. 20–23); b, ḃ, b̈ in P from the thigh's rates
         let ey: Vector3<S> = v3(0.0, 1.0, 0.0);
-        let inv_rho = S::one() / rho;
         let (s_ha, c_ha) = (-sx * inv_rho, -sz * inv_rho);
         let xp = Vector3::new(c_ha, S::zero(), -s_ha); // Ry(θ_ha)·e_x, the hb and knee axis
         let b = Vector3::new(-s_ha * c_hb, s_hb, -c_ha * c_hb) * S::c(lth);
@@ -349,4 +353,44 @@ pub fn js_transpose<S: Real>(
     let f = -(r * x);
     let n = dp.cross(&f);
     nalgebra::Vector6::new(f.x, f.y, f.z, n.x, n.y, n.z)
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{Model, TailKind};
+
+    /// The leg angles put the foot back where it is (Eq. 8–10 solve
+    /// `s = b + shank`): `L_th cos θ_hb + L_sh cos(θ_hb + θ_k) = ρ`, which
+    /// [`super::QuadrupedParams::leg`] uses for the denominator of θ̇_hb.
+    #[test]
+    fn leg_angles_rebuild_the_hip_to_foot_vector() {
+        let model = Model::builtin(TailKind::Pendulum);
+        let quad = &model.file.quadruped;
+        let (lth, lsh) = (quad.thigh_length, quad.shank_length);
+        let mut q = model.initial_q(&[0.0, 0.0]);
+        let z = vec![0.0; q.len()];
+        let mut checked = 0;
+        for k in 0..27 {
+            // torso poses around the initial one: shifted, rolled, pitched, yawed
+            let t = f64::from(k) - 13.0;
+            q[0] = 0.01 * t;
+            q[2] = quad.initial_position[2] + 0.002 * t;
+            (q[3], q[4], q[5]) = (0.015 * t, -0.01 * t, 0.02 * t);
+            let kin = model.kinematics(&q, &z, &z);
+            for leg in &kin.legs {
+                let s = leg.at_p[2] - leg.at_p[0];
+                let (ha, hb, kn) = (leg.theta.x, leg.theta.y, leg.theta.z);
+                let x = lth * hb.cos() + lsh * (hb + kn).cos();
+                let y = lth * hb.sin() + lsh * (hb + kn).sin();
+                let rho = s.x.hypot(s.z);
+                assert!((x - rho).abs() < 1e-14, "ρ {rho} against {x} at k = {k}");
+                assert!((y - s.y).abs() < 1e-14, "s_y {} against {y}", s.y);
+                assert!((-ha.sin() * x - s.x).abs() < 1e-14);
+                assert!((-ha.cos() * x - s.z).abs() < 1e-14);
+                assert!(x > 0.0 && kn < 0.0);
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 27 * 4);
+    }
 }
