@@ -167,15 +167,17 @@ pub fn rnea<S: Real>(
         k = accel_field(&w, &dw);
         state.push(([w, dw, a], k, [Vector3::zeros(); 2]));
     }
-    // every link's own loads, side by side (the same law on each link)
-    S::lanes_for(links.len(), |l| {
+    // every link's own loads, link by link: as lanes over the links they
+    // gathered each link's ω, ω̇, a and K from the scalar chain (the USRT
+    // ID runs ~5 % faster without them: median of 77 paired runs)
+    for l in 0..links.len() {
         let ([w, dw, a], k, loads) = &mut state[l];
         for body in &links[l].bodies {
             let (fb, nb) = body_load(body, w, dw, a, k);
             loads[0] += fb;
             loads[1] += nb;
         }
-    });
+    }
     // inward: each subtree's wrench about its pivot, in its link's axes
     let (mut f, mut n) = (Vector3::zeros(), Vector3::zeros());
     for (link, (_, _, [fl, nl])) in links.iter().zip(&state).rev() {
