@@ -146,10 +146,13 @@ pub fn rnea<S: Real>(
     a0: &Vector3<S>,
     out: &mut [S],
 ) -> (Vector3<S>, Vector3<S>) {
-    // outward: ω, ω̇ and the pivot's acceleration, in each link's axes
+    // outward: ω, ω̇ and the pivot's acceleration, in each link's axes, and
+    // each link's own loads once its motion is known (not as lanes over the
+    // links: those gathered each link's ω, ω̇, a and K from this chain; the
+    // USRT ID runs ~5 % faster without them, median of 77 paired runs)
     let (mut w, mut dw, mut a) = (*w0, *dw0, *a0);
     let mut k = accel_field(&w, &dw);
-    let mut state = Vec::with_capacity(links.len());
+    let mut loads = Vec::with_capacity(links.len());
     for link in links {
         a += k * vc::<S>(&link.offset);
         for j in &link.joints {
@@ -165,22 +168,17 @@ pub fn rnea<S: Real>(
             a = ar;
         }
         k = accel_field(&w, &dw);
-        state.push(([w, dw, a], k, [Vector3::zeros(); 2]));
-    }
-    // every link's own loads, link by link: as lanes over the links they
-    // gathered each link's ω, ω̇, a and K from the scalar chain (the USRT
-    // ID runs ~5 % faster without them: median of 77 paired runs)
-    for l in 0..links.len() {
-        let ([w, dw, a], k, loads) = &mut state[l];
-        for body in &links[l].bodies {
-            let (fb, nb) = body_load(body, w, dw, a, k);
-            loads[0] += fb;
-            loads[1] += nb;
+        let (mut fl, mut nl) = (Vector3::zeros(), Vector3::zeros());
+        for body in &link.bodies {
+            let (fb, nb) = body_load(body, &w, &dw, &a, &k);
+            fl += fb;
+            nl += nb;
         }
+        loads.push((fl, nl));
     }
     // inward: each subtree's wrench about its pivot, in its link's axes
     let (mut f, mut n) = (Vector3::zeros(), Vector3::zeros());
-    for (link, (_, _, [fl, nl])) in links.iter().zip(&state).rev() {
+    for (link, (fl, nl)) in links.iter().zip(&loads).rev() {
         f += fl;
         n += nl;
         for j in link.joints.iter().rev() {

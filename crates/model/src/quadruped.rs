@@ -154,11 +154,11 @@ impl QuadrupedParams {
         let inv_k = S::one() / (lthlsh * s_k);
         let g_ha = RowVector3::new(sz, S::zero(), -sx) * inv_rho2;
         let g_k = s.transpose() * -inv_k;
-        // L_th cos θ_hb + L_sh cos(θ_hb + θ_k) is the foot's distance from
-        // the hip's y axis in the leg's plane, ρ (Eq. 8–10 solve s = b + shank)
-        let inv_hb = inv_rho;
+        // θ_hb's denominator L_th cos θ_hb + L_sh cos(θ_hb + θ_k) is the foot's
+        // distance from the hip's y axis in the leg's plane, ρ (Eq. 8–10
+        // solve s = b + shank)
         let g_hb =
-            (RowVector3::new(S::zero(), S::one(), S::zero()) - g_k * (S::c(lsh) * c_khb)) * inv_hb;
+            (RowVector3::new(S::zero(), S::one(), S::zero()) - g_k * (S::c(lsh) * c_khb)) * inv_rho;
         let th_d = Vector3::new(
             g_ha.dot(&sd.transpose()),
             g_hb.dot(&sd.transpose()),
@@ -172,7 +172,7 @@ impl QuadrupedParams {
             + S::c(lth) * s_hb * th_d.y * th_d.y
             + S::c(lsh) * s_khb * (th_d.y + th_d.z) * (th_d.y + th_d.z)
             - S::c(lsh) * c_khb * dd_k)
-            * inv_hb;
+            * inv_rho;
         let th_dd = Vector3::new(dd_ha, dd_hb, dd_k);
         // j_θ = G j_s (Eq. 16), row by row: (j_sᵀ g_rowᵀ)ᵀ
         let mut gm = Matrix3::<S>::zeros();
