@@ -141,6 +141,39 @@ impl Usrt {
         let sin = sin2.sqrt();
         (sin.atan2(ct * cp), sin, sin2)
     }
+
+    /// `σ/sin σ` from `cos σ` alone (the factor of Eq. 63's torque), without
+    /// `atan2` or a division by `sin σ`: three half angles
+    /// `cos(x/2) = √((1 + cos x)/2)` give `c_k = cos(σ/2^k)`, and with
+    /// `sin σ = 16 sin(σ/16) cos(σ/16) c₃ c₂ c₁` and `t = tan(σ/16)`,
+    /// `σ/sin σ = 2 A(t²)/((1 + c₃) c₃ c₂ c₁)`, `A(y) = atan(√y)/√y`, a
+    /// polynomial on `t² = (1 − c₃)/(1 + c₃) ≤ tan²(π/16)` for σ ∈ [0, π).
+    /// Its error: a few units in the last place for cos σ ≥ 0 (σ ≤ 90°, so
+    /// wherever both of the joint's angles are within ±90°), 1 at σ = 0;
+    /// beyond, cos σ's own rounding weighs 1/(2(1 + cos σ)) times more.
+    pub fn sigma_over_sin<S: Real>(cos_sigma: S) -> S {
+        // A's Chebyshev fit on [0, tan²(π/16)], highest degree first;
+        // |error| < 1e-17 (mpmath `chebyfit`, 8 terms)
+        const A: [f64; 8] = [
+            -0.0580909140881854,
+            0.07638668630871698,
+            -0.09089137172696543,
+            0.11111078496327897,
+            -0.14285713958739707,
+            0.19999999998387274,
+            -0.333333333333303,
+            1.0,
+        ];
+        let half = |c: S| (S::c(0.5) + S::c(0.5) * c).sqrt();
+        let c1 = half(cos_sigma);
+        let c2 = half(c1);
+        let c3 = half(c2);
+        let p = c3 * c2 * c1;
+        let inv = S::one() / ((S::one() + c3) * p);
+        let y = (S::one() - c3) * p * inv;
+        let a = A[1..].iter().fold(S::c(A[0]), |a, &k| a * y + S::c(k));
+        S::c(2.0) * a * inv
+    }
 }
 
 impl TailTopology for Usrt {
@@ -213,11 +246,11 @@ impl TailTopology for Usrt {
         S::lanes_for(self.joints, |i| {
             let (ct, cp) = (2 * i, 2 * i + 1);
             let (th, ph) = (x.q[ct], x.q[cp]);
-            let (sigma, sin, sin2) = Self::bending(th, ph);
+            let ((s_th, c_th), (s_ph, c_ph)) = (th.sin_cos(), ph.sin_cos());
             // ∂σ/∂q·sin σ = [sθ cφ, cθ sφ]
-            let g = [th.sin() * ph.cos(), th.cos() * ph.sin()];
-            // Eq. 63: k σ ∂σ/∂q = k (σ/sin σ)·g
-            let ks = k * sigma.x_over_sin(sin);
+            let g = [s_th * c_ph, c_th * s_ph];
+            // Eq. 63: k σ ∂σ/∂q = k (σ/sin σ)·g, cos σ = cθ cφ (Eq. 48)
+            let ks = k * Self::sigma_over_sin(c_th * c_ph);
             out[6 + ct] += ks * g[0];
             out[6 + cp] += ks * g[1];
             match self.damping_law {
@@ -227,6 +260,7 @@ impl TailTopology for Usrt {
                 }
                 DampingLaw::Paper => {
                     // Eq. 64: c σ̇ ∂σ/∂q = c (g·q̇) g / sin²σ, 0 at σ = 0
+                    let sin2 = s_th * s_th + g[1] * g[1];
                     let f = (c * (g[0] * x.qd[ct] + g[1] * x.qd[cp])).div_or_zero(sin2);
                     out[6 + ct] += f * g[0];
                     out[6 + cp] += f * g[1];
@@ -319,5 +353,41 @@ impl TailTopology for Usrt {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Usrt;
+
+    /// `σ/sin σ` by half angles against `atan2` and the quotient, from σ = 0
+    /// through tiny bends to nearly folded: to a few units in the last place
+    /// up to σ = 90° (cos σ ≥ 0, every universal joint within ±90°); beyond,
+    /// the rounding of cos σ itself is amplified by 1/(2(1 + cos σ)).
+    #[test]
+    fn sigma_over_sin_matches_the_angle_over_its_sine() {
+        assert_eq!(Usrt::sigma_over_sin(1.0_f64), 1.0);
+        let (mut worst, mut worst_beyond) = (0.0_f64, 0.0_f64);
+        for k in 0..=4000 {
+            // tiny angles on a log scale, then uniform up to 3.1 rad
+            let sigma = if k < 1000 {
+                10f64.powf(-12.0 + 12.0 * f64::from(k) / 1000.0)
+            } else {
+                3.1 * f64::from(k - 1000) / 3000.0
+            };
+            let (s, c) = sigma.sin_cos();
+            let exact = crate::scalar::x_over_sin(s.atan2(c), s);
+            let err = ((Usrt::sigma_over_sin(c) - exact) / exact).abs() / f64::EPSILON;
+            if c >= 0.0 {
+                worst = worst.max(err);
+            } else {
+                worst_beyond = worst_beyond.max(err * 2.0 * (1.0 + c));
+            }
+        }
+        assert!(worst < 4.0, "{worst} ulps up to 90°");
+        assert!(
+            worst_beyond < 4.0,
+            "{worst_beyond} ulps × 2(1 + cos σ) beyond 90°"
+        );
     }
 }
