@@ -142,23 +142,16 @@ impl QuadrupedParams {
         let sb = sy * inv_sn;
         let th_hb = (chb.acos() + sb.asin()).named(LEG_ANGLE_NAMES[i][1]);
         // Their sines and cosines algebraically (no trig in the generated code):
-        // cos θ_k = −ck, θ_hb = a + b with cos a = chb, sin b = s_y/‖s‖. Both
-        // sines come from the area A of the triangle (L_th, L_sh, ‖s‖) by
-        // Heron: w = 4A = √(((L_th+L_sh)² − s²)(s² − (L_th−L_sh)²)), so
-        // sin θ_k = −w/(2 L_th L_sh) and sin a = w/(2 L_th ‖s‖). This one
-        // square root of s² runs beside ‖s‖'s, where √(1 − ck²) and
-        // √(1 − chb²) each waited for a cosine, and its factors keep their
-        // digits where 1 − ck² cancels (the leg near straight or folded).
-        let w2 = (S::c((lth + lsh).powi(2)) - s2) * (s2 - S::c((lth - lsh).powi(2)));
-        let w = w2.sqrt();
-        let (s_k, c_k) = (w * S::c(-1.0 / (2.0 * lth * lsh)), -ck);
-        let (ca, sa) = (chb, w * inv_sn * S::c(1.0 / (2.0 * lth)));
+        // cos θ_k = −ck, sin θ_k = −√(1 − ck²); θ_hb = a + b with cos a = chb,
+        // sin b = s_y/‖s‖ and both square roots ≥ 0 on the branch.
+        let one = S::one();
+        let (s_k, c_k) = (-(one - ck * ck).sqrt(), -ck);
+        let (ca, sa) = (chb, (one - chb * chb).sqrt());
         let cb = rho * inv_sn; // √(1 − sb²) = ρ/‖s‖, ρ = √(s_x² + s_z²)
         let (s_hb, c_hb) = (sa * cb + ca * sb, ca * cb - sa * sb);
         let (s_khb, c_khb) = (s_k * c_hb + c_k * s_hb, c_k * c_hb - s_k * s_hb);
         // G = ∂θ/∂s: rows of Eq. 11, 12 and 14 before the factor j_s
-        // 1/(L_th L_sh sin θ_k) = −2/w = −2 w/w², the division beside the root
-        let inv_k = w * (S::one() / w2) * S::c(-2.0);
+        let inv_k = S::one() / (lthlsh * s_k);
         let g_ha = RowVector3::new(sz, S::zero(), -sx) * inv_rho2;
         let g_k = s.transpose() * -inv_k;
         // θ_hb's denominator L_th cos θ_hb + L_sh cos(θ_hb + θ_k) is the foot's
