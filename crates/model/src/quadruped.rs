@@ -274,24 +274,33 @@ impl QuadrupedParams {
     /// `C = (∂b/∂θ)·G` and `ṡ = [−I, r̃](v_P; ω_P)` (Eq. 15, 22), so
     /// `Ĵ_H = [I, −ã]`, `Ĵ_K = [I − C, −(a + b)~ + C r̃]` and the block is
     /// `Σ m_ij Ĵ_iᵀ Ĵ_j`; the caller rotates it to world axes once.
+    ///
+    /// With `α = m_th/3`, `β = (m_th + m_sh)/3`, `δ = m_th/6` the square is
+    /// completed in `v_K`: `α|v_H|² + β|v_K|² + 2δ v_H·v_K =
+    /// |W ν|² + (α − δ²/β)|v_H|²`, `W = √β Ĵ_K + (δ/√β) Ĵ_H`, so the block is
+    /// one product `WᵀW` plus a constant (`Ĵ_H` is: the hip sits on the torso).
     pub fn add_leg_mass<S: Real>(&self, leg: &LegKin<S>, m: &mut Matrix6<S>) {
         use crate::kin::skew;
         let [a, ab, r] = &leg.at_p;
-        let c = leg.db_p[0] * leg.g.row(0) + leg.db_p[1] * leg.g.row(1);
+        let (mt, ms) = (self.thigh_mass, self.shank_mass);
+        let (alpha, beta, delta) = (mt / 3.0, (mt + ms) / 3.0, mt / 6.0);
+        let (sb, db) = (beta.sqrt(), delta / beta.sqrt());
+        // √β C, the factor on the ∂b/∂θ side
+        let c = leg.db_p[0] * S::c(sb) * leg.g.row(0) + leg.db_p[1] * S::c(sb) * leg.g.row(1);
         let hcat = |left: Matrix3<S>, right: Matrix3<S>| {
             let mut j = Matrix3x6::zeros();
             j.fixed_view_mut::<3, 3>(0, 0).copy_from(&left);
             j.fixed_view_mut::<3, 3>(0, 3).copy_from(&right);
             j
         };
-        let id = Matrix3::identity();
+        let id = Matrix3::<S>::identity();
         let jh = hcat(id, -skew(a));
-        let jk = hcat(id - c, c * skew(r) - skew(ab));
-        let (mt, ms) = (self.thigh_mass, self.shank_mass);
-        let hk = jh.transpose() * jk;
-        *m += jh.transpose() * jh * S::c(mt / 3.0)
-            + jk.transpose() * jk * S::c((mt + ms) / 3.0)
-            + (hk + hk.transpose()) * S::c(mt / 6.0);
+        // √β [I − C, C r̃ − (a + b)~] + (δ/√β) [I, −ã]
+        let w = hcat(
+            id * S::c(sb + db) - c,
+            c * skew(r) - skew(&(ab * S::c(sb) + a * S::c(db))),
+        );
+        *m += w.transpose() * w + jh.transpose() * jh * S::c(alpha - delta * delta / beta);
     }
 
     /// Leg actuation columns `j_{·,i,aug}ᵀ` (Eq. 68–69) into the n×12 matrix `a`
