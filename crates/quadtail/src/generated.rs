@@ -154,15 +154,8 @@ impl Engine for Generated {
     }
 
     fn inverse_dynamics(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
-        let n = self.module.n;
-        let mut f = DVector::zeros(n);
-        // the twist in this thread's scratch: the result is the one allocation
-        with_scratch(2 * n, |s| {
-            let (nu, nud) = s.split_at_mut(n);
-            let e = Model::to_twist_into(self.mode, q, qd, qdd, nu, nud);
-            (self.module.inverse_dynamics)(q, nu, nud, f.as_mut_slice());
-            Model::force_to_q(&e, f.as_mut_slice(), 1);
-        });
+        let mut f = DVector::zeros(self.module.n);
+        self.inverse_dynamics_into(q, qd, Some(qdd), f.as_mut_slice());
         f
     }
 
@@ -176,7 +169,11 @@ impl Engine for Generated {
                 f
             }
             // ν̇ = Ė q̇ ≠ 0: the full inverse dynamics at q̈ = 0
-            BaseMode::Exact => self.inverse_dynamics(q, qd, &vec![0.0; n]),
+            BaseMode::Exact => {
+                let mut f = DVector::zeros(n);
+                self.inverse_dynamics_into(q, qd, None, f.as_mut_slice());
+                f
+            }
         }
     }
 
@@ -237,6 +234,24 @@ impl Engine for Generated {
 }
 
 impl Generated {
+    /// The inverse dynamics in q at `qdd` (`None`: q̈ = 0) into `f`, the
+    /// twist in this thread's scratch, so the caller's result is the one
+    /// allocation.
+    fn inverse_dynamics_into(&self, q: &[f64], qd: &[f64], qdd: Option<&[f64]>, f: &mut [f64]) {
+        let n = self.module.n;
+        with_scratch(3 * n, |s| {
+            let (nu, rest) = s.split_at_mut(n);
+            let (nud, zero) = rest.split_at_mut(n);
+            let qdd = qdd.unwrap_or_else(|| {
+                zero.fill(0.0);
+                zero
+            });
+            let e = Model::to_twist_into(self.mode, q, qd, qdd, nu, nud);
+            (self.module.inverse_dynamics)(q, nu, nud, f);
+            Model::force_to_q(&e, f, 1);
+        });
+    }
+
     /// Eq. 79's block from row and column `lo` on (0: all of it; 6: the tail
     /// with the torso held) at a checked state, solved in this thread's scratch.
     fn solve_q_system(
