@@ -82,6 +82,9 @@ pub(crate) struct Body {
     pub(crate) name: Ident,
     pub(crate) attrs: TokenStream,
     pub(crate) avx: bool,
+    /// Every input angle is known to be in the sine and cosine kernels'
+    /// range: their batches skip the check and libm's fallback.
+    pub(crate) kernel: bool,
 }
 
 /// The public function, which runs the body compiled for AVX2 and FMA where
@@ -95,29 +98,67 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
         name: ident(&format!("{}_impl", f.name)),
         attrs: quote!(#[inline(always)]),
         avx: false,
+        kernel: false,
     };
     let avx2 = Body {
         name: ident(&format!("{}_avx2", f.name)),
         attrs: quote!(#avx_cfg #[target_feature(enable = "avx2,fma")] #[inline]),
         avx: true,
+        kernel: false,
     };
-    let bodies = [&base, &avx2].map(|b| body_tokens(f, &s, math, max_statements, b));
     let e = Emitter {
         f,
         s: &s,
         avx: false,
+        kernel: false,
     };
+    // the input angles whose sines and cosines the body takes
+    let angles: Vec<TokenStream> = (s.steps.iter())
+        .flat_map(|st| match *st {
+            Step::SinCos { sin, .. } => vec![sin],
+            Step::SinCos4(pairs) => pairs.iter().flatten().map(|p| p.0).collect(),
+            _ => Vec::new(),
+        })
+        .filter_map(|sin| match f.nodes[sin as usize] {
+            Op::Sin(a) if matches!(f.nodes[a as usize], Op::Input { .. }) => {
+                Some(e.expr(f.nodes[a as usize]))
+            }
+            _ => None,
+        })
+        .collect();
+    // a third body for states whose angles are all in the kernels' range
+    // (the usual ones): the same statements and bits, no branch per batch
+    let kernel = (!angles.is_empty()).then(|| Body {
+        name: ident(&format!("{}_avx2_kernel", f.name)),
+        attrs: quote!(#avx_cfg #[target_feature(enable = "avx2,fma")] #[inline]),
+        avx: true,
+        kernel: true,
+    });
+    let bodies: Vec<TokenStream> = ([Some(&base), Some(&avx2), kernel.as_ref()].into_iter())
+        .flatten()
+        .map(|b| body_tokens(f, &s, math, max_statements, b))
+        .collect();
     let (name, imp, avx2) = (ident(&f.name), &base.name, &avx2.name);
     let docs = e.docs();
     let params = e.params(None);
     let args = e.args();
     let (ret_ty, _) = e.output();
+    let kernel_call = kernel.as_ref().map(|k| {
+        let k = &k.name;
+        quote! {
+            if #math::all_in_kernel_n([#(#angles),*]) {
+                // SAFETY: as below
+                return unsafe { #k(#(#args),*) };
+            }
+        }
+    });
     quote! {
         #docs
         #[must_use]
         pub fn #name(#(#params),*) -> #ret_ty {
             #avx_cfg
             if #math::has_avx2_fma() {
+                #kernel_call
                 // SAFETY: the CPU has AVX2 and FMA, checked just now
                 return unsafe { #avx2(#(#args),*) };
             }
@@ -141,6 +182,7 @@ fn body_tokens(
         f,
         s,
         avx: body.avx,
+        kernel: body.kernel,
     };
     if max_statements > 0 {
         if let Some(parts) = crate::split::split_tokens(&e, math, max_statements, body) {
@@ -227,6 +269,8 @@ pub(crate) struct Emitter<'a> {
     pub(crate) s: &'a Schedule,
     /// Lanes as AVX registers through `math::x4` (the AVX2 body).
     pub(crate) avx: bool,
+    /// Input angles in the sine and cosine kernels' range ([`Body::kernel`]).
+    pub(crate) kernel: bool,
 }
 
 impl Emitter<'_> {
@@ -355,7 +399,12 @@ impl Emitter<'_> {
                     unreachable!("a pair starts from a sine")
                 };
                 let (s, c, x) = (self.name(sin), self.name(cos), self.operand(arg));
-                quote!(let (#s, #c) = m::sin_cos(#x);)
+                // an angle computed in the body is not checked beforehand
+                if self.kernel && matches!(self.f.nodes[arg as usize], Op::Input { .. }) {
+                    quote!(let (#s, #c) = m::sin_cos_kernel(#x);)
+                } else {
+                    quote!(let (#s, #c) = m::sin_cos(#x);)
+                }
             }
             Step::SinCos4(pairs) => {
                 let l = self.lanes_module();
@@ -375,7 +424,13 @@ impl Emitter<'_> {
                     };
                     self.operand(arg)
                 });
-                quote!(let ([#(#s),*], [#(#c),*]) = #l::sin_cos([#(#x),*]);)
+                // batches hold inputs' angles only (schedule)
+                let f = ident(if self.kernel {
+                    "sin_cos_kernel"
+                } else {
+                    "sin_cos"
+                });
+                quote!(let ([#(#s),*], [#(#c),*]) = #l::#f([#(#x),*]);)
             }
         }
     }

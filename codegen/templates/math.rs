@@ -159,6 +159,14 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if !in_kernel(x) {
         return libm::sincos(x);
     }
+    sin_cos_kernel(x)
+}
+
+/// [`sin_cos`] where `x` is known to be in the kernels' range
+/// ([`all_in_kernel_n`]): the kernels alone, no branch.
+#[inline(always)]
+#[allow(dead_code, clippy::excessive_precision)]
+pub fn sin_cos_kernel(x: f64) -> (f64, f64) {
     use sc::*;
     let z = x * x;
     let w = z * z;
@@ -178,6 +186,15 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 fn in_kernel(x: f64) -> bool {
     let ix = (x.to_bits() >> 32) as u32 & 0x7fff_ffff;
     (0x3e46_a09e..=0x3fe9_21fb).contains(&ix)
+}
+
+/// Whether [`sin_cos`] of every angle runs its kernels: then a body that
+/// calls [`sin_cos_kernel`] instead gives the same bits without a branch
+/// per batch (USRT mass matrix: 0.92 of the time).
+#[inline]
+#[allow(dead_code)]
+pub fn all_in_kernel_n<const N: usize>(x: [f64; N]) -> bool {
+    x.iter().fold(true, |ok, &x| ok & in_kernel(x))
 }
 
 /// [`in_kernel`] of four angles, for the baseline lanes (the AVX2 ones
@@ -217,6 +234,12 @@ macro_rules! sin_cos4 {
                 let r = x.map(super::sin_cos);
                 return (r.map(|p| p.0), r.map(|p| p.1));
             }
+            sin_cos_kernel(x)
+        }
+
+        /// `sin_cos` where every angle is known to be in the kernels' range.
+        $(#[$attr])*
+        pub fn sin_cos_kernel(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
             use super::sc::*;
             let x = new(x);
             let z = mul(x, x);

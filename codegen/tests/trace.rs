@@ -171,12 +171,15 @@ fn nalgebra_products_trace_like_f64() {
 fn emitted_code_parses() {
     let src = emit_module(&arm_functions(), &EmitOptions::default()).unwrap();
     let file = syn::parse_file(&src).unwrap();
-    // per function: the public entry, its AVX2 build, the shared body
-    assert_eq!(file.items.len(), 6);
+    // per function: the public entry, its AVX2 build, the AVX2 build for
+    // angles in the sine kernels' range (these functions take sines of
+    // their inputs), the shared body
+    assert_eq!(file.items.len(), 8);
     for f in ["end_position", "end_jacobian"] {
         for item in [
             format!("pub fn {f}("),
             format!("fn {f}_avx2("),
+            format!("fn {f}_avx2_kernel("),
             format!("fn {f}_impl("),
         ] {
             assert!(src.contains(&item), "{item}\n{src}");
