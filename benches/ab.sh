@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# A/B of the generated code between two revisions: builds `loop_calls`
+# (benches/src/bin/loop_calls.rs, copied in if a revision predates it) in a
+# git worktree of each, then runs the two at the same time, one per core,
+# swapping cores every round, and prints the median ratio B/A. Two builds run
+# in turns on one core gave 1.047 against themselves on these machines (the
+# machine's phases outlast a pair); side by side they give 1.003.
+#
+# usage: benches/ab.sh REV_A REV_B [id|m|bias] [pendulum|r3|usrt] [ROUNDS]
+#   CALLS (default 200000) calls per run; AB_TARGET a target dir to reuse.
+set -euo pipefail
+usage="usage: benches/ab.sh REV_A REV_B [id|m|bias] [pendulum|r3|usrt] [ROUNDS]"
+[ $# -ge 2 ] || { echo "$usage" >&2; exit 2; }
+rev_a=$1 rev_b=$2 fn=${3:-id} tail=${4:-usrt} rounds=${5:-40} calls=${CALLS:-200000}
+command -v taskset > /dev/null || { echo "ab.sh needs taskset (util-linux)" >&2; exit 2; }
+[ "$(nproc)" -ge 2 ] || { echo "ab.sh needs two cores" >&2; exit 2; }
+root=$(git rev-parse --show-toplevel)
+work=$(mktemp -d)
+target=${AB_TARGET:-$work/target}
+cleanup() {
+    for x in a b; do git -C "$root" worktree remove --force "$work/$x" 2> /dev/null || true; done
+    rm -rf "$work"
+}
+trap cleanup EXIT
+for x in a b; do
+    rev=$([ "$x" = a ] && echo "$rev_a" || echo "$rev_b")
+    git -C "$root" worktree add --detach -q "$work/$x" "$rev"
+    cp "$root/benches/src/bin/loop_calls.rs" "$work/$x/benches/src/bin/loop_calls.rs"
+    (cd "$work/$x" && CARGO_TARGET_DIR=$target cargo build --release -q -p quadtail-benches --bin loop_calls)
+    cp "$target/release/loop_calls" "$work/bin_$x"
+done
+ns() { grep -o '[0-9.]* ns/call' "$1" | cut -d' ' -f1; }
+: > "$work/ratios"
+for i in $(seq "$rounds"); do
+    ca=$((i % 2)) cb=$(((i + 1) % 2))
+    taskset -c $ca "$work/bin_a" "$tail" "$fn" "$calls" > "$work/out_a" &
+    pa=$!
+    taskset -c $cb "$work/bin_b" "$tail" "$fn" "$calls" > "$work/out_b" &
+    pb=$!
+    wait $pa $pb
+    echo "$(ns "$work/out_a") $(ns "$work/out_b")" | awk '{ printf "%.6f %s %s\n", $2 / $1, $1, $2 }' >> "$work/ratios"
+done
+sort -g "$work/ratios" | awk -v n="$rounds" -v what="$tail $fn $rev_b/$rev_a" '
+    { r[NR] = $1; a[NR] = $2; b[NR] = $3 }
+    END { printf "%s: median ratio %.3f (quartiles %.3f–%.3f, %d rounds)\n", what, r[int((n + 1) / 2)], r[int(n / 4) + 1], r[int(3 * n / 4)], n }'

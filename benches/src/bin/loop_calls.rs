@@ -1,0 +1,74 @@
+//! Times one generated function in a loop over the 64 bench states, for
+//! `benches/ab.sh` (two builds side by side, one per core): prints the mean
+//! ns per call. `loop_calls TAIL id|m|bias [CALLS]`.
+
+use std::hint::black_box;
+use std::process::ExitCode;
+
+use quadtail_generated as g;
+use quadtail_model::TailKind;
+
+type Id = fn(&[f64], &[f64], &[f64], &mut [f64]);
+type M = fn(&[f64], &mut [f64]);
+type Bias = fn(&[f64], &[f64], &mut [f64]);
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().collect();
+    let usage = "usage: loop_calls pendulum|r3|usrt id|m|bias [CALLS]";
+    let (Some(tail), Some(which)) = (args.get(1), args.get(2)) else {
+        eprintln!("{usage}");
+        return ExitCode::from(2);
+    };
+    let tail: TailKind = match tail.parse() {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("{e}\n{usage}");
+            return ExitCode::from(2);
+        }
+    };
+    let calls: usize = match args.get(3).map(|c| c.parse()) {
+        None => 200_000,
+        Some(Ok(c)) if c > 0 => c,
+        Some(_) => {
+            eprintln!("CALLS must be a positive count\n{usage}");
+            return ExitCode::from(2);
+        }
+    };
+    if !["id", "m", "bias"].contains(&which.as_str()) {
+        eprintln!("unknown function `{which}`\n{usage}");
+        return ExitCode::from(2);
+    }
+    let (id, m, bias): (Id, M, Bias) = match tail {
+        TailKind::Pendulum => (
+            g::pendulum::inverse_dynamics_slice,
+            g::pendulum::mass_matrix_slice,
+            g::pendulum::bias_slice,
+        ),
+        TailKind::R3 => (
+            g::r3::inverse_dynamics_slice,
+            g::r3::mass_matrix_slice,
+            g::r3::bias_slice,
+        ),
+        TailKind::Usrt => (
+            g::usrt::inverse_dynamics_slice,
+            g::usrt::mass_matrix_slice,
+            g::usrt::bias_slice,
+        ),
+    };
+    let xs = quadtail_benches::states(tail, 64, 7);
+    let n = xs[0].0.len();
+    let mut out = vec![0.0; n * n];
+    let start = std::time::Instant::now();
+    for i in 0..calls {
+        let (q, v, a) = &xs[i % 64];
+        match which.as_str() {
+            "id" => id(black_box(q), black_box(v), black_box(a), &mut out[..n]),
+            "m" => m(black_box(q), &mut out),
+            _ => bias(black_box(q), black_box(v), &mut out[..n]),
+        }
+        black_box(&out);
+    }
+    let ns = start.elapsed().as_nanos() as f64 / calls as f64;
+    println!("{tail} {which}: {ns:.1} ns/call");
+    ExitCode::SUCCESS
+}
