@@ -188,13 +188,20 @@ fn in_kernel(x: f64) -> bool {
     (0x3e46_a09e..=0x3fe9_21fb).contains(&ix)
 }
 
-/// Whether [`sin_cos`] of every angle runs its kernels: then a body that
-/// calls [`sin_cos_kernel`] instead gives the same bits without a branch
-/// per batch (USRT mass matrix: 0.92 of the time).
+/// Whether [`sin_cos_kernel`] gives `libm::sincos`'s bits at every angle:
+/// then a body that calls it instead of [`sin_cos`] gives the same bits
+/// without a branch per batch (USRT mass matrix: 0.92 of the time). That is
+/// the kernels' range and, below it, every angle but −0: there libm returns
+/// `(x, 1)`, which the kernels round to as well (`x³/6` is under half an
+/// ulp of x, `x²/2` under half an ulp of 1), except that they give +0 for
+/// −0. So an angle of exactly 0 (a pose at rest) takes the fast body.
 #[inline]
 #[allow(dead_code)]
 pub fn all_in_kernel_n<const N: usize>(x: [f64; N]) -> bool {
-    x.iter().fold(true, |ok, &x| ok & in_kernel(x))
+    x.iter().fold(true, |ok, &x| {
+        let ix = (x.to_bits() >> 32) as u32 & 0x7fff_ffff;
+        ok & (ix <= 0x3fe9_21fb) & (x.to_bits() != (-0.0_f64).to_bits())
+    })
 }
 
 /// [`in_kernel`] of four angles, for the baseline lanes (the AVX2 ones

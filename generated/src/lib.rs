@@ -60,6 +60,60 @@ mod tests {
         assert!(math::sin_cos(f64::NAN).0.is_nan());
     }
 
+    /// Where the entry check of the kernel-only bodies passes, the kernels
+    /// alone give `libm::sincos`'s bits: +0, tiny and subnormal angles below
+    /// the kernels' range, its edges; −0, NaN and angles beyond π/4 fail it.
+    #[test]
+    fn the_kernel_only_bodies_take_libms_bits() {
+        let quarter = core::f64::consts::FRAC_PI_4;
+        let small = f64::from_bits(0x3e46_a09e_0000_0000); // the kernels' lower edge
+        let xs = [
+            0.0,
+            5e-324,
+            1e-310,
+            1e-300,
+            1e-20,
+            1e-10,
+            2f64.powi(-27),
+            small,
+            small.next_down(),
+            small.next_up(),
+            1e-8,
+            0.3,
+            quarter,
+            f64::from_bits(0x3fe9_21fb_ffff_ffff), // the last with π/4's high word
+        ];
+        // each with its negative (but −0, which fails)
+        for x in xs
+            .iter()
+            .flat_map(|&x| [x, -x])
+            .filter(|x| x.to_bits() != (-0.0f64).to_bits())
+        {
+            assert!(math::all_in_kernel_n([x]), "x = {x:e} passes");
+            let want = libm::sincos(x);
+            let bits = |p: (f64, f64)| (p.0.to_bits(), p.1.to_bits());
+            assert_eq!(bits(math::sin_cos_kernel(x)), bits(want), "x = {x:e}");
+            let four = math::f4::sin_cos_kernel([x; 4]);
+            assert_eq!(bits((four.0[3], four.1[3])), bits(want), "x = {x:e}, lanes");
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            if math::has_avx2_fma() {
+                // SAFETY: the CPU has AVX2
+                let four = unsafe { math::x4::sin_cos_kernel([x; 4]) };
+                assert_eq!(bits((four.0[1], four.1[1])), bits(want), "x = {x:e}, AVX");
+            }
+        }
+        for x in [
+            -0.0,
+            f64::NAN,
+            f64::INFINITY,
+            0.8,
+            -0.8,
+            f64::from_bits(0x3fe9_21fc_0000_0000),
+        ] {
+            assert!(!math::all_in_kernel_n([0.1, x]), "x = {x:e} fails");
+        }
+    }
+
     /// Four angles at once give `libm::sincos`'s digits in every lane, in
     /// the baseline lanes and (where the CPU has it) the AVX2 ones: all in
     /// the kernels' range, and with one lane outside it (lane by lane then).
