@@ -82,8 +82,9 @@ pub(crate) struct Body {
     pub(crate) name: Ident,
     pub(crate) attrs: TokenStream,
     pub(crate) avx: bool,
-    /// Every input angle is known to be in the sine and cosine kernels'
-    /// range: their batches skip the check and libm's fallback.
+    /// Every input angle is one where the sine and cosine kernels alone give
+    /// libm's bits (the math module's `all_in_kernel_n`, checked at entry):
+    /// the batches skip their check and libm's fallback.
     pub(crate) kernel: bool,
 }
 
@@ -126,8 +127,8 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
             _ => None,
         })
         .collect();
-    // a third body for states whose angles are all in the kernels' range
-    // (the usual ones): the same statements and bits, no branch per batch
+    // a third body for states whose angles all pass `all_in_kernel_n` (the
+    // usual ones): the same statements and bits, no branch per batch
     let kernel = (!angles.is_empty()).then(|| Body {
         name: ident(&format!("{}_avx2_kernel", f.name)),
         attrs: quote!(#avx_cfg #[target_feature(enable = "avx2,fma")] #[inline]),
@@ -147,7 +148,7 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
         let k = &k.name;
         quote! {
             if #math::all_in_kernel_n([#(#angles),*]) {
-                // SAFETY: as below
+                // SAFETY: the CPU has AVX2 and FMA, checked just now
                 return unsafe { #k(#(#args),*) };
             }
         }
@@ -269,7 +270,7 @@ pub(crate) struct Emitter<'a> {
     pub(crate) s: &'a Schedule,
     /// Lanes as AVX registers through `math::x4` (the AVX2 body).
     pub(crate) avx: bool,
-    /// Input angles in the sine and cosine kernels' range ([`Body::kernel`]).
+    /// The kernel-only body ([`Body::kernel`]).
     pub(crate) kernel: bool,
 }
 
