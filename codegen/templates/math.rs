@@ -179,13 +179,26 @@ pub fn sin_cos_kernel(x: f64) -> (f64, f64) {
     (s, c)
 }
 
+/// The high words of |x| that bound the kernels' range, as libm tests it:
+/// 2⁻²⁷·√2 (below, libm returns (x, 1)) and π/4.
+#[allow(dead_code)]
+const KERNEL_LO: u32 = 0x3e46_a09e;
+#[allow(dead_code)]
+const KERNEL_HI: u32 = 0x3fe9_21fb;
+
+/// The high word of |x|, libm's range test.
+#[inline(always)]
+#[allow(dead_code)]
+fn high_word(x: f64) -> u32 {
+    (x.to_bits() >> 32) as u32 & 0x7fff_ffff
+}
+
 /// Whether `sin_cos` uses its kernels at `x`: |x| ≤ 0x3fe921fb... (π/4), and
 /// not below 2⁻²⁷·√2, where libm returns (x, 1).
 #[inline(always)]
 #[allow(dead_code)]
 fn in_kernel(x: f64) -> bool {
-    let ix = (x.to_bits() >> 32) as u32 & 0x7fff_ffff;
-    (0x3e46_a09e..=0x3fe9_21fb).contains(&ix)
+    (KERNEL_LO..=KERNEL_HI).contains(&high_word(x))
 }
 
 /// Whether [`sin_cos_kernel`] gives `libm::sincos`'s bits at every angle:
@@ -199,8 +212,7 @@ fn in_kernel(x: f64) -> bool {
 #[allow(dead_code)]
 pub fn all_in_kernel_n<const N: usize>(x: [f64; N]) -> bool {
     x.iter().fold(true, |ok, &x| {
-        let ix = (x.to_bits() >> 32) as u32 & 0x7fff_ffff;
-        ok & (ix <= 0x3fe9_21fb) & (x.to_bits() != (-0.0_f64).to_bits())
+        ok & (high_word(x) <= KERNEL_HI) & (x.to_bits() != (-0.0_f64).to_bits())
     })
 }
 
@@ -457,8 +469,8 @@ pub mod x4 {
     pub fn all_in_kernel(x: [f64; 4]) -> bool {
         unsafe {
             let a = _mm256_andnot_pd(_mm256_set1_pd(-0.0), new(x));
-            let lo = f64::from_bits(0x3e46_a09e_0000_0000);
-            let hi = f64::from_bits(0x3fe9_21fc_0000_0000);
+            let lo = f64::from_bits(u64::from(super::KERNEL_LO) << 32);
+            let hi = f64::from_bits(u64::from(super::KERNEL_HI + 1) << 32);
             let ok = _mm256_and_pd(
                 _mm256_cmp_pd::<_CMP_GE_OQ>(a, _mm256_set1_pd(lo)),
                 _mm256_cmp_pd::<_CMP_LT_OQ>(a, _mm256_set1_pd(hi)),
