@@ -135,11 +135,17 @@ impl Usrt {
     /// `σ_i` with `sin σ_i` and `sin²σ_i` from `cos σ = cos θ cos φ` (Eq. 48),
     /// in the form that keeps its digits near σ = 0.
     pub fn bending<S: Real>(theta: S, phi: S) -> (S, S, S) {
-        let (st, ct, sp, cp) = (theta.sin(), theta.cos(), phi.sin(), phi.cos());
-        let ct_sp = ct * sp; // also a factor of ∂σ/∂q (add_passive_loads)
-        let sin2 = st * st + ct_sp * ct_sp;
+        let (cos, sin2) = Self::bend(theta.sin_cos(), phi.sin_cos());
         let sin = sin2.sqrt();
-        (sin.atan2(ct * cp), sin, sin2)
+        (sin.atan2(cos), sin, sin2)
+    }
+
+    /// Eq. 48 from the joint's `(sin, cos)` of θ and φ: `cos σ = cθ cφ` and
+    /// `sin²σ = sθ² + (cθ sφ)²`, the form that keeps its digits near σ = 0
+    /// (`cθ sφ` is also a factor of ∂σ/∂q, `add_passive_loads`).
+    fn bend<S: Real>((s_th, c_th): (S, S), (s_ph, c_ph): (S, S)) -> (S, S) {
+        let ct_sp = c_th * s_ph;
+        (c_th * c_ph, s_th * s_th + ct_sp * ct_sp)
     }
 
     /// `σ/sin σ` from `cos σ` alone (the factor of Eq. 63's torque), without
@@ -247,10 +253,11 @@ impl TailTopology for Usrt {
             let (ct, cp) = (2 * i, 2 * i + 1);
             let (th, ph) = (x.q[ct], x.q[cp]);
             let ((s_th, c_th), (s_ph, c_ph)) = (th.sin_cos(), ph.sin_cos());
+            let (cos_sigma, sin2) = Self::bend((s_th, c_th), (s_ph, c_ph));
             // ∂σ/∂q·sin σ = [sθ cφ, cθ sφ]
             let g = [s_th * c_ph, c_th * s_ph];
-            // Eq. 63: k σ ∂σ/∂q = k (σ/sin σ)·g, cos σ = cθ cφ (Eq. 48)
-            let ks = k * Self::sigma_over_sin(c_th * c_ph);
+            // Eq. 63: k σ ∂σ/∂q = k (σ/sin σ)·g
+            let ks = k * Self::sigma_over_sin(cos_sigma);
             out[6 + ct] += ks * g[0];
             out[6 + cp] += ks * g[1];
             match self.damping_law {
@@ -260,7 +267,6 @@ impl TailTopology for Usrt {
                 }
                 DampingLaw::Paper => {
                     // Eq. 64: c σ̇ ∂σ/∂q = c (g·q̇) g / sin²σ, 0 at σ = 0
-                    let sin2 = s_th * s_th + g[1] * g[1];
                     let f = (c * (g[0] * x.qd[ct] + g[1] * x.qd[cp])).div_or_zero(sin2);
                     out[6 + ct] += f * g[0];
                     out[6 + cp] += f * g[1];
