@@ -79,9 +79,10 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
     let zero = vec![Sym::c(0.0); n];
 
     let id = model.inverse_dynamics_twist(&q, &nu, &nud);
-    // M is symmetric, but its two triangles sum the bars' cross terms in
-    // different orders and so are different nodes: mirror the upper one
-    // (a fifth fewer operations for the USRT).
+    // M is symmetric: the lower triangle is the upper one mirrored, the same
+    // nodes whatever order a model sums its terms in (the built-in models'
+    // code now writes both equal, `examples/id_breakdown.rs` counts both;
+    // once they differed, a fifth more operations for the USRT)
     let m = model.mass_matrix_twist(&q);
     let mass: Vec<Sym> = (0..n * n)
         .map(|i| {
