@@ -15,18 +15,17 @@ rev_a=$1 rev_b=$2 fn=${3:-id} tail=${4:-usrt} rounds=${5:-40} calls=${CALLS:-200
 command -v taskset > /dev/null || { echo "ab.sh needs taskset (util-linux)" >&2; exit 2; }
 [ "$(nproc)" -ge 2 ] || { echo "ab.sh needs two cores" >&2; exit 2; }
 root=$(git rev-parse --show-toplevel)
+. "$(dirname "$0")/worktree.sh"
 work=$(mktemp -d)
 target=${AB_TARGET:-$work/target}
 cleanup() {
-    for x in a b; do git -C "$root" worktree remove --force "$work/$x" 2> /dev/null || true; done
+    for x in a b; do remove_worktree "$root" "$work/$x"; done
     rm -rf "$work"
 }
 trap cleanup EXIT
 for x in a b; do
     rev=$([ "$x" = a ] && echo "$rev_a" || echo "$rev_b")
-    git -C "$root" worktree add --detach -q "$work/$x" "$rev"
-    cp "$root/benches/src/bin/loop_calls.rs" "$work/$x/benches/src/bin/loop_calls.rs"
-    (cd "$work/$x" && CARGO_TARGET_DIR=$target cargo build --release -q -p quadtail-benches --bin loop_calls)
+    worktree_loop_calls "$root" "$rev" "$work/$x" "$target"
     cp "$target/release/loop_calls" "$work/bin_$x"
 done
 ns() { grep -o '[0-9.]* ns/call' "$1" | cut -d' ' -f1; }

@@ -24,23 +24,22 @@ echo nop | "$mca" -mcpu=sapphirerapids -iterations=1 2>&1 | grep -q '^Total Cycl
     || { echo "$mca does not know sapphirerapids (LLVM 17 or later has its model)" >&2; exit 2; }
 command -v objdump > /dev/null || { echo "mca.sh needs objdump (binutils)" >&2; exit 2; }
 root=$(git rev-parse --show-toplevel)
+. "$(dirname "$0")/worktree.sh"
 work=$(mktemp -d)
-src=$root
 cleanup() {
-    [ -n "$rev" ] && git -C "$root" worktree remove --force "$work/src" 2> /dev/null || true
+    remove_worktree "$root" "$work/src"
     rm -rf "$work"
 }
 trap cleanup EXIT
 if [ -n "$rev" ]; then
-    src=$work/src
-    git -C "$root" worktree add --detach -q "$src" "$rev"
-    cp "$root/benches/src/bin/loop_calls.rs" "$src/benches/src/bin/loop_calls.rs"
+    target=${AB_TARGET:-$work/src/target}
+    worktree_loop_calls "$root" "$rev" "$work/src" "$target"
+else
+    # the working tree in its own target dir (a shared one may hold another
+    # checkout's newer build, worktree.sh)
+    target=$root/target
+    build_loop_calls "$root" "$target"
 fi
-# the working tree builds in its own target dir: cargo keys a workspace's
-# crates by their paths inside it, so another checkout's build in a shared
-# dir could pass for fresh
-target=$([ -n "$rev" ] && echo "${AB_TARGET:-$src/target}" || echo "$root/target")
-(cd "$src" && CARGO_TARGET_DIR=$target cargo build --release -q -p quadtail-benches --bin loop_calls)
 bin=$target/release/loop_calls
 for f in inverse_dynamics mass_matrix bias; do
     # the kernel's instructions, without the padding and the unreachable tail

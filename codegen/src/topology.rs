@@ -79,10 +79,9 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
     let zero = vec![Sym::c(0.0); n];
 
     let id = model.inverse_dynamics_twist(&q, &nu, &nud);
-    // M is symmetric: the lower triangle is the upper one mirrored, the same
-    // nodes whatever order a model sums its terms in (the built-in models'
-    // code now writes both equal, `examples/id_breakdown.rs` counts both;
-    // once they differed, a fifth more operations for the USRT)
+    // M is symmetric: the lower triangle is the upper one mirrored, so both
+    // are one set of nodes whatever order a model sums its terms in
+    // (`examples/id_breakdown.rs` counts the two triangles traced apart)
     let m = model.mass_matrix_twist(&q);
     let mass: Vec<Sym> = (0..n * n)
         .map(|i| {
