@@ -40,6 +40,9 @@ pub struct FnSpec {
     /// Names of declared inputs ([`crate::Tracer::input`]), in parameter order.
     pub inputs: Vec<String>,
     pub output: Output,
+    /// Emit the square roots and divisions, and what they need, before the
+    /// rest, each kept in place in the AVX2 body ([`FnSpec::divider_first`]).
+    pub divider_first: bool,
 }
 
 impl FnSpec {
@@ -49,7 +52,17 @@ impl FnSpec {
             doc: String::new(),
             inputs: inputs.iter().map(|s| (*s).to_owned()).collect(),
             output,
+            divider_first: false,
         }
+    }
+
+    /// Square roots and divisions first: the divider takes a vector's square
+    /// root in 12 cycles and its division in 8, one at a time, and LLVM
+    /// leaves those it can to the end, where the call waits on them (the
+    /// USRT ID's springs: 9 % of its time; BENCHMARKS.md, session 10).
+    pub fn divider_first(mut self) -> FnSpec {
+        self.divider_first = true;
+        self
     }
 
     pub fn doc(mut self, doc: impl Into<String>) -> FnSpec {
@@ -96,6 +109,7 @@ pub struct Function {
     /// The multiply–adds the AVX2 body fuses ([`crate::fuse`]).
     pub(crate) fusion: Fusion,
     pub(crate) report: Report,
+    pub(crate) divider_first: bool,
 }
 
 impl Function {
@@ -126,6 +140,7 @@ impl Function {
             doc,
             inputs,
             output,
+            divider_first,
         } = spec;
         if syn::parse_str::<syn::Ident>(&name).is_err() {
             return Err(CodegenError::BadFunctionName(name));
@@ -222,6 +237,7 @@ impl Function {
             lanes,
             fusion,
             report,
+            divider_first,
         })
     }
 }

@@ -48,7 +48,7 @@ impl LaneKind {
 }
 
 /// A statement of the emitted function.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub(crate) enum Item {
     Node(NodeId),
     Lanes(usize),

@@ -98,6 +98,11 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
         partner.insert(c, (s, c));
     }
     let order = inputs_at_first_use(f, f.lanes.order(&f.nodes, &height_rank(&f.nodes)));
+    let order = if f.divider_first {
+        divider_cones_first(f, order)
+    } else {
+        order
+    };
     let lane_names = (0..f.lanes.ops.len())
         .map(|k| namer.fresh(format!("lanes_{k}")))
         .collect();
@@ -200,6 +205,51 @@ fn height_rank(nodes: &[Op]) -> Vec<NodeId> {
         rank[id] = r as NodeId;
     }
     rank
+}
+
+/// The order with every square root and division and all they depend on
+/// first ([`crate::FnSpec::divider_first`]; the emitter pins each in place).
+fn divider_cones_first(f: &Function, order: Vec<Item>) -> Vec<Item> {
+    let plan = &f.lanes;
+    let item_of = |id: NodeId| match plan.owner.get(&id) {
+        Some(&(k, _)) => Item::Lanes(k),
+        None => Item::Node(id),
+    };
+    let divider = |op: &Op| matches!(op, Op::Sqrt(_) | Op::Div(..));
+    let mut hoisted: HashSet<Item> = HashSet::new();
+    let mut stack: Vec<Item> = (0..f.nodes.len())
+        .filter(|&id| divider(&f.nodes[id]))
+        .map(|id| item_of(id as NodeId))
+        .collect();
+    while let Some(item) = stack.pop() {
+        if !hoisted.insert(item) {
+            continue;
+        }
+        let args: Vec<NodeId> = match item {
+            Item::Node(id) => f.nodes[id as usize].args().collect(),
+            Item::Lanes(k) => {
+                let mut v: Vec<NodeId> = plan.ops[k]
+                    .lanes
+                    .iter()
+                    .flatten()
+                    .flat_map(|&n| f.nodes[n as usize].args())
+                    .collect();
+                for src in &plan.ops[k].args {
+                    match src {
+                        Src::Vector(h) => stack.push(Item::Lanes(*h)),
+                        Src::Splat(x) => v.push(*x),
+                        Src::Gather(xs) => v.extend(xs.iter().flatten()),
+                    }
+                }
+                v
+            }
+        };
+        stack.extend(args.into_iter().map(item_of));
+    }
+    let (mut first, rest): (Vec<Item>, Vec<Item>) =
+        order.into_iter().partition(|it| hoisted.contains(it));
+    first.extend(rest);
+    first
 }
 
 /// The order with each input read just before its first user: read at the
@@ -307,6 +357,44 @@ mod tests {
         });
         assert!(read(0) < read(2) && read(1) < read(2));
         assert_eq!(read(2) + 1, uses_q2, "q2 read just before its user");
+    }
+
+    /// A square root off the long chain is scheduled after the chain's
+    /// start by height, first with `divider_first`, its operand's cone with it.
+    #[test]
+    fn divider_first_puts_square_roots_and_their_cones_first() {
+        use crate::{FnSpec, Output, Sym, Tracer};
+        use quadtail_model::Real;
+        let pos = |divider_first: bool| {
+            let mut t = Tracer::new();
+            let q = t.input_indexed("q", 3);
+            let mut x = q[0] * q[1];
+            for _ in 0..8 {
+                x = x * x + q[0];
+            }
+            let r: Sym = q[2] * q[2] + q[1];
+            let mut spec = FnSpec::new("f", &["q"], Output::Vector(vec![x + r.sqrt()]));
+            if divider_first {
+                spec = spec.divider_first();
+            }
+            let f = t.function(spec).unwrap();
+            let s = schedule(&f);
+            let at = |pred: &dyn Fn(&Op) -> bool| {
+                (s.steps.iter())
+                    .position(|st| matches!(st, Step::Let(id) if pred(&f.nodes[*id as usize])))
+                    .expect("a step")
+            };
+            let sqrt = at(&|op: &Op| matches!(op, Op::Sqrt(_)));
+            let square = at(
+                &|op: &Op| matches!(op, Op::Mul(a, b) if a == b && f.nodes[*a as usize] == Op::Input { arg: 0, index: 2 }),
+            );
+            let chain = at(&|op: &Op| matches!(op, Op::Mul(a, b) if a != b));
+            (sqrt, square, chain)
+        };
+        let (sqrt, _, chain) = pos(false);
+        assert!(chain < sqrt, "by height the chain starts first");
+        let (sqrt, square, chain) = pos(true);
+        assert!(square < sqrt && sqrt < chain, "the root and its cone first");
     }
 
     #[test]

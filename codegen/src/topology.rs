@@ -106,10 +106,12 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
         })
         .collect();
     let specs = [
-        FnSpec::new("inverse_dynamics", &["q", "nu", "nud"], Output::Vector(id)).doc(
-            "Right-hand side of Eq. 3 in twist coordinates: `ID(q, ν, ν̇)`,\n\
-             `ν = [v; ω; q̇_t]`.",
-        ),
+        FnSpec::new("inverse_dynamics", &["q", "nu", "nud"], Output::Vector(id))
+            .doc(
+                "Right-hand side of Eq. 3 in twist coordinates: `ID(q, ν, ν̇)`,\n\
+                 `ν = [v; ω; q̇_t]`.",
+            )
+            .divider_first(),
         FnSpec::new(
             "mass_matrix",
             &["q"],

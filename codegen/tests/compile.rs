@@ -72,7 +72,8 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         six[i] = a.atan2(y * l - Sym::c(0.2)) + (x * l).x_over_sin((x * l).sin());
     });
     lane_out.extend(six);
-    let lane_fn = FnSpec::new("lane_ops", &["q"], Output::Vector(lane_out));
+    // its square roots and divisions first, pinned (FnSpec::divider_first)
+    let lane_fn = FnSpec::new("lane_ops", &["q"], Output::Vector(lane_out)).divider_first();
     let fns = [
         t.function(pos).unwrap(),
         t.function(jac).unwrap(),
@@ -103,6 +104,10 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         src.contains("m::x4::atan2::<15>(")
             && src.contains("m::x4::atan2::<3>(")
             && src.contains("m::f4::x_over_sin("),
+        "{src}"
+    );
+    assert!(
+        src.contains("m::x4::pin(m::x4::sqrt(") && src.contains("m::x4::pin(m::x4::div("),
         "{src}"
     );
     // the AVX2 body fuses multiply–adds, scalar and on lanes
