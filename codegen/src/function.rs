@@ -59,7 +59,8 @@ impl FnSpec {
     /// Square roots and divisions first: the divider takes a vector's square
     /// root in 12 cycles and its division in 8, one at a time, and LLVM
     /// leaves those it can to the end, where the call waits on them (the
-    /// USRT ID's springs: 9 % of its time; BENCHMARKS.md, session 10).
+    /// USRT ID's springs; with it the ID is 10 % faster, the mass matrix,
+    /// whose roots are all on its long paths, not: BENCHMARKS.md, session 10).
     pub fn divider_first(mut self) -> FnSpec {
         self.divider_first = true;
         self

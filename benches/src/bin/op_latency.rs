@@ -1,0 +1,104 @@
+//! Latency of the floating-point ops the generated kernels are made of, in
+//! cycles of this machine's core: a chain of dependent instructions each, timed
+//! against a chain of `imul`s (3 cycles on every x86-64 core of the last
+//! decade), so the clock needs no reading. What the fusion of multiply–adds
+//! should assume (BENCHMARKS.md, session 10).
+//!
+//! `cargo run --release -p quadtail-benches --bin op_latency [ROUNDS]`
+
+use std::time::Instant;
+
+#[cfg(target_arch = "x86_64")]
+fn main() {
+    if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+        eprintln!("op_latency: this CPU has no AVX2 and FMA, which the generated kernels use");
+        std::process::exit(1);
+    }
+    let rounds = match std::env::args().nth(1).map(|s| s.parse::<usize>()) {
+        None => 3,
+        Some(Ok(r)) if r > 0 => r,
+        Some(_) => {
+            eprintln!("usage: op_latency [ROUNDS] (a positive integer, default 3)");
+            std::process::exit(2);
+        }
+    };
+    for _ in 0..rounds {
+        let cycle = chain::imul() / 3.0;
+        let row: Vec<String> = chain::ALL
+            .iter()
+            .map(|(name, f)| format!("{name} {:.2}", f() / cycle))
+            .collect();
+        println!("{:.2} GHz; cycles: {}", 1e-9 / cycle, row.join(", "));
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn main() {
+    eprintln!("op_latency measures x86-64 instructions; this is another architecture");
+    std::process::exit(1);
+}
+
+/// Each function runs `N × 8` dependent instructions and returns seconds per
+/// instruction.
+#[cfg(target_arch = "x86_64")]
+mod chain {
+    use super::*;
+    use std::arch::asm;
+    use std::hint::black_box;
+
+    const N: u64 = 50_000_000;
+
+    type Chain = fn() -> f64;
+    pub const ALL: [(&str, Chain); 5] = [
+        ("vaddsd", addsd),
+        ("vmulsd", mulsd),
+        ("vfmadd (from a factor)", fma_factor),
+        ("vfmadd (from the addend)", fma_addend),
+        ("vaddpd ymm", addpd),
+    ];
+
+    fn per_op(t: Instant) -> f64 {
+        t.elapsed().as_secs_f64() / (8 * N) as f64
+    }
+
+    pub fn imul() -> f64 {
+        let (mut a, m) = (black_box(3u64), black_box(5u64));
+        let t = Instant::now();
+        for _ in 0..N {
+            // SAFETY: register arithmetic only
+            unsafe {
+                asm!("imul {a}, {m}", "imul {a}, {m}", "imul {a}, {m}", "imul {a}, {m}",
+                     "imul {a}, {m}", "imul {a}, {m}", "imul {a}, {m}", "imul {a}, {m}",
+                     a = inout(reg) a, m = in(reg) m, options(nomem, nostack, pure));
+            }
+        }
+        black_box(a);
+        per_op(t)
+    }
+
+    /// `x = op(x, y, z)` eight times per iteration, `x` in an xmm register.
+    macro_rules! fp_chain {
+        ($name:ident, $ins:literal) => {
+            fn $name() -> f64 {
+                let (mut x, y, z) = (black_box(1.0f64), black_box(1.0f64), black_box(0.0f64));
+                let t = Instant::now();
+                for _ in 0..N {
+                    // SAFETY: register arithmetic only; main checked AVX2 and FMA
+                    unsafe {
+                        asm!($ins, $ins, $ins, $ins, $ins, $ins, $ins, $ins, "/* {y} {z} */",
+                             x = inout(xmm_reg) x, y = in(xmm_reg) y, z = in(xmm_reg) z,
+                             options(nomem, nostack, pure));
+                    }
+                }
+                black_box(x);
+                per_op(t)
+            }
+        };
+    }
+    fp_chain!(addsd, "vaddsd {x}, {x}, {z}");
+    fp_chain!(mulsd, "vmulsd {x}, {x}, {y}");
+    // x = y·x + z and x = y·z + x
+    fp_chain!(fma_factor, "vfmadd213sd {x}, {y}, {z}");
+    fp_chain!(fma_addend, "vfmadd231sd {x}, {y}, {z}");
+    fp_chain!(addpd, "vaddpd {x:y}, {x:y}, {z:y}");
+}
