@@ -1,8 +1,9 @@
 //! Latency of the floating-point ops the generated kernels are made of, in
 //! cycles of this machine's core: a chain of dependent instructions each, timed
 //! against a chain of `imul`s (3 cycles on every x86-64 core of the last
-//! decade), so the clock needs no reading. What the fusion of multiply–adds
-//! should assume (BENCHMARKS.md, session 10).
+//! decade), so the clock needs no reading; and the divider's cycles per
+//! square root or division when they do not wait on each other, which
+//! llvm-mca's Sapphire Rapids model takes for one (BENCHMARKS.md, session 10).
 //!
 //! `cargo run --release -p quadtail-benches --bin op_latency [ROUNDS]`
 
@@ -24,11 +25,21 @@ fn main() {
     };
     for _ in 0..rounds {
         let cycle = chain::imul() / 3.0;
-        let row: Vec<String> = chain::ALL
-            .iter()
-            .map(|(name, f)| format!("{name} {:.2}", f() / cycle))
-            .collect();
-        println!("{:.2} GHz; cycles: {}", 1e-9 / cycle, row.join(", "));
+        let cycles = |ops: &[chain::Op]| {
+            let row: Vec<String> = (ops.iter())
+                .map(|(name, f)| format!("{name} {:.2}", f() / cycle))
+                .collect();
+            row.join(", ")
+        };
+        println!(
+            "{:.2} GHz; latency in cycles: {}",
+            1e-9 / cycle,
+            cycles(&chain::ALL)
+        );
+        println!(
+            "  divider, cycles per independent op: {}",
+            cycles(&chain::DIVIDER)
+        );
     }
 }
 
@@ -49,12 +60,21 @@ mod chain {
     const N: u64 = 50_000_000;
 
     type Chain = fn() -> f64;
-    pub const ALL: [(&str, Chain); 5] = [
+    /// An instruction's name and its timing function.
+    pub type Op = (&'static str, Chain);
+    pub const ALL: [Op; 5] = [
         ("vaddsd", addsd),
         ("vmulsd", mulsd),
         ("vfmadd (from a factor)", fma_factor),
         ("vfmadd (from the addend)", fma_addend),
         ("vaddpd ymm", addpd),
+    ];
+
+    pub const DIVIDER: [Op; 4] = [
+        ("vsqrtpd ymm", sqrtpd4),
+        ("vsqrtpd xmm", sqrtpd2),
+        ("vdivpd ymm", divpd4),
+        ("vdivpd xmm", divpd2),
     ];
 
     fn per_op(t: Instant) -> f64 {
@@ -101,4 +121,28 @@ mod chain {
     fp_chain!(fma_factor, "vfmadd213sd {x}, {y}, {z}");
     fp_chain!(fma_addend, "vfmadd231sd {x}, {y}, {z}");
     fp_chain!(addpd, "vaddpd {x:y}, {x:y}, {z:y}");
+
+    /// `r = op(y)` eight times per iteration, no result read: the ops wait
+    /// only for the divider.
+    macro_rules! independent {
+        ($name:ident, $ins:literal) => {
+            fn $name() -> f64 {
+                let y = black_box(2.0f64);
+                let t = Instant::now();
+                for _ in 0..N / 8 {
+                    // SAFETY: register arithmetic only; main checked AVX2
+                    unsafe {
+                        asm!($ins, $ins, $ins, $ins, $ins, $ins, $ins, $ins,
+                             y = in(xmm_reg) y, r = out(xmm_reg) _,
+                             options(nomem, nostack));
+                    }
+                }
+                per_op(t) * 8.0
+            }
+        };
+    }
+    independent!(sqrtpd4, "vsqrtpd {r:y}, {y:y}");
+    independent!(sqrtpd2, "vsqrtpd {r}, {y}");
+    independent!(divpd4, "vdivpd {r:y}, {y:y}, {y:y}");
+    independent!(divpd2, "vdivpd {r}, {y}, {y}");
 }
