@@ -62,7 +62,7 @@ pub struct Report {
     /// Sine/cosine pairs of one argument, emitted as one `sin_cos` call.
     pub sin_cos_pairs: usize,
     /// The longest chain of dependent operations, in estimated cycles of
-    /// latency ([`latency`]): no schedule can run the function faster.
+    /// latency (`report::latency`): no schedule can run the function faster.
     pub critical_path: usize,
     /// Operations on four SIMD lanes ([`quadtail_model::Real::lanes`]: the
     /// legs), the nodes they compute, and their operands gathered lane by
