@@ -4,21 +4,15 @@
 //! the mass matrix with both triangles traced or the upper one mirrored.
 //! `cargo run --release -p quadtail-codegen --example id_breakdown`.
 
-use quadtail_codegen::{FnSpec, Output, Sym, Tracer};
+use quadtail_codegen::{trace_model, FnSpec, Output, Sym, Tracer};
 use quadtail_model::file::ModelFile;
 use quadtail_model::tail::TailParams;
 use quadtail_model::{Model, TailKind};
 
-/// Ops after simplification of the traced twist-space ID of `file`.
+/// Ops after simplification of the generated ID of `file`.
 fn id_ops(file: &ModelFile) -> usize {
-    let model = Model::new(file.clone());
-    let n = model.n();
-    let mut t = Tracer::new();
-    let q = t.input_indexed("q", n);
-    let nu = t.input_indexed("nu", n);
-    let nud = t.input_indexed("nud", n);
-    let out = model.inverse_dynamics_twist(&q, &nu, &nud);
-    t.function(FnSpec::new("id", &["q", "nu", "nud"], Output::Vector(out)))
+    let code = trace_model(&Model::new(file.clone())).unwrap();
+    code.function("inverse_dynamics")
         .unwrap()
         .report()
         .after

@@ -41,7 +41,8 @@ pub struct FnSpec {
     pub inputs: Vec<String>,
     pub output: Output,
     /// Emit the square roots and divisions, and what they need, before the
-    /// rest, each kept in place in the AVX2 body ([`FnSpec::divider_first`]).
+    /// rest, the lane ones kept in place in the AVX2 body
+    /// ([`FnSpec::divider_first`]).
     pub divider_first: bool,
 }
 

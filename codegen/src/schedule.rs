@@ -225,26 +225,20 @@ fn divider_cones_first(f: &Function, order: Vec<Item>) -> Vec<Item> {
         if !hoisted.insert(item) {
             continue;
         }
-        let args: Vec<NodeId> = match item {
-            Item::Node(id) => f.nodes[id as usize].args().collect(),
+        // the nodes' operands, and for a lane op also the vectors it reads
+        // (a lane of one may compute a node another op owns)
+        let nodes: Vec<NodeId> = match item {
+            Item::Node(id) => vec![id],
             Item::Lanes(k) => {
-                let mut v: Vec<NodeId> = plan.ops[k]
-                    .lanes
-                    .iter()
-                    .flatten()
-                    .flat_map(|&n| f.nodes[n as usize].args())
-                    .collect();
-                for src in &plan.ops[k].args {
-                    match src {
-                        Src::Vector(h) => stack.push(Item::Lanes(*h)),
-                        Src::Splat(x) => v.push(*x),
-                        Src::Gather(xs) => v.extend(xs.iter().flatten()),
-                    }
-                }
-                v
+                stack.extend(plan.ops[k].args.iter().filter_map(|src| match src {
+                    Src::Vector(h) => Some(Item::Lanes(*h)),
+                    Src::Splat(_) | Src::Gather(_) => None,
+                }));
+                plan.ops[k].lanes.iter().flatten().copied().collect()
             }
         };
-        stack.extend(args.into_iter().map(item_of));
+        let args = nodes.into_iter().flat_map(|n| f.nodes[n as usize].args());
+        stack.extend(args.map(item_of));
     }
     let (mut first, rest): (Vec<Item>, Vec<Item>) =
         order.into_iter().partition(|it| hoisted.contains(it));

@@ -49,8 +49,9 @@ fn main() {
     std::process::exit(1);
 }
 
-/// Each function runs `N × 8` dependent instructions and returns seconds per
-/// instruction.
+/// Each function runs its instruction eight to an `asm!` block, in a chain of
+/// dependent ones (`8 N`) or, for the divider, independent ones (`N`), and
+/// returns seconds per instruction.
 #[cfg(target_arch = "x86_64")]
 mod chain {
     use super::*;
@@ -77,8 +78,8 @@ mod chain {
         ("vdivpd xmm", divpd2),
     ];
 
-    fn per_op(t: Instant) -> f64 {
-        t.elapsed().as_secs_f64() / (8 * N) as f64
+    fn per_op(t: Instant, count: u64) -> f64 {
+        t.elapsed().as_secs_f64() / count as f64
     }
 
     pub fn imul() -> f64 {
@@ -93,10 +94,11 @@ mod chain {
             }
         }
         black_box(a);
-        per_op(t)
+        per_op(t, 8 * N)
     }
 
-    /// `x = op(x, y, z)` eight times per iteration, `x` in an xmm register.
+    /// `x = op(x, y, z)` eight times per iteration, `N` iterations, `x` in an
+    /// xmm register.
     macro_rules! fp_chain {
         ($name:ident, $ins:literal) => {
             fn $name() -> f64 {
@@ -111,7 +113,7 @@ mod chain {
                     }
                 }
                 black_box(x);
-                per_op(t)
+                per_op(t, 8 * N)
             }
         };
     }
@@ -122,8 +124,8 @@ mod chain {
     fp_chain!(fma_addend, "vfmadd231sd {x}, {y}, {z}");
     fp_chain!(addpd, "vaddpd {x:y}, {x:y}, {z:y}");
 
-    /// `r = op(y)` eight times per iteration, no result read: the ops wait
-    /// only for the divider.
+    /// `r = op(y)` eight times per iteration, `N / 8` iterations, no result
+    /// read: the ops wait only for the divider.
     macro_rules! independent {
         ($name:ident, $ins:literal) => {
             fn $name() -> f64 {
@@ -137,7 +139,7 @@ mod chain {
                              options(nomem, nostack));
                     }
                 }
-                per_op(t) * 8.0
+                per_op(t, N)
             }
         };
     }
