@@ -135,24 +135,61 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
         avx: true,
         kernel: true,
     });
-    let bodies: Vec<TokenStream> = ([Some(&base), Some(&avx2), kernel.as_ref()].into_iter())
+    // with avx512_registers, a copy of the kernel-only body (or, without
+    // one, of the AVX2 body) compiled with AVX-512F/VL: 32 vector registers
+    let wide = f.avx512_registers.then(|| {
+        let copied = kernel.as_ref().unwrap_or(&avx2);
+        let suffix = if copied.kernel { "_kernel" } else { "" };
+        Body {
+            name: ident(&format!("{}_avx512{suffix}", f.name)),
+            attrs: quote!(#avx_cfg #[target_feature(enable = "avx2,fma,avx512f,avx512vl")] #[inline]),
+            avx: true,
+            kernel: copied.kernel,
+        }
+    });
+    let all = [Some(&base), Some(&avx2), kernel.as_ref(), wide.as_ref()];
+    let bodies: Vec<TokenStream> = (all.into_iter())
         .flatten()
         .map(|b| body_tokens(f, &s, math, max_statements, b))
         .collect();
-    let (name, imp, avx2) = (ident(&f.name), &base.name, &avx2.name);
+    let (name, imp) = (ident(&f.name), &base.name);
     let docs = e.docs();
     let params = e.params(None);
     let args = e.args();
     let (ret_ty, _) = e.output();
-    let kernel_call = kernel.as_ref().map(|k| {
-        let k = &k.name;
-        quote! {
-            if #math::all_in_kernel_n([#(#angles),*]) {
-                // SAFETY: the CPU has AVX2 and FMA, checked just now
-                return unsafe { #k(#(#args),*) };
+    // `body` where the CPU has AVX2 and FMA, or `wide` if it has AVX-512 too
+    let call = |body: &Body, wide: Option<&Body>| {
+        let b = &body.name;
+        let plain = quote! {
+            // SAFETY: the CPU has AVX2 and FMA, checked just now
+            return unsafe { #b(#(#args),*) };
+        };
+        match wide {
+            Some(w) => {
+                let w = &w.name;
+                quote! {
+                    if #math::has_avx512vl() {
+                        // SAFETY: the CPU has AVX-512F and VL, checked just now
+                        return unsafe { #w(#(#args),*) };
+                    }
+                    #plain
+                }
             }
+            None => plain,
         }
-    });
+    };
+    let (kernel_call, avx2_call) = match &kernel {
+        Some(k) => {
+            let inner = call(k, wide.as_ref());
+            let kernel_call = quote! {
+                if #math::all_in_kernel_n([#(#angles),*]) {
+                    #inner
+                }
+            };
+            (Some(kernel_call), call(&avx2, None))
+        }
+        None => (None, call(&avx2, wide.as_ref())),
+    };
     quote! {
         #docs
         #[must_use]
@@ -160,8 +197,7 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
             #avx_cfg
             if #math::has_avx2_fma() {
                 #kernel_call
-                // SAFETY: the CPU has AVX2 and FMA, checked just now
-                return unsafe { #avx2(#(#args),*) };
+                #avx2_call
             }
             #imp(#(#args),*)
         }

@@ -44,6 +44,9 @@ pub struct FnSpec {
     /// rest, the lane ones kept in place in the AVX2 body
     /// ([`FnSpec::divider_first`]).
     pub divider_first: bool,
+    /// Also emit the AVX2 body compiled with AVX-512F/VL, run where the CPU
+    /// has them ([`FnSpec::avx512_registers`]).
+    pub avx512_registers: bool,
 }
 
 impl FnSpec {
@@ -54,6 +57,7 @@ impl FnSpec {
             inputs: inputs.iter().map(|s| (*s).to_owned()).collect(),
             output,
             divider_first: false,
+            avx512_registers: false,
         }
     }
 
@@ -64,6 +68,18 @@ impl FnSpec {
     /// whose roots are all on its long paths, not: BENCHMARKS.md, session 10).
     pub fn divider_first(mut self) -> FnSpec {
         self.divider_first = true;
+        self
+    }
+
+    /// A copy of the AVX2 body (its kernel-only one where it has one)
+    /// compiled with AVX-512F and VL as well, which the function runs where
+    /// the CPU has them: the same statements on the same 256-bit vectors and
+    /// the same bits, but 32 vector registers instead of 16, so fewer
+    /// spills (USRT ID 717 → 440 stack operands). The ID gains from it, the
+    /// mass matrix does not (LLVM merges its output stores into 512-bit ones;
+    /// BENCHMARKS.md, session 11).
+    pub fn avx512_registers(mut self) -> FnSpec {
+        self.avx512_registers = true;
         self
     }
 
@@ -112,6 +128,7 @@ pub struct Function {
     pub(crate) fusion: Fusion,
     pub(crate) report: Report,
     pub(crate) divider_first: bool,
+    pub(crate) avx512_registers: bool,
 }
 
 impl Function {
@@ -143,6 +160,7 @@ impl Function {
             inputs,
             output,
             divider_first,
+            avx512_registers,
         } = spec;
         if syn::parse_str::<syn::Ident>(&name).is_err() {
             return Err(CodegenError::BadFunctionName(name));
@@ -240,6 +258,7 @@ impl Function {
             fusion,
             report,
             divider_first,
+            avx512_registers,
         })
     }
 }

@@ -675,6 +675,16 @@ pub fn has_avx2_fma() -> bool {
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 }
 
+/// Whether the CPU has AVX-512F and VL: functions generated with
+/// `avx512_registers` then run their AVX2 body compiled with them too (the
+/// same 256-bit vectors, 32 registers).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[inline]
+#[allow(dead_code)]
+pub fn has_avx512vl() -> bool {
+    std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
+}
+
 #[cfg(all(test, feature = "std", target_arch = "x86_64"))]
 mod tests {
     /// The AVX check of four angles is the scalar `in_kernel` in every lane,

@@ -13,7 +13,8 @@ use quadtail_model::Real;
 // includes y = 0 for div_or_zero and x − y = 0 for the x_over_sin series
 const QS: [[f64; 2]; 4] = [[0.0, 0.0], [0.3, -1.2], [2.5, 0.7], [0.4, 0.4]];
 
-/// Whether the emitted functions run their AVX2 and FMA body on this CPU.
+/// Whether the emitted functions run an AVX2 and FMA body on this CPU (with
+/// AVX-512 or without: the same statements, the same bits).
 fn dispatches_to_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     return std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
@@ -53,7 +54,8 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         x.div_or_zero(y) + Sym::c(-2.0) / y,
         -(x * y) * Sym::c(core::f64::consts::PI),
     ];
-    let ops = FnSpec::new("mixed_ops", &["q"], Output::Vector(mixed));
+    // no input angles, so its AVX-512 copy is of the AVX2 body
+    let ops = FnSpec::new("mixed_ops", &["q"], Output::Vector(mixed)).avx512_registers();
     // four lanes of one computation on different constants (as the legs)
     let lanes: [Sym; 4] = Sym::lanes(|i| {
         let l = Sym::c(0.1 * (i + 1) as f64);
@@ -72,8 +74,11 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         six[i] = a.atan2(y * l - Sym::c(0.2)) + (x * l).x_over_sin((x * l).sin());
     });
     lane_out.extend(six);
-    // its square roots and divisions first, pinned (FnSpec::divider_first)
-    let lane_fn = FnSpec::new("lane_ops", &["q"], Output::Vector(lane_out)).divider_first();
+    // its square roots and divisions first, pinned (FnSpec::divider_first),
+    // and its kernel-only body also compiled with AVX-512
+    let lane_fn = FnSpec::new("lane_ops", &["q"], Output::Vector(lane_out))
+        .divider_first()
+        .avx512_registers();
     let fns = [
         t.function(pos).unwrap(),
         t.function(jac).unwrap(),
@@ -93,8 +98,22 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         "{src}"
     );
     assert!(
-        split.contains("fn lane_ops_impl_part2(") && split.contains("fn lane_ops_avx2_part2("),
+        split.contains("fn lane_ops_impl_part2(")
+            && split.contains("fn lane_ops_avx2_part2(")
+            && split.contains("fn lane_ops_avx512_kernel_part2("),
         "{split}"
+    );
+    // the AVX-512 copies, and the dispatch to them (the bits are checked below)
+    assert!(
+        src.contains("fn lane_ops_avx512_kernel(")
+            && src.contains("fn mixed_ops_avx512(")
+            && !src.contains("fn end_position_avx512")
+            && src
+                .matches("target_feature(enable = \"avx2,fma,avx512f,avx512vl\")")
+                .count()
+                == 2
+            && src.matches("has_avx512vl()").count() == 2,
+        "{src}"
     );
     assert!(
         src.contains("= m::f4::sin_cos([") && src.contains("= m::x4::sin_cos(["),
