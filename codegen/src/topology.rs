@@ -124,7 +124,8 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
         )
         .doc("Mass matrix w.r.t. the twist, composite form (Eq. 80–83); exactly\nsymmetric (the upper triangle, mirrored)."),
         FnSpec::new("bias", &["q", "nu"], Output::Vector(bias))
-            .doc("Bias `ID(q, ν, 0)`: gravity, velocity terms, springs and damping."),
+            .doc("Bias `ID(q, ν, 0)`: gravity, velocity terms, springs and damping.")
+            .avx512_registers(),
         FnSpec::new(
             "actuation",
             &["q"],
