@@ -1,12 +1,15 @@
 //! Times one generated function in a loop over the 64 bench states, for
-//! `benches/ab.sh` (two builds side by side, one per core): prints the mean
-//! ns per call. `loop_calls TAIL id|m|bias [CALLS]`.
+//! `benches/ab.sh` (two builds side by side, one per core), or the reference
+//! engine's inverse dynamics (`ref_id`, exact base mode, as criterion's
+//! `reference_exact`) for `benches/ratio.sh`: prints the mean ns per call.
+//! `loop_calls TAIL id|m|bias|ref_id [CALLS]`.
 
 use std::hint::black_box;
 use std::process::ExitCode;
 
+use quadtail::generated::EngineKind;
 use quadtail_generated as g;
-use quadtail_model::TailKind;
+use quadtail_model::{BaseMode, TailKind};
 
 type Id = fn(&[f64], &[f64], &[f64], &mut [f64]);
 type M = fn(&[f64], &mut [f64]);
@@ -14,7 +17,7 @@ type Bias = fn(&[f64], &[f64], &mut [f64]);
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: loop_calls pendulum|r3|usrt id|m|bias [CALLS]";
+    let usage = "usage: loop_calls pendulum|r3|usrt id|m|bias|ref_id [CALLS]";
     let (Some(tail), Some(which)) = (args.get(1), args.get(2)) else {
         eprintln!("{usage}");
         return ExitCode::from(2);
@@ -34,7 +37,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    if !["id", "m", "bias"].contains(&which.as_str()) {
+    if !["id", "m", "bias", "ref_id"].contains(&which.as_str()) {
         eprintln!("unknown function `{which}`\n{usage}");
         return ExitCode::from(2);
     }
@@ -57,6 +60,8 @@ fn main() -> ExitCode {
     };
     let xs = quadtail_benches::states(tail, 64, 7);
     let n = xs[0].0.len();
+    let reference = (which == "ref_id")
+        .then(|| quadtail_benches::engine(EngineKind::Reference, tail, BaseMode::Exact));
     let mut out = vec![0.0; n * n];
     let start = std::time::Instant::now();
     for i in 0..calls {
@@ -64,6 +69,10 @@ fn main() -> ExitCode {
         match which.as_str() {
             "id" => id(black_box(q), black_box(v), black_box(a), &mut out[..n]),
             "m" => m(black_box(q), &mut out),
+            "ref_id" => {
+                let r = reference.as_ref().expect("built for ref_id");
+                black_box(r.inverse_dynamics(black_box(q), black_box(v), black_box(a)));
+            }
             _ => bias(black_box(q), black_box(v), &mut out[..n]),
         }
         black_box(&out);

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# The inverse dynamics' speed-up over the reference, measured at the same
+# time: builds the working tree's `loop_calls`, then runs the generated ID and
+# the reference engine's (exact base mode, criterion's `reference_exact`) side
+# by side, one per core, swapping cores every round, and prints the median of
+# reference ÷ generated per round. Criterion runs the two rows minutes apart,
+# and the machine's phases move them differently (BENCHMARKS.md, session 11).
+#
+# usage: benches/ratio.sh [pendulum|r3|usrt] [ROUNDS]
+#   CALLS (default 2000000) generated calls per run, a tenth for the reference.
+set -euo pipefail
+usage="usage: benches/ratio.sh [pendulum|r3|usrt] [ROUNDS]"
+tail=${1:-usrt} rounds=${2:-40} calls=${CALLS:-2000000}
+case "$tail" in pendulum | r3 | usrt) ;; *) echo "unknown tail \`$tail\`; $usage" >&2; exit 2 ;; esac
+case "$rounds" in '' | *[!0-9]* | 0) echo "ROUNDS must be a positive count; $usage" >&2; exit 2 ;; esac
+command -v taskset > /dev/null || { echo "ratio.sh needs taskset (util-linux)" >&2; exit 2; }
+[ "$(nproc)" -ge 2 ] || { echo "ratio.sh needs two cores" >&2; exit 2; }
+root=$(git rev-parse --show-toplevel)
+. "$(dirname "$0")/worktree.sh"
+build_loop_calls "$root" "$root/target"
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+cp "$root/target/release/loop_calls" "$work/bin"
+ns() { grep -o '[0-9.]* ns/call' "$1" | cut -d' ' -f1; }
+: > "$work/ratios"
+for i in $(seq "$rounds"); do
+    cg=$((i % 2)) cr=$(((i + 1) % 2))
+    taskset -c $cg "$work/bin" "$tail" id "$calls" > "$work/gen" &
+    pg=$!
+    taskset -c $cr "$work/bin" "$tail" ref_id $((calls / 10)) > "$work/ref" &
+    pr=$!
+    wait $pg $pr
+    echo "$(ns "$work/gen") $(ns "$work/ref")" | awk '{ printf "%.6f %s %s\n", $2 / $1, $1, $2 }' >> "$work/ratios"
+done
+sort -g "$work/ratios" | awk -v n="$rounds" -v what="$tail ID reference/generated" '
+    { r[NR] = $1; g[NR] = $2; f[NR] = $3 }
+    END {
+        printf "%s: median %.2f× (quartiles %.2f–%.2f, %d rounds)", what, r[int((n + 1) / 2)], r[int(n / 4) + 1], r[int(3 * n / 4)], n
+        m = int((n + 1) / 2)
+        printf "; in the median round %.0f ns against %.0f ns\n", g[m], f[m]
+    }'
