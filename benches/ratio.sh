@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # The inverse dynamics' speed-up over the reference, measured at the same
-# time: builds the working tree's `loop_calls`, then runs the generated ID and
-# the reference engine's (exact base mode, criterion's `reference_exact`) side
-# by side, one per core, swapping cores every round, and prints the median of
-# reference ÷ generated per round. Criterion runs the two rows minutes apart,
-# and the machine's phases move them differently (BENCHMARKS.md, session 11).
+# time: builds the working tree's `loop_calls`, then runs the generated ID
+# (twist coordinates, fixed-size arrays) side by side with the reference's,
+# one per core, swapping cores every round, and prints the median of
+# reference ÷ generated per round, for two references in turn: the reference
+# engine (exact base mode, criterion's `reference_exact`) and the model's
+# twist-space function on `f64` (the generated one's own function, without
+# the base map). Criterion runs its rows minutes apart, and the machine's
+# phases move them differently (BENCHMARKS.md, session 11).
 #
 # usage: benches/ratio.sh [pendulum|r3|usrt] [ROUNDS]
 #   CALLS (default 2000000) generated calls per run, a tenth for the reference.
@@ -22,20 +25,25 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 cp "$root/target/release/loop_calls" "$work/bin"
 ns() { grep -o '[0-9.]* ns/call' "$1" | cut -d' ' -f1; }
-: > "$work/ratios"
+refs="ref_id ref_twist"
+for r in $refs; do : > "$work/$r"; done
 for i in $(seq "$rounds"); do
-    cg=$((i % 2)) cr=$(((i + 1) % 2))
-    taskset -c $cg "$work/bin" "$tail" id "$calls" > "$work/gen" &
-    pg=$!
-    taskset -c $cr "$work/bin" "$tail" ref_id $((calls / 10)) > "$work/ref" &
-    pr=$!
-    wait $pg $pr
-    echo "$(ns "$work/gen") $(ns "$work/ref")" | awk '{ printf "%.6f %s %s\n", $2 / $1, $1, $2 }' >> "$work/ratios"
+    for r in $refs; do
+        cg=$((i % 2)) cr=$(((i + 1) % 2))
+        taskset -c $cg "$work/bin" "$tail" id "$calls" > "$work/gen" &
+        pg=$!
+        taskset -c $cr "$work/bin" "$tail" "$r" $((calls / 10)) > "$work/ref" &
+        pr=$!
+        wait $pg $pr
+        echo "$(ns "$work/gen") $(ns "$work/ref")" | awk '{ printf "%.6f %s %s\n", $2 / $1, $1, $2 }' >> "$work/$r"
+    done
 done
-sort -g "$work/ratios" | awk -v n="$rounds" -v what="$tail ID reference/generated" '
-    { r[NR] = $1; g[NR] = $2; f[NR] = $3 }
-    END {
-        printf "%s: median %.2f× (quartiles %.2f–%.2f, %d rounds)", what, r[int((n + 1) / 2)], r[int(n / 4) + 1], r[int(3 * n / 4)], n
-        m = int((n + 1) / 2)
-        printf "; in the median round %.0f ns against %.0f ns\n", g[m], f[m]
-    }'
+for r in $refs; do
+    what=$([ "$r" = ref_id ] && echo "the reference engine" || echo "the twist-space reference")
+    sort -g "$work/$r" | awk -v n="$rounds" -v what="$tail ID, $what ÷ generated" '
+        { r[NR] = $1; g[NR] = $2; f[NR] = $3 }
+        END {
+            m = int((n + 1) / 2)
+            printf "%s: median %.2f× (quartiles %.2f–%.2f, %d rounds); in the median round %.0f ns against %.0f ns\n", what, r[m], r[int(n / 4) + 1], r[int(3 * n / 4)], n, g[m], f[m]
+        }'
+done

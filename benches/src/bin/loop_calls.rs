@@ -1,15 +1,17 @@
 //! Times one generated function in a loop over the 64 bench states, for
-//! `benches/ab.sh` (two builds side by side, one per core), or the reference
-//! engine's inverse dynamics (`ref_id`, exact base mode, as criterion's
-//! `reference_exact`) for `benches/ratio.sh`: prints the mean ns per call.
-//! `loop_calls TAIL id|m|bias|ref_id [CALLS]`.
+//! `benches/ab.sh` (two builds side by side, one per core), or the
+//! reference's inverse dynamics for `benches/ratio.sh`: `ref_id` through the
+//! reference engine (exact base mode, as criterion's `reference_exact`),
+//! `ref_twist` the model's twist-space function on `f64`, the same function
+//! as the generated one. Prints the mean ns per call.
+//! `loop_calls TAIL id|m|bias|ref_id|ref_twist [CALLS]`.
 
 use std::hint::black_box;
 use std::process::ExitCode;
 
 use quadtail::generated::EngineKind;
 use quadtail_generated as g;
-use quadtail_model::{BaseMode, TailKind};
+use quadtail_model::{BaseMode, Model, TailKind};
 
 type Id = fn(&[f64], &[f64], &[f64], &mut [f64]);
 type M = fn(&[f64], &mut [f64]);
@@ -17,7 +19,7 @@ type Bias = fn(&[f64], &[f64], &mut [f64]);
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: loop_calls pendulum|r3|usrt id|m|bias|ref_id [CALLS]";
+    let usage = "usage: loop_calls pendulum|r3|usrt id|m|bias|ref_id|ref_twist [CALLS]";
     let (Some(tail), Some(which)) = (args.get(1), args.get(2)) else {
         eprintln!("{usage}");
         return ExitCode::from(2);
@@ -37,7 +39,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    if !["id", "m", "bias", "ref_id"].contains(&which.as_str()) {
+    if !["id", "m", "bias", "ref_id", "ref_twist"].contains(&which.as_str()) {
         eprintln!("unknown function `{which}`\n{usage}");
         return ExitCode::from(2);
     }
@@ -62,6 +64,7 @@ fn main() -> ExitCode {
     let n = xs[0].0.len();
     let reference = (which == "ref_id")
         .then(|| quadtail_benches::engine(EngineKind::Reference, tail, BaseMode::Exact));
+    let model = Model::builtin(tail);
     let mut out = vec![0.0; n * n];
     let start = std::time::Instant::now();
     for i in 0..calls {
@@ -69,6 +72,9 @@ fn main() -> ExitCode {
         match which.as_str() {
             "id" => id(black_box(q), black_box(v), black_box(a), &mut out[..n]),
             "m" => m(black_box(q), &mut out),
+            "ref_twist" => {
+                black_box(model.inverse_dynamics_twist(black_box(q), black_box(v), black_box(a)));
+            }
             "ref_id" => {
                 let r = reference.as_ref().expect("built for ref_id");
                 black_box(r.inverse_dynamics(black_box(q), black_box(v), black_box(a)));
