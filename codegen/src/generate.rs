@@ -217,6 +217,8 @@ pub fn write_standalone_crate(model_file: &Path, out_dir: &Path) -> Result<Strin
          name = \"{package}\"\n\
          version = \"0.1.0\"\n\
          edition = \"2021\"\n\
+         # the AVX-512 target features of the ID's and the bias's AVX-512 body\n\
+         rust-version = \"1.89\"\n\
          description = \"Whole-body dynamics of the quadruped-tail model `{model}`, as flat no_std code\"\n\
          publish = false\n\n\
          [features]\n\
