@@ -88,10 +88,12 @@ pub(crate) struct Body {
     pub(crate) kernel: bool,
 }
 
-/// The public function, which runs the body compiled for AVX2 and FMA where
+/// The public function, which runs a body compiled for AVX2 and FMA where
 /// the CPU has them (with `std` on x86-64: the check needs `std`) and the
-/// baseline body otherwise. The two bodies are the same statements; the AVX2
-/// one runs the lanes in 256-bit registers and fuses multiply–adds.
+/// baseline body otherwise. The bodies are the same statements; the AVX2
+/// ones run the lanes in 256-bit registers and fuse multiply–adds, and with
+/// `avx512_registers` one of them comes once more, compiled with AVX-512F/VL
+/// too, for CPUs that have those.
 fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> TokenStream {
     let s = schedule(f);
     let avx_cfg = quote!(#[cfg(all(feature = "std", target_arch = "x86_64"))]);
