@@ -28,17 +28,9 @@ for x in a b; do
     worktree_loop_calls "$root" "$rev" "$work/$x" "$target"
     cp "$target/release/loop_calls" "$work/bin_$x"
 done
-ns() { grep -o '[0-9.]* ns/call' "$1" | cut -d' ' -f1; }
 : > "$work/ratios"
 for i in $(seq "$rounds"); do
-    ca=$((i % 2)) cb=$(((i + 1) % 2))
-    taskset -c $ca "$work/bin_a" "$tail" "$fn" "$calls" > "$work/out_a" &
-    pa=$!
-    taskset -c $cb "$work/bin_b" "$tail" "$fn" "$calls" > "$work/out_b" &
-    pb=$!
-    wait $pa $pb
-    echo "$(ns "$work/out_a") $(ns "$work/out_b")" | awk '{ printf "%.6f %s %s\n", $2 / $1, $1, $2 }' >> "$work/ratios"
+    side_by_side "$work/ratios" "$i" "$tail" "$work/bin_a" "$fn" "$calls" "$work/bin_b" "$fn" "$calls"
 done
-sort -g "$work/ratios" | awk -v n="$rounds" -v what="$tail $fn $rev_b/$rev_a" '
-    { r[NR] = $1; a[NR] = $2; b[NR] = $3 }
-    END { printf "%s: median ratio %.3f (quartiles %.3f–%.3f, %d rounds)\n", what, r[int((n + 1) / 2)], r[int(n / 4) + 1], r[int(3 * n / 4)], n }'
+read -r med lo hi n _ < <(median_round "$work/ratios")
+printf '%s %s %s/%s: median ratio %.3f (quartiles %.3f–%.3f, %d rounds)\n' "$tail" "$fn" "$rev_b" "$rev_a" "$med" "$lo" "$hi" "$n"

@@ -24,26 +24,16 @@ build_loop_calls "$root" "$root/target"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 cp "$root/target/release/loop_calls" "$work/bin"
-ns() { grep -o '[0-9.]* ns/call' "$1" | cut -d' ' -f1; }
 refs="ref_id ref_twist"
 for r in $refs; do : > "$work/$r"; done
 for i in $(seq "$rounds"); do
     for r in $refs; do
-        cg=$((i % 2)) cr=$(((i + 1) % 2))
-        taskset -c $cg "$work/bin" "$tail" id "$calls" > "$work/gen" &
-        pg=$!
-        taskset -c $cr "$work/bin" "$tail" "$r" $((calls / 10)) > "$work/ref" &
-        pr=$!
-        wait $pg $pr
-        echo "$(ns "$work/gen") $(ns "$work/ref")" | awk '{ printf "%.6f %s %s\n", $2 / $1, $1, $2 }' >> "$work/$r"
+        side_by_side "$work/$r" "$i" "$tail" "$work/bin" id "$calls" "$work/bin" "$r" $((calls / 10))
     done
 done
 for r in $refs; do
     what=$([ "$r" = ref_id ] && echo "the reference engine" || echo "the twist-space reference")
-    sort -g "$work/$r" | awk -v n="$rounds" -v what="$tail ID, $what ÷ generated" '
-        { r[NR] = $1; g[NR] = $2; f[NR] = $3 }
-        END {
-            m = int((n + 1) / 2)
-            printf "%s: median %.2f× (quartiles %.2f–%.2f, %d rounds); in the median round %.0f ns against %.0f ns\n", what, r[m], r[int(n / 4) + 1], r[int(3 * n / 4)], n, g[m], f[m]
-        }'
+    read -r med lo hi n gen ref < <(median_round "$work/$r")
+    printf '%s ID, %s ÷ generated: median %.2f× (quartiles %.2f–%.2f, %d rounds); in the median round %.0f ns against %.0f ns\n' \
+        "$tail" "$what" "$med" "$lo" "$hi" "$n" "$gen" "$ref"
 done
