@@ -75,9 +75,9 @@ impl FnSpec {
     /// compiled with AVX-512F and VL as well, which the function runs where
     /// the CPU has them: the same statements on the same 256-bit vectors and
     /// the same bits, but 32 vector registers instead of 16, so fewer
-    /// spills (USRT ID 717 → 440 stack operands). The ID gains from it, the
-    /// mass matrix does not (LLVM merges its output stores into 512-bit ones;
-    /// BENCHMARKS.md, session 11).
+    /// spills (USRT ID 717 → 440 stack operands). The ID and the bias gain
+    /// from it, the mass matrix does not (LLVM merges its output stores into
+    /// 512-bit ones; BENCHMARKS.md, session 11).
     pub fn avx512_registers(mut self) -> FnSpec {
         self.avx512_registers = true;
         self
