@@ -37,4 +37,12 @@ pub enum CodegenError {
     BadMathPath(String),
     #[error("emitted code does not parse: {0}")]
     Unparsable(String),
+    #[error("function `{function}`: a constant is {value} (the model's magnitudes overflow f64)")]
+    NonFiniteConstant { function: String, value: String },
+    #[error("model name `{name}` would make the module `{module}`, {why}; rename the model")]
+    ReservedName {
+        name: String,
+        module: String,
+        why: &'static str,
+    },
 }

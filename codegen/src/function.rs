@@ -153,6 +153,15 @@ impl Function {
         &self.report
     }
 
+    /// A constant of the code that is NaN or infinite, if any: a model's
+    /// magnitudes overflowed while it was traced.
+    pub fn non_finite_constant(&self) -> Option<f64> {
+        self.nodes.iter().find_map(|op| match op {
+            Op::Const(bits) if !f64::from_bits(*bits).is_finite() => Some(f64::from_bits(*bits)),
+            _ => None,
+        })
+    }
+
     pub(crate) fn extract(g: &Graph, spec: FnSpec) -> Result<Function, CodegenError> {
         let FnSpec {
             name,

@@ -25,6 +25,8 @@ pub enum GenerateError {
     Model(#[from] ModelError),
     #[error("{path}: {message}")]
     List { path: PathBuf, message: String },
+    #[error("{path}: {message}")]
+    OutDir { path: PathBuf, message: String },
     #[error("two model files are named `{name}` ({first} and {second}); model names must differ")]
     DuplicateName {
         name: String,
@@ -54,9 +56,38 @@ impl ModelSource {
         })
     }
 
-    /// The Rust module name: the model's `name`, made an identifier.
-    pub fn module_name(&self) -> String {
-        sanitize(&self.model.name().to_lowercase())
+    /// The Rust module name: the model's `name`, made an identifier. A
+    /// name that is a Rust keyword, or that would collide with a module or
+    /// crate the generated code has already (`lib`, `math`, `libm`, …), is an
+    /// error.
+    pub fn module_name(&self) -> Result<String, GenerateError> {
+        let name = self.model.name();
+        let module = sanitize(&name.to_lowercase());
+        let plain: String = name
+            .to_lowercase()
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+            .collect();
+        let why = if RESERVED_MODULES.contains(&module.as_str()) {
+            Some("which the generated crate has already")
+        } else if !plain.starts_with(|c: char| c.is_ascii_digit())
+            && syn::parse_str::<syn::Ident>(&plain).is_err()
+        {
+            Some("a Rust keyword")
+        } else {
+            None
+        };
+        match why {
+            None => Ok(module),
+            Some(why) => Err(GenerateError::Codegen {
+                path: self.path.clone(),
+                source: CodegenError::ReservedName {
+                    name: name.to_owned(),
+                    module: plain,
+                    why,
+                },
+            }),
+        }
     }
 
     /// Traces the model and emits its module.
@@ -71,12 +102,15 @@ impl ModelSource {
     }
 }
 
+/// Module names of the generated crates' own (and of the crates they use).
+const RESERVED_MODULES: &[&str] = &["lib", "math", "tests", "libm", "core", "std", "alloc"];
+
+/// The file a standalone crate's folder carries to show that
+/// [`write_standalone_crate`] made it, and may write it again.
+pub const MARKER: &str = ".quadtail-codegen";
+
 fn read(path: &Path) -> Result<String, GenerateError> {
-    std::fs::read_to_string(path).map_err(|source| GenerateError::Io {
-        path: path.to_owned(),
-        action: "read",
-        source,
-    })
+    Ok(quadtail_model::file::read_text(path)?)
 }
 
 fn write(path: &Path, text: &str) -> Result<(), GenerateError> {
@@ -94,7 +128,7 @@ fn write(path: &Path, text: &str) -> Result<(), GenerateError> {
     if std::fs::read_to_string(path).is_ok_and(|old| old == text) {
         return Ok(());
     }
-    std::fs::write(path, text).map_err(io("write"))
+    quadtail_model::file::write_atomic(path, text.as_bytes()).map_err(io("write"))
 }
 
 /// The model files named by a list file (`models = ["a.toml", …]`, paths
@@ -144,7 +178,7 @@ pub fn generate_out_dir(
     let mut names = Vec::new();
     for s in &sources {
         let (code, src) = s.emit(opts)?;
-        let name = s.module_name();
+        let name = s.module_name()?;
         write(&out_dir.join(format!("{name}.rs")), &src)?;
         models_rs.push_str(&format!(
             "/// The model `{}` (from `{}`).\npub mod {name} {{\n    \
@@ -175,11 +209,11 @@ pub fn generate_out_dir(
 fn check_unique(sources: &[ModelSource]) -> Result<(), GenerateError> {
     let mut seen = BTreeSet::new();
     for (i, s) in sources.iter().enumerate() {
-        let name = s.module_name();
+        let name = s.module_name()?;
         if !seen.insert(name.clone()) {
             let first = sources[..i]
                 .iter()
-                .find(|o| o.module_name() == name)
+                .find(|o| o.module_name().is_ok_and(|n| n == name))
                 .expect("seen before");
             return Err(GenerateError::DuplicateName {
                 name,
@@ -203,13 +237,31 @@ pub const LIBM_VERSION: &str = "0.2";
 
 /// Writes a standalone `no_std` crate for the model file `model_file` into
 /// `out_dir`: `Cargo.toml` (depending on `libm` only), `src/lib.rs` (the
-/// table type), `src/math.rs`, `src/<name>.rs` (re-exported at the root)
-/// and `REPORT.txt`. Deterministic: the same file gives the same bytes.
-/// Returns the crate's package name.
-pub fn write_standalone_crate(model_file: &Path, out_dir: &Path) -> Result<String, GenerateError> {
+/// table type), `src/math.rs`, `src/<name>.rs` (re-exported at the root),
+/// `REPORT.txt` and the [`MARKER`]. Deterministic: the same file gives the
+/// same bytes. Returns the crate's package name.
+///
+/// `out_dir` must be missing, empty or a folder this function wrote before
+/// (it has the marker), unless `force`. Even with `force` it never writes
+/// over the model file, and every file is written whole to a temporary file
+/// and renamed, so nothing is written through a link planted in `out_dir`.
+pub fn write_standalone_crate(
+    model_file: &Path,
+    out_dir: &Path,
+    force: bool,
+) -> Result<String, GenerateError> {
     let s = ModelSource::read(model_file)?;
+    let name = s.module_name()?;
+    let files = [
+        PathBuf::from("Cargo.toml"),
+        PathBuf::from("src/lib.rs"),
+        PathBuf::from("src/math.rs"),
+        PathBuf::from(format!("src/{name}.rs")),
+        PathBuf::from("REPORT.txt"),
+        PathBuf::from(MARKER),
+    ];
+    check_out_dir(model_file, out_dir, &files, force)?;
     let (code, src) = s.emit(&ModuleOptions::default())?;
-    let name = s.module_name();
     let package = format!("{}-dynamics", name.replace('_', "-"));
     let cargo = format!(
         "# @generated by quadtail-codegen from `{file}`. Do not edit.\n\
@@ -250,13 +302,71 @@ pub fn write_standalone_crate(model_file: &Path, out_dir: &Path) -> Result<Strin
         file = file_name(model_file),
         table = TABLE_MODULE.strip_prefix(crate::HEADER).unwrap_or(TABLE_MODULE),
     );
-    write(&out_dir.join("Cargo.toml"), &cargo)?;
-    write(&out_dir.join("src/lib.rs"), &lib)?;
-    write(&out_dir.join("src/math.rs"), MATH_MODULE)?;
-    write(&out_dir.join(format!("src/{name}.rs")), &src)?;
-    write(
-        &out_dir.join("REPORT.txt"),
-        &report_text(s.model.name(), &code),
-    )?;
+    let report = report_text(s.model.name(), &code);
+    let marker = format!(
+        "This folder was written by `quadtail codegen` from `{}`; it writes here again without --force.\n",
+        file_name(model_file)
+    );
+    for (file, text) in files
+        .iter()
+        .zip([&cargo, &lib, MATH_MODULE, &src, &report, &marker])
+    {
+        write(&out_dir.join(file), text)?;
+    }
     Ok(package)
+}
+
+/// Refuses an output folder that is a file, holds a user's files (no
+/// [`MARKER`]) without `force`, has a link where a folder goes, or would
+/// have the model file written over.
+fn check_out_dir(
+    model_file: &Path,
+    out_dir: &Path,
+    files: &[PathBuf],
+    force: bool,
+) -> Result<(), GenerateError> {
+    let refuse = |message: String| GenerateError::OutDir {
+        path: out_dir.to_owned(),
+        message,
+    };
+    match std::fs::symlink_metadata(out_dir) {
+        Err(_) => return Ok(()),
+        Ok(m) if !m.is_dir() && !std::fs::metadata(out_dir).is_ok_and(|m| m.is_dir()) => {
+            return Err(refuse(
+                "is a file, not a folder: give a folder for the crate".into(),
+            ))
+        }
+        Ok(_) => {}
+    }
+    let input = std::fs::canonicalize(model_file).ok();
+    for f in files {
+        let p = out_dir.join(f);
+        if input.is_some() && std::fs::canonicalize(&p).ok() == input {
+            return Err(refuse(format!(
+                "the crate's file `{}` is the model file itself; give another --out",
+                f.display()
+            )));
+        }
+    }
+    let src = out_dir.join("src");
+    if std::fs::symlink_metadata(&src).is_ok_and(|m| !m.is_dir()) {
+        return Err(refuse(
+            "`src` is a link or a file, not a folder; remove it or give another --out".into(),
+        ));
+    }
+    let empty = std::fs::read_dir(out_dir)
+        .map_err(|source| GenerateError::Io {
+            path: out_dir.to_owned(),
+            action: "read the folder",
+            source,
+        })?
+        .next()
+        .is_none();
+    if !empty && !force && !out_dir.join(MARKER).exists() {
+        return Err(refuse(format!(
+            "the folder has files that `quadtail codegen` did not write (no `{MARKER}`); \
+             give an empty or new folder, or --force to write into it"
+        )));
+    }
+    Ok(())
 }

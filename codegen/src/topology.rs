@@ -154,10 +154,19 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
              `bias`, all from one kinematics pass. Solve `M ν̇ = A u − bias`.",
         ),
     ];
-    let functions = specs
+    let functions: Vec<Function> = specs
         .into_iter()
         .map(|s| t.function(s))
         .collect::<Result<_, _>>()?;
+    if let Some((f, v)) = functions
+        .iter()
+        .find_map(|f| Some((f, f.non_finite_constant()?)))
+    {
+        return Err(CodegenError::NonFiniteConstant {
+            function: f.name().to_owned(),
+            value: v.to_string(),
+        });
+    }
     Ok(ModelCode {
         n,
         n_inputs: c,

@@ -28,6 +28,13 @@ pub enum ModelError {
     },
     #[error("{what} is not finite (NaN or infinite) at index {index}")]
     NotFinite { what: &'static str, index: usize },
+    #[error("{what} is not finite (entry {index}) at q = {q}, q̇ = {qd}: the state is beyond what the model can evaluate")]
+    NonFiniteResult {
+        what: String,
+        index: usize,
+        q: String,
+        qd: String,
+    },
     #[error("singular state: {0}")]
     Singular(String),
 }

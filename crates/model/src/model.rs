@@ -477,6 +477,7 @@ impl Model {
         self.file
             .quadruped
             .check_reach(&Vector3::new(q[0], q[1], q[2]), &r)?;
+        crate::with_tail!(&self.file.tail, t => crate::tail::TailTopology::check_state(t, &q[6..]))?;
         if mode == BaseMode::Exact && q[4].cos().abs() < 1e-9 {
             return Err(ModelError::Singular(format!(
                 "torso roll φy = {:.3}° makes E(φ) singular (gimbal lock at ±90°)",

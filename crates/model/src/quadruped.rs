@@ -29,8 +29,10 @@ pub struct QuadrupedParams {
     /// `m_sh` (kg)
     pub shank_mass: f64,
     /// Tail base T in the torso frame, `r` (m)
+    #[serde(deserialize_with = "crate::file::vec3")]
     pub tail_base: [f64; 3],
     /// Initial torso position p (m); the initial angles are zero.
+    #[serde(deserialize_with = "crate::file::vec3")]
     pub initial_position: [f64; 3],
 }
 

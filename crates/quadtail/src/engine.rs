@@ -111,13 +111,28 @@ pub(crate) fn diagnose_legs(th: &[f64]) -> Option<ModelError> {
 
 fn singular() -> ModelError {
     ModelError::Singular(
-        "the mass matrix is singular to round-off (e.g. the pendulum's universal joint at θ_tb = ±90°)".into(),
+        "the mass matrix is singular to round-off at this state (a leg or a tail joint at a singular pose)".into(),
     )
 }
 
 /// A pivot this small means M is singular to round-off: q̈ would be noise.
 fn tiny_pivot(d: f64, scale: f64) -> bool {
     d * d < 1e-12 * scale
+}
+
+/// A result checked before it leaves the program: NaN or an infinity in
+/// `x` is an error that names the state `(q, q̇)` it came from.
+pub fn check_result(what: &str, x: &[f64], q: &[f64], qd: &[f64]) -> Result<(), ModelError> {
+    use quadtail_model::file::num_list;
+    match x.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(index) => Err(ModelError::NonFiniteResult {
+            what: what.to_owned(),
+            index,
+            q: num_list(q),
+            qd: num_list(qd),
+        }),
+    }
 }
 
 fn check_finite(x: &[f64]) -> Result<(), ModelError> {

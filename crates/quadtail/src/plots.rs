@@ -986,9 +986,11 @@ fn write_plot(
         draw_plot(plot, &root).map_err(draw_err)?;
         root.present().map_err(|e| draw_err(e.into()))?;
     }
-    std::fs::write(&svg_path, svg).map_err(|source| PlotError::Write {
-        path: svg_path.clone(),
-        source,
+    quadtail_model::file::write_atomic(&svg_path, svg.as_bytes()).map_err(|source| {
+        PlotError::Write {
+            path: svg_path.clone(),
+            source,
+        }
     })?;
 
     let png_path = out.join(format!("{name}.png"));
@@ -1002,7 +1004,7 @@ fn write_plot(
         path: png_path.clone(),
         message: e.to_string(),
     })?;
-    std::fs::write(&png_path, bytes).map_err(|source| PlotError::Write {
+    quadtail_model::file::write_atomic(&png_path, &bytes).map_err(|source| PlotError::Write {
         path: png_path.clone(),
         source,
     })?;

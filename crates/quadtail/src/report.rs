@@ -37,16 +37,18 @@ pub fn run_all(
 /// `<name>_err` (rad), the tail COM, and segment curvatures when the tail has them.
 pub fn write_run_csv(dir: &Path, r: &RunResult) -> std::io::Result<()> {
     let model = Model::builtin(r.spec.variant.tail());
-    let mut w = std::io::BufWriter::new(std::fs::File::create(
-        dir.join(format!("{}.csv", r.spec.id())),
-    )?);
+    let path = dir.join(format!("{}.csv", r.spec.id()));
+    quadtail_model::file::write_atomic_with(&path, |w| write_run_rows(w, &model, r))
+}
+
+fn write_run_rows(w: &mut dyn Write, model: &Model, r: &RunResult) -> std::io::Result<()> {
     let tail = &r.coordinates[6..];
     let mut head = vec!["t".to_string()];
     head.extend(r.coordinates.iter().cloned());
     head.extend(tail.iter().map(|c| format!("{c}_d")));
     head.extend(tail.iter().map(|c| format!("{c}_err")));
     head.extend(["com_x", "com_y", "com_z"].map(String::from));
-    let nseg = curvatures(&model, &r.q[0][6..]).len();
+    let nseg = curvatures(model, &r.q[0][6..]).len();
     head.extend((1..=nseg).flat_map(|s| [format!("kappa{s}"), format!("kappa{s}_d")]));
     writeln!(w, "{}", head.join(","))?;
     for i in 0..r.t.len() {
@@ -56,7 +58,7 @@ pub fn write_run_csv(dir: &Path, r: &RunResult) -> std::io::Result<()> {
         row.extend(d);
         row.extend(d.iter().zip(&q[6..]).map(|(d, q)| d - q));
         row.extend(r.tail_com[i]);
-        let (k, kd) = (curvatures(&model, &q[6..]), curvatures(&model, d));
+        let (k, kd) = (curvatures(model, &q[6..]), curvatures(model, d));
         row.extend(k.iter().zip(&kd).flat_map(|(a, b)| [*a, *b]));
         writeln!(
             w,
@@ -67,7 +69,7 @@ pub fn write_run_csv(dir: &Path, r: &RunResult) -> std::io::Result<()> {
                 .join(",")
         )?;
     }
-    w.flush()
+    Ok(())
 }
 
 fn find(

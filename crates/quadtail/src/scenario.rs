@@ -5,7 +5,7 @@ use crate::engine::Engine;
 use crate::ode::OdeOptions;
 use crate::sim::Trajectory;
 use crate::statics::static_inputs;
-use quadtail_model::file::Check;
+use quadtail_model::file::{limits as Lim, num, num_list, Check};
 use quadtail_model::{BaseMode, Model, ModelError, ModelFile, TailKind};
 use serde::Deserialize;
 use std::io::Write;
@@ -38,16 +38,39 @@ struct InputsFile {
 }
 
 /// A planned tail motion tracked by the model file's tail controller.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields, tag = "shape", rename_all = "lowercase")]
+#[derive(Clone, Debug)]
 enum TrackFile {
-    /// cubic point-to-point from `tail_initial_deg` to `to_deg` over `over` s
-    Cubic { to_deg: Vec<f64>, over: f64 },
-    /// `tail_initial_deg + amplitude_deg·sin(2π t / period)`
-    Sine {
-        amplitude_deg: Vec<f64>,
-        period: f64,
-    },
+    Cubic(CubicFile),
+    Sine(SineFile),
+}
+
+/// cubic point-to-point from `tail_initial_deg` to `to_deg` over `over` s
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CubicFile {
+    to_deg: Vec<f64>,
+    over: f64,
+}
+
+/// `tail_initial_deg + amplitude_deg·sin(2π t / period)`
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SineFile {
+    amplitude_deg: Vec<f64>,
+    period: f64,
+}
+
+/// By hand, so that an error names its field (`inputs.track.over`).
+impl<'de> Deserialize<'de> for TrackFile {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use quadtail_model::file::{split_tag, variant};
+        let (shape, rest) = split_tag(d, "shape", &["cubic", "sine"])?;
+        if shape == "cubic" {
+            variant(rest).map(TrackFile::Cubic)
+        } else {
+            variant(rest).map(TrackFile::Sine)
+        }
+    }
 }
 
 /// A tracking input: the tail coordinates follow this plan under the model
@@ -81,11 +104,69 @@ impl crate::control::Target for Track {
 }
 
 /// `"static"` or a list of numbers.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(untagged)]
+#[derive(Clone, Debug)]
 enum Values {
     Word(String),
     Numbers(Vec<f64>),
+}
+
+/// By hand: serde's untagged enums say only "did not match any variant".
+impl<'de> Deserialize<'de> for Values {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Values;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("\"static\" or a list of numbers")
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<Values, E> {
+                Ok(Values::Word(s.to_owned()))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut a: A) -> Result<Values, A::Error> {
+                let mut v = Vec::new();
+                while let Some(x) = a.next_element::<f64>()? {
+                    v.push(x);
+                }
+                Ok(Values::Numbers(v))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// The plausible ranges of a scenario's numbers; see also
+/// [`quadtail_model::file::limits`].
+pub mod limits {
+    use quadtail_model::file::limits::Range;
+    /// `duration` (s).
+    pub const DURATION: Range = Range {
+        lo: 1e-3,
+        hi: 60.0,
+        unit: "s",
+    };
+    /// `sample` (s); also at most `duration`.
+    pub const SAMPLE: Range = Range {
+        lo: 1e-5,
+        hi: 60.0,
+        unit: "s",
+    };
+    /// Rows of a trajectory, `duration / sample + 1`.
+    pub const SAMPLES: usize = 100_000;
+    /// `rtol` and `atol`.
+    pub const TOLERANCE: Range = Range {
+        lo: 1e-14,
+        hi: 0.1,
+        unit: "",
+    };
+    /// A track's `over` or `period` (s).
+    pub const TRACK_TIME: Range = Range {
+        lo: 1e-2,
+        hi: 60.0,
+        unit: "s",
+    };
+    /// Integrator steps of one run (accepted and rejected); E4's 1.2 s USRT
+    /// run takes about 2 000.
+    pub const STEPS: usize = 200_000;
 }
 
 /// One input group: the static solution or given numbers.
@@ -115,19 +196,12 @@ pub struct Scenario {
 
 impl Scenario {
     pub fn read(path: &Path) -> Result<Scenario, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
-            path: path.into(),
-            source,
-        })?;
-        Self::parse(&text, path)
+        Self::parse(&quadtail_model::file::read_text(path)?, path)
     }
 
     /// Parses scenario text; `path` names it in errors and anchors `model = "…"`.
     pub fn parse(text: &str, path: &Path) -> Result<Scenario, ModelError> {
-        let f: ScenarioFile = toml::from_str(text).map_err(|e| ModelError::Parse {
-            path: path.into(),
-            message: e.to_string().trim_end().replace('\n', " "),
-        })?;
+        let f: ScenarioFile = quadtail_model::file::from_toml(text, path)?;
         let c = Check { path: path.into() };
         let model = match (&f.tail, &f.model) {
             (Some(kind), None) => Model::builtin(*kind),
@@ -152,18 +226,34 @@ impl Scenario {
                 ))
             }
         };
-        c.positive("duration", f.duration)?;
-        c.positive("sample", f.sample)?;
+        c.within("duration", f.duration, limits::DURATION)?;
+        c.within("sample", f.sample, limits::SAMPLE)?;
         if f.sample > f.duration {
-            return Err(c.invalid("sample", f.sample, "must not exceed `duration`"));
+            return Err(c.invalid("sample", num(f.sample), "must not exceed `duration`"));
         }
-        let mut opts = OdeOptions::default();
+        let rows = f.duration / f.sample + 1.0;
+        if rows > limits::SAMPLES as f64 {
+            return Err(c.invalid(
+                "sample",
+                num(f.sample),
+                &format!(
+                    "gives {} rows over duration = {}; at most {} (make `sample` larger)",
+                    num(rows.floor()),
+                    num(f.duration),
+                    limits::SAMPLES
+                ),
+            ));
+        }
+        let mut opts = OdeOptions {
+            max_steps: limits::STEPS,
+            ..OdeOptions::default()
+        };
         if let Some(r) = f.rtol {
-            c.positive("rtol", r)?;
+            c.within("rtol", r, limits::TOLERANCE)?;
             opts.rtol = r;
         }
         if let Some(a) = f.atol {
-            c.positive("atol", a)?;
+            c.within("atol", a, limits::TOLERANCE)?;
             opts.atol = a;
         }
         let m = model.n() - 6;
@@ -171,7 +261,7 @@ impl Scenario {
             None => vec![0.0; m],
             Some(v) => {
                 c.length("tail_initial_deg", v.len(), m)?;
-                c.finite_vec("tail_initial_deg", &v)?;
+                c.within_vec("tail_initial_deg", &v, Lim::ANGLE_DEG)?;
                 v.iter().map(|d| d.to_radians()).collect()
             }
         };
@@ -191,14 +281,15 @@ impl Scenario {
             let cables = f.inputs.cables.unwrap_or_else(|| vec![0.0; n_tail]);
             c.length("inputs.cables", cables.len(), n_tail)?;
             for (j, &t) in cables.iter().enumerate() {
-                c.nonnegative(&format!("inputs.cables[{j}]"), t)
-                    .map_err(|_| {
-                        c.invalid(
-                            &format!("inputs.cables[{j}]"),
-                            t,
-                            "a cable only pulls: tension must be ≥ 0 and finite",
-                        )
-                    })?;
+                let field = format!("inputs.cables[{j}]");
+                if t < 0.0 {
+                    return Err(c.invalid(
+                        &field,
+                        num(t),
+                        "a cable only pulls: tension must be ≥ 0",
+                    ));
+                }
+                c.within(&field, t, Lim::FORCE)?;
             }
             (InputSpec::Given(cables), vec![0.0; n_tail])
         } else {
@@ -212,7 +303,7 @@ impl Scenario {
             let tail = values(&c, "inputs.tail", f.inputs.tail, n_tail)?;
             let add = f.inputs.tail_add.unwrap_or_else(|| vec![0.0; n_tail]);
             c.length("inputs.tail_add", add.len(), n_tail)?;
-            c.finite_vec("inputs.tail_add", &add)?;
+            c.within_vec("inputs.tail_add", &add, Lim::FORCE)?;
             (tail, add)
         };
         let track = match f.inputs.track {
@@ -233,17 +324,17 @@ impl Scenario {
                     ));
                 }
                 let (sine, field, v, time, tfield) = match tf {
-                    TrackFile::Cubic { to_deg, over } => (
+                    TrackFile::Cubic(CubicFile { to_deg, over }) => (
                         false,
                         "inputs.track.to_deg",
                         to_deg,
                         over,
                         "inputs.track.over",
                     ),
-                    TrackFile::Sine {
+                    TrackFile::Sine(SineFile {
                         amplitude_deg,
                         period,
-                    } => (
+                    }) => (
                         true,
                         "inputs.track.amplitude_deg",
                         amplitude_deg,
@@ -252,8 +343,8 @@ impl Scenario {
                     ),
                 };
                 c.length(field, v.len(), m)?;
-                c.finite_vec(field, &v)?;
-                c.positive(tfield, time)?;
+                c.within_vec(field, &v, Lim::ANGLE_DEG)?;
+                c.within(tfield, time, limits::TRACK_TIME)?;
                 Some(Track {
                     sine,
                     from: tail_initial.clone(),
@@ -268,12 +359,11 @@ impl Scenario {
             .map_err(|e| {
                 c.invalid(
                     "tail_initial_deg",
-                    format!(
-                        "{:?}",
-                        tail_initial
+                    num_list(
+                        &tail_initial
                             .iter()
                             .map(|x| x.to_degrees())
-                            .collect::<Vec<_>>()
+                            .collect::<Vec<_>>(),
                     ),
                     &e.to_string(),
                 )
@@ -331,15 +421,18 @@ fn values(c: &Check, field: &str, v: Option<Values>, len: usize) -> Result<Input
         )),
         Some(Values::Numbers(v)) => {
             c.length(field, v.len(), len)?;
-            c.finite_vec(field, &v)?;
+            c.within_vec(field, &v, Lim::FORCE)?;
             Ok(InputSpec::Given(v))
         }
     }
 }
 
 /// Writes `t, q…` as CSV with the model's coordinate names.
-pub fn write_trajectory_csv(path: &Path, names: &[String], tr: &Trajectory) -> std::io::Result<()> {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+pub fn write_trajectory_csv(
+    w: &mut dyn Write,
+    names: &[String],
+    tr: &Trajectory,
+) -> std::io::Result<()> {
     writeln!(w, "t,{}", names.join(","))?;
     for (t, q) in tr.t.iter().zip(&tr.q) {
         write!(w, "{t}")?;

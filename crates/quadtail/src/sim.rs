@@ -115,7 +115,19 @@ impl std::fmt::Display for SimFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match &self.error {
             OdeError::Rhs { t, source } => write!(f, "at t = {t:.6} s: {source}"),
-            e => write!(f, "{e}"),
+            OdeError::StepSizeUnderflow { t, h } => write!(
+                f,
+                "at t = {t:.6} s: the step size fell to h = {h:e} s, too short to go on (the motion is singular or too fast to follow there)"
+            ),
+            OdeError::TooManySteps { t, max_steps } => write!(
+                f,
+                "at t = {t:.6} s: {max_steps} steps taken, the most a run may take (the motion is too fast for the tolerances)"
+            ),
+            OdeError::NonFiniteDerivative { t, index, value } => write!(
+                f,
+                "at t = {t:.6} s: the acceleration of coordinate {index} is {value}"
+            ),
+            e => write!(f, "before it started: {e}"),
         }
     }
 }

@@ -86,15 +86,33 @@ pub trait TailTopology {
     fn add_actuation<S: Real>(&self, kin: &TailKin<S>, a: &mut [S], ncols: usize, col0: usize);
     /// Checks the parameters read from a model file (`tail.*` fields).
     fn validate(&self, c: &crate::file::Check) -> Result<(), crate::ModelError>;
+    /// Checks the tail coordinates `q_t` of a state before the
+    /// branch-free model code sees them (a pose where its laws are singular).
+    fn check_state(&self, _q_t: &[f64]) -> Result<(), crate::ModelError> {
+        Ok(())
+    }
 }
 
 /// A tail as given in a model file (`[tail]`, tagged by `kind`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "lowercase")]
 pub enum TailParams {
     Pendulum(pendulum::Pendulum),
     R3(r3::R3),
     Usrt(usrt::Usrt),
+}
+
+/// By hand, so that an error names its field (`tail.link.mass`).
+impl<'de> Deserialize<'de> for TailParams {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use crate::file::{split_tag, variant};
+        let (kind, rest) = split_tag(d, "kind", &["pendulum", "r3", "usrt"])?;
+        match kind.as_str() {
+            "pendulum" => variant(rest).map(TailParams::Pendulum),
+            "r3" => variant(rest).map(TailParams::R3),
+            _ => variant(rest).map(TailParams::Usrt),
+        }
+    }
 }
 
 /// Dispatches a call on the tail inside a [`TailParams`].
@@ -176,6 +194,7 @@ pub struct LinkInertia {
     /// kg
     pub mass: f64,
     /// `diag(Ixx, Iyy, Izz)`, kg·m²
+    #[serde(deserialize_with = "crate::file::vec3")]
     pub inertia: [f64; 3],
 }
 
@@ -193,7 +212,11 @@ impl LinkInertia {
         nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::from(self.inertia))
     }
     pub fn validate(&self, c: &crate::file::Check, field: &str) -> Result<(), crate::ModelError> {
-        c.positive(&format!("{field}.mass"), self.mass)?;
+        c.within(
+            &format!("{field}.mass"),
+            self.mass,
+            crate::file::limits::MASS,
+        )?;
         c.inertia(&format!("{field}.inertia"), &self.inertia)
     }
 }

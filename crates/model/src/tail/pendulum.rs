@@ -4,7 +4,7 @@
 use super::{local_joint, TailKin, TailState, TailTopology};
 use crate::body::{Bar, Body};
 use crate::chain::ChainLink;
-use crate::file::Check;
+use crate::file::{limits, Check};
 use crate::kin::{v3, Axis, FrameKin, PointKin};
 use crate::local::{LocalBody, LocalLink};
 use crate::{ModelError, Real};
@@ -74,7 +74,7 @@ impl TailTopology for Pendulum {
     }
 
     fn validate(&self, c: &Check) -> Result<(), ModelError> {
-        c.positive("tail.length", self.length)?;
-        c.positive("tail.mass", self.mass)
+        c.within("tail.length", self.length, limits::LENGTH)?;
+        c.within("tail.mass", self.mass, limits::MASS)
     }
 }

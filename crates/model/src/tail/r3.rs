@@ -5,7 +5,7 @@
 use super::{local_joint, LinkInertia, TailKin, TailState, TailTopology};
 use crate::body::{Body, RigidBody};
 use crate::chain::ChainLink;
-use crate::file::Check;
+use crate::file::{limits, Check};
 use crate::kin::{Axis, FrameKin, PointKin};
 use crate::local::LocalLink;
 use crate::{ModelError, Real};
@@ -117,11 +117,28 @@ impl TailTopology for R3 {
     }
 
     fn validate(&self, c: &Check) -> Result<(), ModelError> {
-        c.count("tail.segments", self.segments)?;
-        c.count("tail.links_per_segment", self.links_per_segment)?;
-        c.positive("tail.joint_spacing", self.joint_spacing)?;
-        c.nonnegative("tail.com_offset", self.com_offset)?;
-        c.positive("tail.cable_radius", self.cable_radius)?;
+        c.count("tail.segments", self.segments, limits::R3_SEGMENTS)?;
+        c.count(
+            "tail.links_per_segment",
+            self.links_per_segment,
+            limits::R3_LINKS_PER_SEGMENT,
+        )?;
+        let links = self.segments * self.links_per_segment;
+        if links > limits::R3_LINKS {
+            return Err(c.invalid(
+                "tail.links_per_segment",
+                self.links_per_segment,
+                &format!(
+                    "{} segments of {} links make {links} links; at most {} in all",
+                    self.segments,
+                    self.links_per_segment,
+                    limits::R3_LINKS
+                ),
+            ));
+        }
+        c.within("tail.joint_spacing", self.joint_spacing, limits::LENGTH)?;
+        c.within("tail.com_offset", self.com_offset, limits::OFFSET)?;
+        c.within("tail.cable_radius", self.cable_radius, limits::LENGTH)?;
         self.base_link.validate(c, "tail.base_link")?;
         self.link.validate(c, "tail.link")
     }

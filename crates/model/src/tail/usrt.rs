@@ -6,7 +6,7 @@
 //! links, so it acts on one joint's rows only (`ChainLink::add_central_pair`).
 
 use super::{local_joint, LinkInertia, TailKin, TailState, TailTopology};
-use crate::file::Check;
+use crate::file::{limits, Check};
 use crate::kin::{norm, vc, Axis, PointKin};
 use crate::local::LocalLink;
 use crate::{ModelError, Real};
@@ -47,8 +47,10 @@ pub enum DampingLaw {
 #[serde(deny_unknown_fields)]
 pub struct ExtensionSprings {
     /// `p_JA`: anchor A_i on link i−1, from J_i, in frame i−1 (m)
+    #[serde(deserialize_with = "crate::file::vec3")]
     pub anchor_a: [f64; 3],
     /// `p_JB`: anchor B_i on link i, from J_{i+1}, in frame i (m)
+    #[serde(deserialize_with = "crate::file::vec3")]
     pub anchor_b: [f64; 3],
     /// `k_ext,i` (N/m), one per joint
     pub stiffness: Vec<f64>,
@@ -324,15 +326,27 @@ impl TailTopology for Usrt {
     }
 
     fn validate(&self, c: &Check) -> Result<(), ModelError> {
-        c.count("tail.joints", self.joints)?;
-        c.positive("tail.joint_spacing", self.joint_spacing)?;
-        c.nonnegative("tail.com_offset", self.com_offset)?;
+        c.count("tail.joints", self.joints, limits::USRT_JOINTS)?;
+        c.within("tail.joint_spacing", self.joint_spacing, limits::LENGTH)?;
+        c.within("tail.com_offset", self.com_offset, limits::OFFSET)?;
         self.link.validate(c, "tail.link")?;
-        c.nonnegative("tail.compression_stiffness", self.compression_stiffness)?;
-        c.nonnegative("tail.damping", self.damping)?;
+        c.within(
+            "tail.compression_stiffness",
+            self.compression_stiffness,
+            limits::STIFFNESS,
+        )?;
+        c.within("tail.damping", self.damping, limits::DAMPING)?;
         let es = &self.extension_springs;
-        c.finite_vec("tail.extension_springs.anchor_a", &es.anchor_a)?;
-        c.finite_vec("tail.extension_springs.anchor_b", &es.anchor_b)?;
+        c.within_vec(
+            "tail.extension_springs.anchor_a",
+            &es.anchor_a,
+            limits::POSITION,
+        )?;
+        c.within_vec(
+            "tail.extension_springs.anchor_b",
+            &es.anchor_b,
+            limits::POSITION,
+        )?;
         c.length(
             "tail.extension_springs.stiffness",
             es.stiffness.len(),
@@ -344,21 +358,41 @@ impl TailTopology for Usrt {
             self.joints,
         )?;
         for (i, &k) in es.stiffness.iter().enumerate() {
-            c.nonnegative(&format!("tail.extension_springs.stiffness[{i}]"), k)?;
+            c.within(
+                &format!("tail.extension_springs.stiffness[{i}]"),
+                k,
+                limits::STIFFNESS,
+            )?;
         }
         for (i, &l) in es.rest_length.iter().enumerate() {
-            c.positive(&format!("tail.extension_springs.rest_length[{i}]"), l)?;
+            c.within(
+                &format!("tail.extension_springs.rest_length[{i}]"),
+                l,
+                limits::LENGTH,
+            )?;
         }
         let cb = &self.cables;
-        c.positive("tail.cables.hole_radius", cb.hole_radius)?;
-        c.finite("tail.cables.hole_offset", cb.hole_offset)?;
-        c.length(
-            "tail.cables.end_link",
-            cb.end_link.len(),
-            cb.angles_deg.len(),
+        c.within("tail.cables.hole_radius", cb.hole_radius, limits::LENGTH)?;
+        c.within("tail.cables.hole_offset", cb.hole_offset, limits::POSITION)?;
+        let n = cb.angles_deg.len();
+        c.count(
+            "tail.cables.angles_deg (the number of cables)",
+            n,
+            limits::USRT_CABLES,
         )?;
+        if cb.end_link.len() != n {
+            return Err(c.invalid(
+                "tail.cables.angles_deg and tail.cables.end_link",
+                format!("lists of {n} and {}", cb.end_link.len()),
+                "give one angle and one end link per cable",
+            ));
+        }
         for (j, &g) in cb.angles_deg.iter().enumerate() {
-            c.finite(&format!("tail.cables.angles_deg[{j}]"), g)?;
+            c.within(
+                &format!("tail.cables.angles_deg[{j}]"),
+                g,
+                limits::ANGLE_DEG,
+            )?;
         }
         for (j, &e) in cb.end_link.iter().enumerate() {
             if e == 0 || e > self.joints {
@@ -367,6 +401,23 @@ impl TailTopology for Usrt {
                     e,
                     &format!("must be a link number in 1..={}", self.joints),
                 ));
+            }
+        }
+        Ok(())
+    }
+
+    /// σ/sin σ of the springs (Eq. 63, 65) has no value at σ = 180°.
+    fn check_state(&self, q_t: &[f64]) -> Result<(), ModelError> {
+        for (i, j) in q_t.chunks(2).enumerate() {
+            let (sigma, _, _) = Usrt::bending(j[0], j[1]);
+            if std::f64::consts::PI - sigma < 1e-6 {
+                return Err(ModelError::Singular(format!(
+                    "USRT joint {} is bent by σ = {:.4}° (θ = {}, φ = {}): its springs' law σ/sin σ has no value at 180°",
+                    i + 1,
+                    sigma.to_degrees(),
+                    crate::file::num(j[0]),
+                    crate::file::num(j[1]),
+                )));
             }
         }
         Ok(())

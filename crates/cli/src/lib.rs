@@ -1,0 +1,628 @@
+//! `quadtail`: statics, dynamics and simulation of a quadruped with a tail.
+//!
+//! The command line as a library, so that it runs in-process in tests:
+//! [`main_with`] takes the arguments and the two output streams and returns
+//! the exit code. Exit codes: 0 done (also when stdout is a closed pipe),
+//! 1 an error (one line on stderr naming the file or flag, the field and
+//! the value), 2 a usage error (clap's message).
+
+use clap::{Args, Parser, Subcommand};
+use quadtail::engine::Engine;
+use quadtail::experiments::{all_runs, Experiment, RunSpec};
+use quadtail::generated::EngineKind;
+use quadtail::report;
+use quadtail::scenario::{write_trajectory_csv, Scenario};
+use quadtail::sim::{sample_times, simulate, Constant};
+use quadtail::statics::static_inputs;
+use quadtail_model::file::{write_atomic, write_atomic_with};
+use quadtail_model::{BaseMode, Model, ModelFile, TailKind};
+use serde_json::json;
+use std::ffi::OsString;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+#[derive(Parser)]
+#[command(
+    name = "quadtail",
+    version,
+    about = "Whole-body dynamics of a quadruped with a robotic tail"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Minimum-norm static actuator inputs at the initial pose, legs first.
+    Statics {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Inverse dynamics, mass matrix and actuation at a given state.
+    Dynamics {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Generalized coordinates q (m, rad), comma-separated; default: the initial pose.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        q: Option<Vec<f64>>,
+        /// Velocities q̇, comma-separated; default 0.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        qd: Option<Vec<f64>>,
+        /// Accelerations q̈, comma-separated; default 0.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        qdd: Option<Vec<f64>>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// One open-loop run from rest, written to DIR/trajectory.csv.
+    Simulate {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// Output folder (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        engine: EngineArg,
+    },
+    /// Writes the generated dynamics of a model file as a standalone no_std crate.
+    Codegen {
+        /// The model file (TOML).
+        #[arg(long)]
+        model: PathBuf,
+        /// Output folder of the crate: missing, empty, or written by codegen before.
+        #[arg(long)]
+        out: PathBuf,
+        /// Write into a folder that has other files (never over the model file).
+        #[arg(long)]
+        force: bool,
+    },
+    /// Runs E1–E4 of Sect. 5 in both base modes: CSVs, figures and summary.md in DIR.
+    Reproduce {
+        /// Output folder (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Base modes to run, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "exact,paper")]
+        modes: Vec<BaseMode>,
+        #[command(flatten)]
+        engine: EngineArg,
+    },
+    /// One experiment alone (e1, e2, e3, e4): its runs, CSVs and summary in DIR.
+    Experiment {
+        /// e1, e2, e3 or e4
+        name: Experiment,
+        /// Only this angle (θ_b in E1, θ_com in E2; degrees).
+        #[arg(long)]
+        angle: Option<f64>,
+        /// Only runs with this tail.
+        #[arg(long)]
+        tail: Option<TailKind>,
+        #[arg(long, value_delimiter = ',', default_value = "exact")]
+        modes: Vec<BaseMode>,
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        engine: EngineArg,
+    },
+}
+
+#[derive(Args)]
+struct ModelArgs {
+    /// Tail: pendulum, r3 or usrt (all three when neither --tail nor --model is given).
+    #[arg(long)]
+    tail: Option<TailKind>,
+    /// A model file (TOML) instead of a built-in tail.
+    #[arg(long, conflicts_with = "tail")]
+    model: Option<PathBuf>,
+    /// Base kinematics: exact (default) or paper (Eq. 5–6 as printed).
+    #[arg(long, default_value = "exact")]
+    base: BaseMode,
+    #[command(flatten)]
+    engine: EngineArg,
+}
+
+#[derive(Args, Clone, Copy)]
+struct EngineArg {
+    /// Who evaluates the dynamics: generated (flat traced code) or reference (the generic model code on f64).
+    #[arg(long = "engine", default_value = "generated")]
+    kind: EngineKind,
+}
+
+impl EngineArg {
+    fn build(&self, model: Model, mode: BaseMode) -> Result<Box<dyn Engine + Send + Sync>, String> {
+        self.kind.build(model, mode).map_err(|e| e.to_string())
+    }
+}
+
+impl ModelArgs {
+    fn models(&self) -> Result<Vec<Model>, String> {
+        match (&self.model, self.tail) {
+            (Some(p), _) => Ok(vec![Model::new(
+                ModelFile::read(p).map_err(|e| e.to_string())?,
+            )]),
+            (None, Some(t)) => Ok(vec![Model::builtin(t)]),
+            (None, None) => Ok([TailKind::Pendulum, TailKind::R3, TailKind::Usrt]
+                .into_iter()
+                .map(Model::builtin)
+                .collect()),
+        }
+    }
+    fn one(&self) -> Result<Model, String> {
+        match (&self.model, self.tail) {
+            (None, None) => Err("give --tail pendulum|r3|usrt or --model FILE".into()),
+            _ => Ok(self.models()?.remove(0)),
+        }
+    }
+}
+
+/// Why a command did not finish.
+#[derive(Debug)]
+pub enum CliError {
+    /// A one-line message for stderr (exit 1).
+    Failed(String),
+    /// Writing to stdout failed: a closed pipe (exit 0, quietly) or a full disk.
+    Stdout(std::io::Error),
+}
+
+impl From<String> for CliError {
+    fn from(s: String) -> Self {
+        CliError::Failed(s)
+    }
+}
+
+impl From<&str> for CliError {
+    fn from(s: &str) -> Self {
+        CliError::Failed(s.to_owned())
+    }
+}
+
+impl From<std::io::Error> for CliError {
+    fn from(e: std::io::Error) -> Self {
+        CliError::Stdout(e)
+    }
+}
+
+type Res = Result<(), CliError>;
+
+/// Runs the command line `args` (the program name first), printing to
+/// `out` and `err`; returns the exit code.
+pub fn main_with<I, T>(args: I, out: &mut dyn Write, err: &mut dyn Write) -> i32
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    use clap::error::ErrorKind;
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(e) => {
+            let text = e.render().ansi().to_string();
+            return match e.kind() {
+                ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
+                    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+                        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+                            let _ = writeln!(err, "error: cannot write to stdout: {e}");
+                            1
+                        }
+                        _ => 0,
+                    }
+                }
+                _ => {
+                    let _ = err.write_all(text.as_bytes());
+                    2
+                }
+            };
+        }
+    };
+    let result = run(cli.command, out).and_then(|()| Ok(out.flush()?));
+    match result {
+        Ok(()) => 0,
+        Err(CliError::Stdout(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => 0,
+        Err(CliError::Stdout(e)) => {
+            let _ = writeln!(err, "error: cannot write to stdout: {e}");
+            1
+        }
+        Err(CliError::Failed(msg)) => {
+            let _ = writeln!(err, "error: {}", msg.lines().collect::<Vec<_>>().join(" "));
+            1
+        }
+    }
+}
+
+fn run(cmd: Command, out: &mut dyn Write) -> Res {
+    match cmd {
+        Command::Statics { model, json } => statics(&model, json, out),
+        Command::Dynamics {
+            model,
+            q,
+            qd,
+            qdd,
+            json,
+        } => dynamics(&model, q, qd, qdd, json, out),
+        Command::Simulate {
+            scenario,
+            out: dir,
+            engine,
+        } => simulate_cmd(&scenario, &dir, engine, out),
+        Command::Codegen {
+            model,
+            out: dir,
+            force,
+        } => {
+            let package = quadtail_codegen::write_standalone_crate(&model, &dir, force)
+                .map_err(|e| e.to_string())?;
+            writeln!(
+                out,
+                "wrote crate `{package}` for {} → {} (build it with `cargo build --release` there)",
+                model.display(),
+                dir.display()
+            )?;
+            Ok(())
+        }
+        Command::Reproduce {
+            out: dir,
+            modes,
+            engine,
+        } => {
+            unique_modes(&modes)?;
+            let specs: Vec<RunSpec> = modes.iter().flat_map(|&m| all_runs(m)).collect();
+            experiments_cmd(&specs, &modes, &dir, engine, out)
+        }
+        Command::Experiment {
+            name,
+            angle,
+            tail,
+            modes,
+            out: dir,
+            engine,
+        } => {
+            unique_modes(&modes)?;
+            if let (Some(a), Experiment::E3 | Experiment::E4) = (angle, name) {
+                return Err(format!(
+                    "--angle {}: {} has no angles to choose from (only e1, θ_b, and e2, θ_com: 10, 20, …, 80°)",
+                    quadtail_model::file::num(a),
+                    name.name()
+                )
+                .into());
+            }
+            let specs: Vec<RunSpec> = modes
+                .iter()
+                .flat_map(|&m| all_runs(m))
+                .filter(|s| s.experiment == name)
+                .filter(|s| angle.is_none_or(|a| (s.angle_deg - a).abs() < 1e-9))
+                .filter(|s| tail.is_none_or(|t| s.variant.tail() == t))
+                .collect();
+            if specs.is_empty() {
+                return Err(format!(
+                    "no run of {} matches the filters (E1/E2 angles are 10, 20, …, 80°)",
+                    name.name()
+                )
+                .into());
+            }
+            experiments_cmd(&specs, &modes, &dir, engine, out)
+        }
+    }
+}
+
+/// `--modes exact,exact` would run twice and write once.
+fn unique_modes(modes: &[BaseMode]) -> Result<(), String> {
+    for (i, m) in modes.iter().enumerate() {
+        if modes[..i].contains(m) {
+            return Err(format!("--modes lists `{m}` twice"));
+        }
+    }
+    Ok(())
+}
+
+/// Creates the output folder `dir`, or says why it cannot be one.
+fn out_dir(dir: &Path) -> Result<(), String> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(format!(
+            "{}: is a file, not a folder (--out)",
+            dir.display()
+        ));
+    }
+    std::fs::create_dir_all(dir)
+        .map_err(|e| format!("{}: cannot create the folder: {e}", dir.display()))
+}
+
+/// Stops a result with NaN or an infinity before it is printed.
+fn checked(what: &str, x: &[f64], q: &[f64], qd: &[f64]) -> Result<(), String> {
+    quadtail::engine::check_result(what, x, q, qd).map_err(|e| e.to_string())
+}
+
+fn statics(args: &ModelArgs, as_json: bool, out: &mut dyn Write) -> Res {
+    let mut all = Vec::new();
+    for model in args.models()? {
+        let e = args.engine.build(model, args.base)?;
+        let q = e.model().initial_q(&vec![0.0; e.model().n() - 6]);
+        let u = static_inputs(e.as_ref(), &q).map_err(|e| e.to_string())?;
+        checked("the static inputs", u.as_slice(), &q, &vec![0.0; q.len()])?;
+        if as_json {
+            all.push(json!({
+                "model": e.model().name(), "base": args.base.to_string(),
+                "q": q, "inputs": e.model().input_names(), "values": u.as_slice(),
+            }));
+        } else {
+            writeln!(
+                out,
+                "{} — base {}, torso at p = {:?}, φ = 0, tail straight",
+                e.model().name(),
+                args.base,
+                &q[..3]
+            )?;
+            for (leg, t) in u.as_slice()[..12].chunks(3).enumerate() {
+                writeln!(
+                    out,
+                    "  leg {}   τ_ha {:>9.4}   τ_hb {:>9.4}   τ_k {:>9.4}   N·m",
+                    leg + 1,
+                    clean(t[0]),
+                    clean(t[1]),
+                    clean(t[2])
+                )?;
+            }
+            let names = e.model().input_names();
+            let tail: Vec<String> = names[12..]
+                .iter()
+                .zip(&u.as_slice()[12..])
+                .map(|(n, v)| format!("{n} = {:.4}", clean(*v)))
+                .collect();
+            writeln!(out, "  tail    {}", tail.join("   "))?;
+            if e.model().tail().kind() == TailKind::Usrt {
+                writeln!(out, "  (USRT: leg torques balance the robot with every tail coordinate held; cables slack)")?;
+            }
+        }
+    }
+    if as_json {
+        writeln!(
+            out,
+            "{}",
+            serde_json::to_string_pretty(&all).map_err(|e| e.to_string())?
+        )?;
+    }
+    Ok(())
+}
+
+/// Round-off below 1e-12 printed as 0 (not `-0.0000`).
+fn clean(x: f64) -> f64 {
+    if x.abs() < 1e-12 {
+        0.0
+    } else {
+        x
+    }
+}
+
+fn vector_arg(name: &str, v: Option<Vec<f64>>, default: Vec<f64>) -> Result<Vec<f64>, String> {
+    let v = v.unwrap_or(default.clone());
+    if v.len() != default.len() {
+        return Err(format!(
+            "--{name} has {} numbers, the model has {} coordinates",
+            v.len(),
+            default.len()
+        ));
+    }
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(format!("--{name}: entry {i} is not a finite number"));
+    }
+    Ok(v)
+}
+
+fn dynamics(
+    args: &ModelArgs,
+    q: Option<Vec<f64>>,
+    qd: Option<Vec<f64>>,
+    qdd: Option<Vec<f64>>,
+    as_json: bool,
+    out: &mut dyn Write,
+) -> Res {
+    let model = args.one()?;
+    let n = model.n();
+    let q = vector_arg("q", q, model.initial_q(&vec![0.0; n - 6]))?;
+    let qd = vector_arg("qd", qd, vec![0.0; n])?;
+    let qdd = vector_arg("qdd", qdd, vec![0.0; n])?;
+    let e = args.engine.build(model, args.base)?;
+    e.check_state(&q, &qd).map_err(|e| e.to_string())?;
+    let id = e.inverse_dynamics(&q, &qd, &qdd);
+    let m = e.mass_matrix(&q);
+    let a = e.actuation(&q);
+    let legs = e.leg_angles(&q);
+    checked("the inverse dynamics", id.as_slice(), &q, &qd)?;
+    checked("the mass matrix", m.as_slice(), &q, &qd)?;
+    checked("the actuation matrix", a.as_slice(), &q, &qd)?;
+    checked("the leg angles", &legs, &q, &qd)?;
+    let names = e.model().coordinate_names();
+    if as_json {
+        let rows = |x: &nalgebra::DMatrix<f64>| {
+            (0..x.nrows())
+                .map(|r| x.row(r).iter().copied().collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        };
+        let doc = json!({
+            "model": e.model().name(), "base": args.base.to_string(), "coordinates": names,
+            "q": q, "qd": qd, "qdd": qdd,
+            "inverse_dynamics": id.as_slice(), "mass_matrix": rows(&m),
+            "inputs": e.model().input_names(), "actuation": rows(&a), "leg_angles": legs,
+        });
+        writeln!(
+            out,
+            "{}",
+            serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?
+        )?;
+        return Ok(());
+    }
+    writeln!(out, "{} — base {}", e.model().name(), args.base)?;
+    writeln!(
+        out,
+        "{:>10} {:>14} {:>14} {:>14} {:>16}",
+        "coord", "q", "q̇", "q̈", "ID (Eq. 3 rhs)"
+    )?;
+    for k in 0..n {
+        writeln!(
+            out,
+            "{:>10} {:>14.6} {:>14.6} {:>14.6} {:>16.6}",
+            names[k], q[k], qd[k], qdd[k], id[k]
+        )?;
+    }
+    writeln!(out, "\nmass matrix M (Eq. 80–83):\n{m:.6}")?;
+    writeln!(
+        out,
+        "actuation [J_qaᵀ J_taᵀ], columns: {}\n{a:.6}",
+        e.model().input_names().join(", ")
+    )?;
+    writeln!(
+        out,
+        "leg joint angles (deg): {:?}",
+        legs.iter()
+            .map(|x| (x.to_degrees() * 1e4).round() / 1e4)
+            .collect::<Vec<_>>()
+    )?;
+    Ok(())
+}
+
+fn simulate_cmd(path: &Path, dir: &Path, engine: EngineArg, out: &mut dyn Write) -> Res {
+    let sc = Scenario::read(path).map_err(|e| e.to_string())?;
+    let e = engine.build(sc.model.clone(), sc.mode)?;
+    let e = e.as_ref();
+    let u = sc.constant_inputs(e).map_err(|e| e.to_string())?;
+    checked("the inputs", &u, &sc.q0(), &vec![0.0; sc.q0().len()])?;
+    out_dir(dir)?;
+    let csv = dir.join("trajectory.csv");
+    if same_file(&csv, path) {
+        return Err(format!(
+            "{}: the scenario file is the output `trajectory.csv` of --out {}; give another --out",
+            path.display(),
+            dir.display()
+        )
+        .into());
+    }
+    let q0 = sc.q0();
+    let qd0 = vec![0.0; q0.len()];
+    let times = sample_times(sc.duration, sc.sample);
+    let names = sc.model.coordinate_names();
+    let write = |tr| {
+        write_atomic_with(&csv, |w| write_trajectory_csv(w, &names, tr))
+            .map_err(|e| format!("{}: cannot write: {e}", csv.display()))
+    };
+    let mut law: Box<dyn quadtail::sim::InputLaw + '_> = match &sc.track {
+        None => Box::new(Constant(u)),
+        Some(track) => quadtail::experiments::tail_law(e, u, track)?,
+    };
+    match simulate(e, &q0, &qd0, law.as_mut(), &times, &sc.opts) {
+        Ok(tr) => {
+            write(&tr)?;
+            let last = tr.q.last().expect("a run has its first sample");
+            writeln!(
+                out,
+                "{} ({}): {} samples to t = {} s in {} steps ({} rejected, {} evaluations) → {}",
+                sc.model.name(),
+                sc.mode,
+                tr.t.len(),
+                sc.duration,
+                tr.stats.accepted_steps,
+                tr.stats.rejected_steps,
+                tr.stats.rhs_evals,
+                csv.display()
+            )?;
+            writeln!(
+                out,
+                "torso at t = {} s: pitch φx = {:.4}°, roll φy = {:.4}°, yaw φz = {:.4}°",
+                sc.duration,
+                last[3].to_degrees(),
+                last[4].to_degrees(),
+                last[5].to_degrees()
+            )?;
+            Ok(())
+        }
+        Err(f) => {
+            write(&f.partial)?;
+            Err(format!(
+                "{}: the run stopped {f}; the {} samples before it are in {}",
+                path.display(),
+                f.partial.t.len(),
+                csv.display()
+            )
+            .into())
+        }
+    }
+}
+
+/// Whether `a` and `b` name one existing file (through links and `..`).
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
+fn experiments_cmd(
+    specs: &[RunSpec],
+    modes: &[BaseMode],
+    dir: &Path,
+    engine: EngineArg,
+    out: &mut dyn Write,
+) -> Res {
+    out_dir(dir)?;
+    let start = std::time::Instant::now();
+    let bar = indicatif::ProgressBar::new(specs.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} runs {msg}",
+        )
+        .map_err(|e| e.to_string())?
+        .progress_chars("=> "),
+    );
+    let factory =
+        move |v: quadtail::experiments::Variant, m: BaseMode| -> Result<Box<dyn Engine>, String> {
+            Ok(engine.build(quadtail::experiments::model_for(v), m)? as Box<dyn Engine>)
+        };
+    let outcomes = report::run_all(specs, &factory, &|s| {
+        bar.set_message(s.id());
+        bar.inc(1);
+    });
+    bar.finish_and_clear();
+    let runs_dir = dir.join("runs");
+    std::fs::create_dir_all(&runs_dir)
+        .map_err(|e| format!("{}: cannot create: {e}", runs_dir.display()))?;
+    let mut failed = 0;
+    for o in &outcomes {
+        match o {
+            Ok(r) => {
+                report::write_run_csv(&runs_dir, r)
+                    .map_err(|e| format!("{}: {e}", runs_dir.display()))?;
+                failed += usize::from(!r.completed());
+            }
+            Err(_) => failed += 1,
+        }
+    }
+    let results: Vec<_> = outcomes
+        .iter()
+        .filter_map(|o| o.as_ref().ok().cloned())
+        .collect();
+    let figures_dir = dir.join("figures");
+    let figs =
+        quadtail::plots::write_figures_report(&results, &figures_dir).map_err(|e| e.to_string())?;
+    let mut summary = report::summary(&outcomes, modes);
+    summary += &format!(
+        "\n## Figures\n\n{} files in `figures/` (Fig. 9–16 as SVG and PNG, per base mode).\n",
+        figs.written.len()
+    );
+    for s in figs.skipped.iter().chain(&figs.notes) {
+        summary += &format!("- {s}\n");
+    }
+    let path = dir.join("summary.md");
+    write_atomic(&path, summary.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+    writeln!(
+        out,
+        "{} runs ({} stopped early) in {:.1} s with the {} engine → {}",
+        outcomes.len(),
+        failed,
+        start.elapsed().as_secs_f64(),
+        engine.kind,
+        dir.display()
+    )?;
+    writeln!(out, "summary: {}", path.display())?;
+    Ok(())
+}
