@@ -122,7 +122,7 @@ fn write(path: &Path, text: &str) -> Result<(), GenerateError> {
         }
     };
     if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).map_err(io("create the folder of"))?;
+        std::fs::create_dir_all(dir).map_err(io("create its folder"))?;
     }
     // unchanged files keep their mtime, so nothing downstream rebuilds
     if std::fs::read_to_string(path).is_ok_and(|old| old == text) {
@@ -330,7 +330,17 @@ fn check_out_dir(
         message,
     };
     match std::fs::symlink_metadata(out_dir) {
-        Err(_) => return Ok(()),
+        Err(e) => {
+            // a missing folder is made, but not under a file
+            return match out_dir.ancestors().skip(1).find(|a| a.exists()) {
+                Some(a) if !a.is_dir() => Err(refuse(format!(
+                    "cannot be a folder: {} is a file",
+                    a.display()
+                ))),
+                _ if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+                _ => Err(refuse(format!("cannot be a folder: {e}"))),
+            };
+        }
         Ok(m) if !m.is_dir() && !std::fs::metadata(out_dir).is_ok_and(|m| m.is_dir()) => {
             return Err(refuse(
                 "is a file, not a folder: give a folder for the crate".into(),

@@ -78,7 +78,7 @@ pub use error::CodegenError;
 pub use function::{FnSpec, Function, InputArg, Output, Shape};
 pub use generate::{
     generate_out_dir, read_model_list, write_standalone_crate, GenerateError, ModelSource,
-    LIBM_VERSION,
+    LIBM_VERSION, MARKER,
 };
 pub use module::{emit_model_module, report_text, ModuleOptions, TABLE_MODULE};
 pub use report::{OpCounts, Report};

@@ -210,3 +210,67 @@ fn tracking_input_errors_name_the_field() {
     );
     assert!(scenario_err(&both).contains("a tracked tail takes no"));
 }
+
+#[test]
+fn the_generator_refuses_constants_that_overflowed() {
+    // past validation, as a library user could build it: the torso's
+    // inertia D_w²·m_b/12 overflows to infinity
+    let mut file = ModelFile::parse(builtin::PENDULUM, Path::new("p.toml")).unwrap();
+    file.quadruped.torso_width = 1e200;
+    file.quadruped.torso_length = 1e200;
+    let e = quadtail_codegen::trace_model(&Model::new(file)).unwrap_err();
+    assert!(
+        matches!(e, quadtail_codegen::CodegenError::NonFiniteConstant { .. }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("overflow"), "{e}");
+}
+
+#[test]
+fn a_singular_mass_matrix_names_no_particular_tail() {
+    let m = nalgebra::DMatrix::<f64>::zeros(3, 3);
+    let e = quadtail::sim::solve_spd(m, &nalgebra::DVector::zeros(3)).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("singular") && !msg.contains("pendulum"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_run_that_stops_says_when_and_why_in_words() {
+    use quadtail::ode::{OdeError, Stats};
+    use quadtail::sim::{SimFailure, Trajectory};
+    let partial = Trajectory {
+        t: vec![],
+        q: vec![],
+        qd: vec![],
+        stats: Stats::default(),
+    };
+    let f = SimFailure {
+        error: OdeError::StepSizeUnderflow { t: 0.0, h: 0.0 },
+        partial,
+    };
+    let msg = f.to_string();
+    assert!(
+        msg.starts_with("at t = 0.000000 s: the step size fell to h = 0e0 s"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_long_name_and_a_run_without_end_are_bounded() {
+    let long = format!("name = \"{}\"", "x".repeat(65));
+    let msg = model_err(builtin::PENDULUM, "name = \"pendulum\"", &long);
+    assert!(
+        msg.contains("name = \"xxxxxxxxxxxxxxxx…\": must be at most 64 characters"),
+        "{msg}"
+    );
+    let ok = "tail = \"pendulum\"\nduration = 0.3\nsample = 0.01\n";
+    let sc = Scenario::parse(ok, Path::new("s.toml")).unwrap();
+    assert_eq!(
+        sc.opts.max_steps,
+        quadtail::scenario::limits::STEPS,
+        "a scenario's run stops after a bounded number of steps"
+    );
+}

@@ -199,7 +199,7 @@ where
     let cli = match Cli::try_parse_from(args) {
         Ok(cli) => cli,
         Err(e) => {
-            let text = e.render().ansi().to_string();
+            let text = e.render().to_string();
             return match e.kind() {
                 ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
                     match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
@@ -324,6 +324,15 @@ fn out_dir(dir: &Path) -> Result<(), String> {
             "{}: is a file, not a folder (--out)",
             dir.display()
         ));
+    }
+    if let Some(a) = dir.ancestors().skip(1).find(|a| a.exists()) {
+        if !a.is_dir() {
+            return Err(format!(
+                "{}: cannot be a folder: {} is a file (--out)",
+                dir.display(),
+                a.display()
+            ));
+        }
     }
     std::fs::create_dir_all(dir)
         .map_err(|e| format!("{}: cannot create the folder: {e}", dir.display()))

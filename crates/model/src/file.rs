@@ -127,8 +127,13 @@ pub mod limits {
         pub hi: f64,
         pub unit: &'static str,
     }
+    impl Range {
+        pub const fn new(lo: f64, hi: f64, unit: &'static str) -> Range {
+            Range { lo, hi, unit }
+        }
+    }
     const fn r(lo: f64, hi: f64, unit: &'static str) -> Range {
-        Range { lo, hi, unit }
+        Range::new(lo, hi, unit)
     }
     /// Lengths, radii, spacings: 1 µm to 100 m.
     pub const LENGTH: Range = r(1e-6, 100.0, "m");
@@ -241,7 +246,7 @@ pub fn from_toml<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Res
         .map_err(|e| parse(e.to_string().trim_end().replace('\n', " ")))?;
     serde_path_to_error::deserialize(de).map_err(|e| {
         let outer = e.path().to_string();
-        let message = e.inner().message().trim_end().replace('\n', " ");
+        let message = tidy(e.inner().message());
         let (field, message) = match message.split_once(NESTED) {
             Some((_, rest)) => {
                 let (inner, m) = rest.split_once(NESTED).unwrap_or(("", rest));
@@ -255,6 +260,27 @@ pub fn from_toml<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Res
             parse(format!("{field}: {message}"))
         }
     })
+}
+
+/// serde's message on one line, a quoted number in it by [`num`]
+/// (serde writes `floating point \`1e300\`` with all 301 digits).
+fn tidy(message: &str) -> String {
+    let mut out = String::new();
+    let mut rest = message.trim_end();
+    while let Some(i) = rest.find('`') {
+        out.push_str(&rest[..=i]);
+        rest = &rest[i + 1..];
+        if let Some(j) = rest.find('`') {
+            match rest[..j].parse::<f64>() {
+                Ok(x) if rest[..j].len() > 20 => out.push_str(&num(x)),
+                _ => out.push_str(&rest[..j]),
+            }
+            out.push('`');
+            rest = &rest[j + 1..];
+        }
+    }
+    out.push_str(rest);
+    out.replace('\n', " ")
 }
 
 fn join_path(outer: &str, inner: &str) -> String {
@@ -303,7 +329,7 @@ pub fn variant<T: serde::de::DeserializeOwned, E: serde::de::Error>(
         E::custom(format!(
             "{NESTED}{}{NESTED}{}",
             e.path(),
-            e.inner().message().trim_end()
+            tidy(e.inner().message())
         ))
     })
 }
@@ -322,6 +348,16 @@ pub fn num(x: f64) -> String {
         format!("{x}")
     } else {
         format!("{x:e}")
+    }
+}
+
+/// `x` with `digits` decimals, or by [`num`] when that would print more
+/// than a dozen digits before the point.
+pub fn fixed(x: f64, digits: usize) -> String {
+    if x.abs() < 1e12 {
+        format!("{x:.digits$}")
+    } else {
+        num(x)
     }
 }
 

@@ -480,8 +480,8 @@ impl Model {
         crate::with_tail!(&self.file.tail, t => crate::tail::TailTopology::check_state(t, &q[6..]))?;
         if mode == BaseMode::Exact && q[4].cos().abs() < 1e-9 {
             return Err(ModelError::Singular(format!(
-                "torso roll φy = {:.3}° makes E(φ) singular (gimbal lock at ±90°)",
-                q[4].to_degrees()
+                "torso roll φy = {}° makes E(φ) singular (gimbal lock at ±90°)",
+                crate::file::fixed(q[4].to_degrees(), 3)
             )));
         }
         Ok(())

@@ -5,6 +5,7 @@
 use crate::body::{Bar, Body, RigidBody};
 use crate::chain::Wrench;
 use crate::error::ModelError;
+use crate::file::fixed;
 use crate::kin::{v3, FrameKin, PointKin};
 use crate::Real;
 use nalgebra::{Matrix3, Matrix3x6, Matrix6, RowVector3, Vector3};
@@ -334,18 +335,20 @@ impl QuadrupedParams {
                 Some("the pose is not finite".to_string())
             } else if sn >= lth + lsh {
                 Some(format!(
-                    "hip–foot distance {sn:.4} m ≥ L_th + L_sh = {:.4} m (leg straight)",
-                    lth + lsh
+                    "hip–foot distance {} m ≥ L_th + L_sh = {} m (leg straight)",
+                    fixed(sn, 4),
+                    fixed(lth + lsh, 4)
                 ))
             } else if sn <= (lth - lsh).abs() {
                 Some(format!(
-                    "hip–foot distance {sn:.4} m ≤ |L_th − L_sh| = {:.4} m",
-                    (lth - lsh).abs()
+                    "hip–foot distance {} m ≤ |L_th − L_sh| = {} m",
+                    fixed(sn, 4),
+                    fixed((lth - lsh).abs(), 4)
                 ))
             } else if s.z >= 0.0 {
                 Some(format!(
-                    "foot not below the hip in the torso frame (s_z = {:.4} m ≥ 0)",
-                    s.z
+                    "foot not below the hip in the torso frame (s_z = {} m ≥ 0)",
+                    fixed(s.z, 4)
                 ))
             } else if s.y.abs() / sn >= 1.0 {
                 Some("foot straight ahead of the hip".to_string())

@@ -139,31 +139,15 @@ impl<'de> Deserialize<'de> for Values {
 pub mod limits {
     use quadtail_model::file::limits::Range;
     /// `duration` (s).
-    pub const DURATION: Range = Range {
-        lo: 1e-3,
-        hi: 60.0,
-        unit: "s",
-    };
+    pub const DURATION: Range = Range::new(1e-3, 60.0, "s");
     /// `sample` (s); also at most `duration`.
-    pub const SAMPLE: Range = Range {
-        lo: 1e-5,
-        hi: 60.0,
-        unit: "s",
-    };
+    pub const SAMPLE: Range = Range::new(1e-5, 60.0, "s");
     /// Rows of a trajectory, `duration / sample + 1`.
     pub const SAMPLES: usize = 100_000;
     /// `rtol` and `atol`.
-    pub const TOLERANCE: Range = Range {
-        lo: 1e-14,
-        hi: 0.1,
-        unit: "",
-    };
+    pub const TOLERANCE: Range = Range::new(1e-14, 0.1, "");
     /// A track's `over` or `period` (s).
-    pub const TRACK_TIME: Range = Range {
-        lo: 1e-2,
-        hi: 60.0,
-        unit: "s",
-    };
+    pub const TRACK_TIME: Range = Range::new(1e-2, 60.0, "s");
     /// Integrator steps of one run (accepted and rejected); E4's 1.2 s USRT
     /// run takes about 2 000.
     pub const STEPS: usize = 200_000;

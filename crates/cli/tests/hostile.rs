@@ -1,0 +1,658 @@
+//! Each class of hostile input that once panicked, aborted, hung, printed
+//! NaN, overwrote a file, was accepted silently or got an unclear error:
+//! a shipped file with one line changed, or an abusive argument. Each now
+//! gets a result or a one-line error naming the file or flag, the field and
+//! the value. In-process through [`quadtail_cli::main_with`], except where
+//! the process's own stdout is the point.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!(
+        "quadtail-hostile-cli-{}-{name}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Exit code, stdout, stderr.
+fn run(args: &[&str]) -> (i32, String, String) {
+    let (mut out, mut err) = (Vec::new(), Vec::new());
+    let code = quadtail_cli::main_with(
+        std::iter::once("quadtail").chain(args.iter().copied()),
+        &mut out,
+        &mut err,
+    );
+    (
+        code,
+        String::from_utf8_lossy(&out).into(),
+        String::from_utf8_lossy(&err).into(),
+    )
+}
+
+/// The one-line error of a command that must fail with exit code 1.
+fn error(args: &[&str]) -> String {
+    let (code, out, err) = run(args);
+    assert_eq!(code, 1, "quadtail {}: {out}{err}", args.join(" "));
+    assert!(
+        err.starts_with("error: ") && err.lines().count() == 1,
+        "not one line: {err}"
+    );
+    err
+}
+
+/// A shipped file (under the repository root) with `from` replaced by `to`,
+/// written into `d` as `name`.
+fn edited(rel: &str, from: &str, to: &str, d: &Path, name: &str) -> String {
+    let text = std::fs::read_to_string(root().join(rel)).unwrap();
+    assert!(text.contains(from), "test setup: `{from}` not in {rel}");
+    let p = d.join(name);
+    std::fs::write(&p, text.replacen(from, to, 1)).unwrap();
+    p.to_str().unwrap().to_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn sample_counts_and_sizes_are_bounded_not_panics_or_aborts() {
+    let d = dir("counts");
+    let yaw = "scenarios/pendulum-yaw.toml";
+    let o = d.join("o");
+    for (from, to, what) in [
+        (
+            "duration = 0.3 ",
+            "duration = 1e300 ",
+            "duration = 1e300: outside the plausible range 0.001 to 60 s",
+        ),
+        (
+            "duration = 0.3 ",
+            "duration = 1e9 ",
+            "duration = 1000000000: outside",
+        ),
+        (
+            "sample = 0.005 ",
+            "sample = 1e-300 ",
+            "sample = 1e-300: outside the plausible range 1e-5 to 60 s",
+        ),
+        (
+            "sample = 0.005 ",
+            "sample = 1e-9 ",
+            "sample = 1e-9: outside",
+        ),
+        (
+            "duration = 0.3 ",
+            "duration = 5e-324 ",
+            "duration = 5e-324: outside",
+        ),
+    ] {
+        let p = edited(yaw, from, to, &d, "s.toml");
+        let e = error(&["simulate", &p, "--out", s(&o)]);
+        assert!(e.contains(&format!("{p}: {what}")), "{e}");
+    }
+    // rows: duration / sample within their ranges, but too many of them
+    let p = edited(yaw, "sample = 0.005 ", "sample = 0.00001 ", &d, "s.toml");
+    let p2 = std::fs::read_to_string(&p)
+        .unwrap()
+        .replace("duration = 0.3 ", "duration = 60 ");
+    std::fs::write(&p, p2).unwrap();
+    let e = error(&["simulate", &p, "--out", s(&o)]);
+    assert!(
+        e.contains("sample = 1e-5: gives 6000000 rows") && e.contains("at most 100000"),
+        "{e}"
+    );
+    assert!(!o.exists(), "nothing written for a rejected scenario");
+}
+
+#[test]
+fn tail_sizes_are_bounded_in_every_command() {
+    let d = dir("sizes");
+    let r3 = "models/r3.toml";
+    let big = edited(
+        r3,
+        "segments = 2 ",
+        "segments = 9223372036854775807 ",
+        &d,
+        "big.toml",
+    );
+    let what = "big.toml: tail.segments = 9223372036854775807: must be at most 8";
+    for args in [
+        vec!["statics", "--model", &big],
+        vec!["dynamics", "--model", &big],
+        vec![
+            "codegen",
+            "--model",
+            &big,
+            "--out",
+            d.join("c").to_str().unwrap(),
+        ],
+    ] {
+        assert!(error(&args).contains(what), "{args:?}");
+    }
+    let sc = d.join("s.toml");
+    std::fs::write(&sc, "model = \"big.toml\"\nduration = 0.3\nsample = 0.01\n").unwrap();
+    assert!(error(&["simulate", s(&sc), "--out", s(&d.join("o"))]).contains(what));
+    let links = edited(
+        r3,
+        "links_per_segment = 6 ",
+        "links_per_segment = 10000000 ",
+        &d,
+        "l.toml",
+    );
+    assert!(error(&["statics", "--model", &links])
+        .contains("tail.links_per_segment = 10000000: must be at most 16"));
+    let links = edited(
+        r3,
+        "links_per_segment = 6 ",
+        "links_per_segment = 1000 ",
+        &d,
+        "l.toml",
+    );
+    assert!(
+        error(&["codegen", "--model", &links, "--out", s(&d.join("c"))])
+            .contains("must be at most 16")
+    );
+    // 2 segments of 16 pass alone, 3 of 16 are too many links in all
+    let links = edited(r3, "segments = 2 ", "segments = 3 ", &d, "l.toml");
+    let t = std::fs::read_to_string(&links)
+        .unwrap()
+        .replace("links_per_segment = 6 ", "links_per_segment = 16 ");
+    std::fs::write(&links, t).unwrap();
+    assert!(error(&["statics", "--model", &links]).contains("make 48 links; at most 32 in all"));
+    for j in ["100", "1000"] {
+        let u = edited(
+            "models/usrt.toml",
+            "joints = 6 ",
+            &format!("joints = {j} "),
+            &d,
+            "u.toml",
+        );
+        assert!(error(&["statics", "--model", &u])
+            .contains(&format!("tail.joints = {j}: must be at most 16")));
+        assert!(error(&["codegen", "--model", &u, "--out", s(&d.join("c"))])
+            .contains("must be at most 16"));
+    }
+}
+
+#[test]
+fn an_endless_or_huge_input_file_is_refused() {
+    let e = error(&["statics", "--model", "/dev/zero"]);
+    assert!(
+        e.contains("/dev/zero: cannot read: larger than 1024 KiB"),
+        "{e}"
+    );
+    let d = dir("files");
+    assert!(error(&["statics", "--model", s(&d)]).contains("is a folder, not a file"));
+    let bin = d.join("bin.toml");
+    std::fs::write(&bin, [0xff, 0xfe, 0x00]).unwrap();
+    assert!(error(&["statics", "--model", s(&bin)]).contains("not UTF-8 text"));
+    assert!(error(&["simulate", "/dev/zero", "--out", s(&d)]).contains("larger than"));
+}
+
+#[test]
+fn a_track_too_fast_to_follow_is_refused_before_it_runs() {
+    let d = dir("track");
+    std::fs::copy(root().join("models/usrt.toml"), d.join("usrt.toml")).unwrap();
+    let sc = d.join("s.toml");
+    std::fs::write(
+        &sc,
+        "model = \"usrt.toml\"\nduration = 0.3\nsample = 0.005\n[inputs.track]\nshape = \"sine\"\n\
+         amplitude_deg = [0,0,0,0,0,0,0,0,0,0,0,0]\nperiod = 1e-300\n",
+    )
+    .unwrap();
+    let e = error(&[
+        "simulate",
+        s(&sc),
+        "--out",
+        s(&d.join("o")),
+        "--engine",
+        "reference",
+    ]);
+    assert!(
+        e.contains("inputs.track.period = 1e-300: outside the plausible range 0.01 to 60 s"),
+        "{e}"
+    );
+}
+
+#[test]
+fn results_that_are_not_finite_are_errors_naming_the_state() {
+    for json in [false, true] {
+        let mut args = vec![
+            "dynamics",
+            "--tail",
+            "pendulum",
+            "--qd",
+            "1e308,0,0,0,0,0,0,0",
+        ];
+        if json {
+            args.push("--json");
+        }
+        let e = error(&args);
+        assert!(
+            e.contains("the inverse dynamics is not finite") && e.contains("q̇ = [1e308, 0, 0"),
+            "{e}"
+        );
+    }
+    for engine in ["generated", "reference"] {
+        let e = error(&[
+            "dynamics",
+            "--tail",
+            "usrt",
+            "--engine",
+            engine,
+            "--q",
+            "0,0,0.4,0,0,0,0,3.14159265358979,0,0,0,0,0,0,0,0,0,0",
+        ]);
+        assert!(e.contains("USRT joint 1 is bent by σ = 180.0000°"), "{e}");
+    }
+    // just short of 180° the joint still has finite dynamics
+    let (code, out, err) = run(&[
+        "dynamics",
+        "--tail",
+        "usrt",
+        "--engine",
+        "reference",
+        "--json",
+        "--q",
+        "0,0,0.4,0,0,0,0,3.14,0,0,0,0,0,0,0,0,0,0",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!out.contains("null"), "{out}");
+}
+
+#[test]
+fn absurd_model_values_are_refused_with_their_range() {
+    let d = dir("absurd");
+    for (file, from, to, what) in [
+        (
+            "models/pendulum.toml",
+            "thigh_mass = 1.2 ",
+            "thigh_mass = 1e300 ",
+            "quadruped.thigh_mass = 1e300: outside the plausible range 1e-6 to 1000000 kg",
+        ),
+        (
+            "models/pendulum.toml",
+            "torso_width = 0.3 ",
+            "torso_width = 1e300 ",
+            "quadruped.torso_width = 1e300: outside the plausible range 1e-6 to 100 m",
+        ),
+        (
+            "models/pendulum.toml",
+            "length = 0.48",
+            "length = 1e300",
+            "tail.length = 1e300: outside",
+        ),
+        (
+            "models/pendulum.toml",
+            "tail_base = [0.0,",
+            "tail_base = [1e300,",
+            "quadruped.tail_base[0] = 1e300: outside the plausible range -100 to 100 m",
+        ),
+        (
+            "models/r3.toml",
+            "joint_spacing = 0.04",
+            "joint_spacing = 1e300",
+            "tail.joint_spacing = 1e300: outside",
+        ),
+        (
+            "models/r3.toml",
+            "com_offset = 0.0327",
+            "com_offset = 1e300",
+            "tail.com_offset = 1e300: outside the plausible range 0 to 100 m",
+        ),
+        (
+            "models/usrt.toml",
+            "angles_deg = [30.0,",
+            "angles_deg = [3000.0,",
+            "tail.cables.angles_deg[0] = 3000: outside the plausible range -720 to 720 °",
+        ),
+        (
+            "models/usrt.toml",
+            "inertia = [17.41e-5, 8.3e-5, 16.6e-5]",
+            "inertia = [17.41e-5, 1e-6, 16.6e-5]",
+            "tail.link.inertia = [0.0001741, 1e-6, 0.000166]: no body has these moments",
+        ),
+        (
+            "models/usrt.toml",
+            "damping = 1.0 ",
+            "damping = 1e12 ",
+            "tail.damping = 1000000000000: outside",
+        ),
+    ] {
+        let p = edited(file, from, to, &d, "m.toml");
+        let e = error(&["statics", "--model", &p]);
+        assert!(e.contains(&format!("m.toml: {what}")), "{e}");
+        // codegen refuses it the same way, before it writes anything
+        let c = d.join("crate");
+        assert!(error(&["codegen", "--model", &p, "--out", s(&c)]).contains(what));
+        assert!(!c.exists());
+    }
+}
+
+#[test]
+fn codegen_refuses_a_users_folder_and_never_writes_over_its_input() {
+    let d = dir("codegen");
+    let model = root().join("models/pendulum.toml");
+    let user = d.join("user");
+    std::fs::create_dir_all(&user).unwrap();
+    std::fs::write(user.join("Cargo.toml"), "[package]\nname = \"mine\"\n").unwrap();
+    let e = error(&["codegen", "--model", s(&model), "--out", s(&user)]);
+    assert!(e.contains("did not write") && e.contains("--force"), "{e}");
+    assert_eq!(
+        std::fs::read_to_string(user.join("Cargo.toml")).unwrap(),
+        "[package]\nname = \"mine\"\n"
+    );
+    // a folder codegen wrote is written again without --force
+    let own = d.join("own");
+    assert_eq!(
+        run(&["codegen", "--model", s(&model), "--out", s(&own)]).0,
+        0
+    );
+    assert!(own.join(".quadtail-codegen").exists());
+    assert_eq!(
+        run(&["codegen", "--model", s(&model), "--out", s(&own)]).0,
+        0
+    );
+    // the model file as the crate's own Cargo.toml: refused, even with --force
+    let inplace = d.join("inplace");
+    std::fs::create_dir_all(&inplace).unwrap();
+    std::fs::copy(&model, inplace.join("Cargo.toml")).unwrap();
+    let input = inplace.join("Cargo.toml");
+    for force in [false, true] {
+        let mut args = vec!["codegen", "--model", s(&input), "--out", s(&inplace)];
+        if force {
+            args.push("--force");
+        }
+        error(&args);
+    }
+    let e = error(&[
+        "codegen",
+        "--model",
+        s(&input),
+        "--out",
+        s(&inplace),
+        "--force",
+    ]);
+    assert!(e.contains("is the model file itself"), "{e}");
+    assert_eq!(
+        std::fs::read(&input).unwrap(),
+        std::fs::read(&model).unwrap()
+    );
+    // --out naming a file
+    let e = error(&["codegen", "--model", s(&model), "--out", s(&input)]);
+    assert!(e.contains("is a file, not a folder"), "{e}");
+}
+
+#[test]
+fn codegen_writes_through_no_planted_link() {
+    let d = dir("links");
+    let model = root().join("models/pendulum.toml");
+    let out = d.join("out");
+    assert_eq!(
+        run(&["codegen", "--model", s(&model), "--out", s(&out)]).0,
+        0
+    );
+    let victim = d.join("victim.txt");
+    std::fs::write(&victim, "keep me\n").unwrap();
+    std::fs::remove_file(out.join("src/lib.rs")).unwrap();
+    std::os::unix::fs::symlink(&victim, out.join("src/lib.rs")).unwrap();
+    assert_eq!(
+        run(&["codegen", "--model", s(&model), "--out", s(&out)]).0,
+        0
+    );
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep me\n");
+    assert!(!std::fs::symlink_metadata(out.join("src/lib.rs"))
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    // a linked `src` folder is refused outright
+    let elsewhere = d.join("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    std::fs::remove_dir_all(out.join("src")).unwrap();
+    std::os::unix::fs::symlink(&elsewhere, out.join("src")).unwrap();
+    let e = error(&["codegen", "--model", s(&model), "--out", s(&out)]);
+    assert!(e.contains("`src` is a link"), "{e}");
+    assert_eq!(std::fs::read_dir(&elsewhere).unwrap().count(), 0);
+}
+
+#[test]
+fn model_names_that_collide_with_the_crates_modules_or_keywords_are_refused() {
+    let d = dir("names");
+    for (name, why) in [
+        ("lib", "which the generated crate has already"),
+        ("math", "which the generated crate has already"),
+        ("libm", "which the generated crate has already"),
+        ("fn", "a Rust keyword"),
+        ("Self", "a Rust keyword"),
+    ] {
+        let p = edited(
+            "models/pendulum.toml",
+            "name = \"pendulum\"",
+            &format!("name = \"{name}\""),
+            &d,
+            "m.toml",
+        );
+        let out = d.join(format!("c-{name}"));
+        let e = error(&["codegen", "--model", &p, "--out", s(&out)]);
+        assert!(
+            e.contains(&format!("model name `{name}`")) && e.contains(why),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn simulate_never_writes_over_its_scenario_nor_through_a_link() {
+    let d = dir("simulate");
+    let scenario = root().join("scenarios/pendulum-yaw.toml");
+    let text = std::fs::read_to_string(&scenario).unwrap();
+    let input = d.join("trajectory.csv");
+    std::fs::write(&input, &text).unwrap();
+    let e = error(&["simulate", s(&input), "--out", s(&d)]);
+    assert!(
+        e.contains("the scenario file is the output `trajectory.csv`"),
+        "{e}"
+    );
+    assert_eq!(std::fs::read_to_string(&input).unwrap(), text);
+
+    let out = d.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let victim = d.join("victim.txt");
+    std::fs::write(&victim, "keep me\n").unwrap();
+    std::os::unix::fs::symlink(&victim, out.join("trajectory.csv")).unwrap();
+    let (code, _, err) = run(&["simulate", s(&scenario), "--out", s(&out)]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep me\n");
+    let csv = out.join("trajectory.csv");
+    assert!(!std::fs::symlink_metadata(&csv)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    assert!(std::fs::read_to_string(&csv).unwrap().starts_with("t,px,"));
+    // an ordinary file's mode, not a temporary file's 0600
+    use std::os::unix::fs::PermissionsExt;
+    assert_ne!(
+        std::fs::metadata(&csv).unwrap().permissions().mode() & 0o044,
+        0
+    );
+    let e = error(&["simulate", s(&scenario), "--out", s(&victim)]);
+    assert!(e.contains("is a file, not a folder"), "{e}");
+}
+
+#[test]
+fn values_once_accepted_silently_are_refused() {
+    let d = dir("silent");
+    for (from, to, what) in [
+        (
+            "tail_base = [0.0, -0.25, 0.0]",
+            "tail_base = [0.0, -0.25, 0.0, 1.0]",
+            "quadruped.tail_base: invalid length 4, expected 3 numbers",
+        ),
+        (
+            "initial_position = [0.0, 0.0, 0.4]",
+            "initial_position = [0.0, 0.0, 0.4, 1.0]",
+            "quadruped.initial_position: invalid length 4",
+        ),
+    ] {
+        let p = edited("models/pendulum.toml", from, to, &d, "m.toml");
+        assert!(error(&["statics", "--model", &p]).contains(what));
+    }
+    let o = d.join("o");
+    for (from, to, what) in [
+        (
+            "tail_initial_deg = [0.0, 0.0]",
+            "tail_initial_deg = [1e300, 0]",
+            "tail_initial_deg[0] = 1e300: outside the plausible range -720 to 720 °",
+        ),
+        (
+            "rtol = 1e-6",
+            "rtol = 1e300",
+            "rtol = 1e300: outside the plausible range 1e-14 to 0.1",
+        ),
+        ("atol = 1e-8", "atol = 0", "atol = 0: must be positive"),
+    ] {
+        let p = edited("scenarios/pendulum-yaw.toml", from, to, &d, "s.toml");
+        assert!(error(&["simulate", &p, "--out", s(&o)]).contains(what));
+    }
+    let e = error(&["experiment", "e3", "--angle", "40", "--out", s(&o)]);
+    assert!(e.contains("--angle 40: e3 has no angles"), "{e}");
+    let e = error(&["experiment", "e1", "--modes", "exact,exact", "--out", s(&o)]);
+    assert!(e.contains("--modes lists `exact` twice"), "{e}");
+    let e = error(&["reproduce", "--modes", "paper,exact,paper", "--out", s(&o)]);
+    assert!(e.contains("`paper` twice"), "{e}");
+}
+
+#[test]
+fn errors_name_the_field_inside_tagged_tables() {
+    let d = dir("fields");
+    for (file, from, to, what) in [
+        (
+            "models/pendulum.toml",
+            "length = 0.48",
+            "length = \"x\"",
+            "tail.length: invalid type: string \"x\", expected f64",
+        ),
+        (
+            "models/r3.toml",
+            "mass = 0.0759",
+            "mass = \"x\"",
+            "tail.link.mass: invalid type: string \"x\"",
+        ),
+        (
+            "models/usrt.toml",
+            "hole_radius = 0.0325",
+            "hole_radius = [1]",
+            "tail.cables.hole_radius: invalid type: sequence",
+        ),
+        (
+            "models/usrt.toml",
+            "kind = \"usrt\"",
+            "kind = 3",
+            "tail.kind: must be a string, one of pendulum, r3, usrt; got integer",
+        ),
+        (
+            "models/usrt.toml",
+            "angles_deg = [30.0, 150.0, 270.0, 30.0, 150.0, 270.0]",
+            "angles_deg = [30.0, 150.0, 270.0, 30.0, 150.0]",
+            "tail.cables.angles_deg and tail.cables.end_link = lists of 5 and 6",
+        ),
+    ] {
+        let p = edited(file, from, to, &d, "m.toml");
+        let e = error(&["statics", "--model", &p]);
+        assert!(e.contains(&format!("m.toml: {what}")), "{e}");
+    }
+    let o = d.join("o");
+    for (from, to, what) in [
+        ("over = 0.3 ", "over = \"x\" ", "inputs.track.over: invalid type: string \"x\", expected f64"),
+        ("to_deg = [0.0, 40.0]", "to_deg = 40.0", "inputs.track.to_deg: invalid type: floating point `40.0`, expected a sequence"),
+        ("legs = \"static\"", "legs = 1.0", "inputs.legs: invalid type: floating point `1.0`, expected \"static\" or a list of numbers"),
+    ] {
+        let p = edited("scenarios/pendulum-track.toml", from, to, &d, "s.toml");
+        let e = error(&["simulate", &p, "--out", s(&o)]);
+        assert!(e.contains(&format!("s.toml: {what}")), "{e}");
+    }
+}
+
+#[test]
+fn huge_values_are_echoed_in_exponent_form() {
+    let d = dir("echo");
+    let p = edited(
+        "models/pendulum.toml",
+        "thigh_mass = 1.2 ",
+        "thigh_mass = 1.5e300 ",
+        &d,
+        "m.toml",
+    );
+    let e = error(&["statics", "--model", &p]);
+    assert!(e.contains("= 1.5e300:") && e.len() < 200, "{e}");
+    let p = edited(
+        "models/pendulum.toml",
+        "thigh_mass = 1.2 ",
+        "thigh_mass = -3e-200 ",
+        &d,
+        "m.toml",
+    );
+    assert!(error(&["statics", "--model", &p]).contains("= -3e-200: must be positive"));
+}
+
+#[test]
+fn a_closed_pipe_ends_quietly_and_a_full_disk_says_so() {
+    let bin = env!("CARGO_BIN_EXE_quadtail");
+    // the reader goes away before the first line is written
+    let mut child = Command::new(bin)
+        .args(["dynamics", "--tail", "usrt"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        out.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .unwrap();
+    let out = Command::new(bin)
+        .arg("statics")
+        .stdout(full)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.starts_with("error: cannot write to stdout: No space left on device"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
+}
+
+#[test]
+fn usage_errors_exit_2_and_help_exits_0() {
+    let (code, _, err) = run(&["dynamics", "--tail"]);
+    assert_eq!(code, 2, "{err}");
+    let (code, _, err) = run(&["frobnicate"]);
+    assert_eq!(code, 2, "{err}");
+    let (code, out, _) = run(&["--help"]);
+    assert_eq!(code, 0);
+    assert!(out.contains("Usage: quadtail"), "{out}");
+}
