@@ -195,6 +195,15 @@ fn an_endless_or_huge_input_file_is_refused() {
     std::fs::write(&bin, [0xff, 0xfe, 0x00]).unwrap();
     assert!(error(&["statics", "--model", s(&bin)]).contains("not UTF-8 text"));
     assert!(error(&["simulate", "/dev/zero", "--out", s(&d)]).contains("larger than"));
+    // nesting past the parser's depth, on one line of half a megabyte
+    let deep = d.join("deep.toml");
+    std::fs::write(&deep, format!("name = {}\n", "[".repeat(500_000))).unwrap();
+    let e = error(&["statics", "--model", s(&deep)]);
+    assert!(
+        e.contains("deep.toml: TOML syntax error at line 1, column 88: cannot recurse further")
+            && e.len() < 300,
+        "{e}"
+    );
 }
 
 #[test]

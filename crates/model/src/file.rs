@@ -242,8 +242,7 @@ pub fn from_toml<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Res
         path: path.to_owned(),
         message,
     };
-    let de = toml::Deserializer::parse(text)
-        .map_err(|e| parse(e.to_string().trim_end().replace('\n', " ")))?;
+    let de = toml::Deserializer::parse(text).map_err(|e| parse(syntax_error(text, &e)))?;
     serde_path_to_error::deserialize(de).map_err(|e| {
         let outer = e.path().to_string();
         let message = tidy(e.inner().message());
@@ -260,6 +259,23 @@ pub fn from_toml<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Res
             parse(format!("{field}: {message}"))
         }
     })
+}
+
+/// A TOML syntax error by its line and column, without the line itself
+/// (which may be a megabyte long).
+fn syntax_error(text: &str, e: &toml::de::Error) -> String {
+    let at = e.span().and_then(|r| text.get(..r.start));
+    match at {
+        Some(before) => {
+            let line = before.matches('\n').count() + 1;
+            let column = before.rsplit('\n').next().unwrap_or("").chars().count() + 1;
+            format!(
+                "TOML syntax error at line {line}, column {column}: {}",
+                tidy(e.message())
+            )
+        }
+        None => format!("TOML syntax error: {}", tidy(e.message())),
+    }
 }
 
 /// serde's message on one line, a quoted number in it by [`num`]
