@@ -20,7 +20,7 @@ fn exact_inverse_dynamics_equals_euler_lagrange_oracle() {
             let el = oracle::euler_lagrange(&model, &q, &qd, &qdd);
             let rel = (&ours - &el).amax() / ours.amax();
             println!("{kind}: max |ID − EL| / max |ID| = {rel:.2e}");
-            assert!(rel < 1e-6, "{kind}: ID {ours} vs EL {el}");
+            assert!(rel < 1e-7, "{kind}: ID {ours} vs EL {el}");
         }
     }
 }
@@ -64,7 +64,7 @@ fn composite_mass_matrix_equals_eq84_from_inverse_dynamics() {
                 worst = worst.max((&m80 - &m84).amax() / m80.amax());
             }
             println!("{kind} {mode}: max |M80 − M84| / max |M| = {worst:.2e}");
-            assert!(worst < 1e-10, "{kind} {mode}: {worst:e}");
+            assert!(worst < 1e-13, "{kind} {mode}: {worst:e}");
         }
     }
 }

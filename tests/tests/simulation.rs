@@ -112,7 +112,7 @@ fn exact_mode_conserves_energy_of_passive_runs() {
             drift / h0.abs()
         );
         assert!(
-            drift / h0.abs() < 1e-6,
+            drift / h0.abs() < 1e-11,
             "{kind}: drift {drift:e} J of {h0} J"
         );
         assert!(
@@ -162,7 +162,7 @@ fn static_inputs_keep_pendulum_and_r3_at_rest() {
                     .map(|q| (0..3).map(|k| (q[k] - q0[k]).powi(2)).sum::<f64>().sqrt())
                     .fold(0.0, f64::max);
             println!("{kind} {mode}: torso moved {moved:.2e} m");
-            assert!(moved < 1e-9, "{kind} {mode}: torso moved {moved:e} m");
+            assert!(moved < 1e-14, "{kind} {mode}: torso moved {moved:e} m");
         }
     }
 }

@@ -23,8 +23,8 @@ fn r3_straight_tail_needs_the_tensions_of_model_md() {
     let q = e.model.initial_q(&[0.0, 0.0, 0.0]);
     let u = static_inputs(&e, &q).unwrap();
     println!("{u}");
-    assert!((u[13] + 59.0).abs() < 0.5, "T_beta1 = {}", u[13]);
-    assert!((u[14] + 10.3).abs() < 0.1, "T_beta2 = {}", u[14]);
+    assert!((u[13] + 59.03).abs() < 0.01, "T_beta1 = {}", u[13]);
+    assert!((u[14] + 10.35).abs() < 0.01, "T_beta2 = {}", u[14]);
 }
 
 #[test]
