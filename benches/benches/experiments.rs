@@ -2,10 +2,10 @@
 //! 0.3 s with ode45's tolerances, generated against reference.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use quadtail::experiments::{run, Experiment, RunSpec, Variant};
 use quadtail::generated::EngineKind;
 use quadtail_benches::engine;
 use quadtail_model::BaseMode;
+use quadtail_study::experiments::{run, Experiment, RunSpec, Variant};
 use std::time::Duration;
 
 fn experiments(c: &mut Criterion) {

@@ -1,11 +1,11 @@
 //! Sect. 5's experiments: tracking within 0.5°, and the pieces of E1–E4.
 
-use quadtail::experiments::{
-    all_runs, r3_chain_com_angle, r3_exact_beta, run, Experiment, RunSpec, Variant,
-};
 use quadtail::generated::EngineKind;
 use quadtail::trajectory::arc_angle;
 use quadtail_model::{BaseMode, Model, TailKind};
+use quadtail_study::experiments::{
+    all_runs, r3_chain_com_angle, r3_exact_beta, run, Experiment, RunSpec, Variant,
+};
 
 fn spec(experiment: Experiment, variant: Variant, angle_deg: f64) -> RunSpec {
     RunSpec {
@@ -18,7 +18,7 @@ fn spec(experiment: Experiment, variant: Variant, angle_deg: f64) -> RunSpec {
     }
 }
 
-fn go(s: &RunSpec) -> quadtail::experiments::RunResult {
+fn go(s: &RunSpec) -> quadtail_study::experiments::RunResult {
     let e = EngineKind::Generated
         .build(Model::builtin(s.variant.tail()), s.mode)
         .unwrap();
@@ -50,7 +50,7 @@ fn r3_and_pt_reach_the_same_com_direction_in_e2() {
         go(&spec(Experiment::E2, Variant::Pt, 40.0)),
         go(&spec(Experiment::E2, Variant::R3d, 40.0)),
     );
-    let dir = |res: &quadtail::experiments::RunResult| {
+    let dir = |res: &quadtail_study::experiments::RunResult| {
         let m = Model::builtin(res.spec.variant.tail());
         let q = res.q.last().unwrap();
         let t = m.skeleton(q).tail[0];

@@ -469,7 +469,7 @@ fn first_samples(sc: &Scenario, text: &str) -> Result<Run, TestCaseError> {
     let q0 = sc.q0();
     let mut law: Box<dyn quadtail::sim::InputLaw> = match &sc.track {
         None => Box::new(Constant(u)),
-        Some(t) => match quadtail::experiments::tail_law(e.as_ref(), u, t) {
+        Some(t) => match quadtail::control::tail_law(e.as_ref(), u, t) {
             Ok(l) => l,
             Err(m) => return Ok(fail(m)),
         },

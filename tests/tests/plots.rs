@@ -6,10 +6,12 @@
 //! `QUADTAIL_PLOTS_FULL=1` to draw them from the full 0.3 s / 1.2 s runs of
 //! `reproduce` instead (slow: minutes), into `target/tmp/plots-full/`.
 
-use quadtail::experiments::{all_runs, model_for, run, Experiment, RunResult, RunSpec, Variant};
-use quadtail::plots::{write_figures, write_figures_report, FIGURES};
 use quadtail::Reference;
 use quadtail_model::BaseMode;
+use quadtail_study::experiments::{
+    all_runs, model_for, run, Experiment, RunResult, RunSpec, Variant,
+};
+use quadtail_study::plots::{write_figures, write_figures_report, FIGURES};
 use std::path::{Path, PathBuf};
 
 fn spec(

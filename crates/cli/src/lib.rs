@@ -8,14 +8,14 @@
 
 use clap::{Args, Parser, Subcommand};
 use quadtail::engine::Engine;
-use quadtail::experiments::{all_runs, Experiment, RunSpec};
 use quadtail::generated::EngineKind;
-use quadtail::report;
 use quadtail::scenario::{write_trajectory_csv, Scenario};
 use quadtail::sim::{sample_times, simulate, Constant};
 use quadtail::statics::static_inputs;
 use quadtail_model::file::{write_atomic, write_atomic_with};
 use quadtail_model::{BaseMode, Model, ModelFile, TailKind};
+use quadtail_study::experiments::{all_runs, Experiment, RunSpec};
+use quadtail_study::report;
 use serde_json::json;
 use std::ffi::OsString;
 use std::io::Write;
@@ -517,7 +517,7 @@ fn simulate_cmd(path: &Path, dir: &Path, engine: EngineArg, out: &mut dyn Write)
     };
     let mut law: Box<dyn quadtail::sim::InputLaw + '_> = match &sc.track {
         None => Box::new(Constant(u)),
-        Some(track) => quadtail::experiments::tail_law(e, u, track)?,
+        Some(track) => quadtail::control::tail_law(e, u, track)?,
     };
     match simulate(e, &q0, &qd0, law.as_mut(), &times, &sc.opts) {
         Ok(tr) => {
@@ -583,10 +583,11 @@ fn experiments_cmd(
         .map_err(|e| e.to_string())?
         .progress_chars("=> "),
     );
-    let factory =
-        move |v: quadtail::experiments::Variant, m: BaseMode| -> Result<Box<dyn Engine>, String> {
-            Ok(engine.build(quadtail::experiments::model_for(v), m)? as Box<dyn Engine>)
-        };
+    let factory = move |v: quadtail_study::experiments::Variant,
+                        m: BaseMode|
+          -> Result<Box<dyn Engine>, String> {
+        Ok(engine.build(quadtail_study::experiments::model_for(v), m)? as Box<dyn Engine>)
+    };
     let outcomes = report::run_all(specs, &factory, &|s| {
         bar.set_message(s.id());
         bar.inc(1);
@@ -611,8 +612,8 @@ fn experiments_cmd(
         .filter_map(|o| o.as_ref().ok().cloned())
         .collect();
     let figures_dir = dir.join("figures");
-    let figs =
-        quadtail::plots::write_figures_report(&results, &figures_dir).map_err(|e| e.to_string())?;
+    let figs = quadtail_study::plots::write_figures_report(&results, &figures_dir)
+        .map_err(|e| e.to_string())?;
     let mut summary = report::summary(&outcomes, modes);
     summary += &format!(
         "\n## Figures\n\n{} files in `figures/` (Fig. 9–16 as SVG and PNG, per base mode).\n",

@@ -4,6 +4,7 @@
 
 use crate::engine::Engine;
 use crate::sim::InputLaw;
+use quadtail_model::TailParams;
 use std::ops::Range;
 
 /// A planned motion of the tail coordinates.
@@ -106,4 +107,49 @@ impl InputLaw for UsrtCableLaw<'_> {
             }
         }
     }
+}
+
+/// The model file's tail controller tracking `target` on top of the static
+/// inputs `u0` (legs and tail): the PD law for PT and R3, the cable law for
+/// the USRT (whose tail part of `u0` is unused: cables start slack).
+pub fn tail_law<'a>(
+    engine: &'a dyn Engine,
+    u0: Vec<f64>,
+    target: &'a dyn Target,
+) -> Result<Box<dyn InputLaw + 'a>, String> {
+    let model = engine.model();
+    let ctl = model.file.control.clone().ok_or_else(|| {
+        format!(
+            "model `{}` has no [control] gains (see models/*.toml)",
+            model.name()
+        )
+    })?;
+    Ok(match &model.file.tail {
+        TailParams::Usrt(u) => {
+            let segments = u.segments();
+            let cables = segments
+                .iter()
+                .map(|s| {
+                    (0..u.cables.end_link.len())
+                        .filter(|&j| u.cables.end_link[j] == s.end)
+                        .collect()
+                })
+                .collect();
+            Box::new(UsrtCableLaw {
+                engine,
+                legs: u0[..12].to_vec(),
+                kp: ctl.kp,
+                kd: ctl.kd,
+                segments,
+                cables,
+                target,
+            })
+        }
+        _ => Box::new(TailPd {
+            u_static: u0,
+            kp: ctl.kp,
+            kd: ctl.kd,
+            target,
+        }),
+    })
 }

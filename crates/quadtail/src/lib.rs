@@ -1,13 +1,11 @@
 //! quadtail: the runtime around the model — engines, statics, forward
-//! dynamics and simulation.
+//! dynamics, simulation, scenario files and the tail controllers. The
+//! paper's study (experiments, summary, figures) is `quadtail-study`.
 
 pub mod control;
 pub mod engine;
-pub mod experiments;
 pub mod generated;
 pub mod ode;
-pub mod plots;
-pub mod report;
 pub mod scenario;
 pub mod sim;
 pub mod statics;

@@ -1,12 +1,12 @@
 //! The numerical experiments of Sect. 5 (EXPERIMENTS.md): E1 yaw bending,
 //! E2 pure rolling, E3 coupled rolling (PT vs R3), E4 rigid R3 vs flexible USRT.
 
-use crate::control::{TailPd, Target, UsrtCableLaw};
-use crate::engine::Engine;
-use crate::ode::{OdeOptions, Stats};
-use crate::sim::{sample_times, simulate, simulate_fixed_torso, InputLaw, Trajectory};
-use crate::statics::{passive_equilibrium, static_inputs};
-use crate::trajectory::{
+use quadtail::control::{tail_law, Target};
+use quadtail::engine::Engine;
+use quadtail::ode::{OdeOptions, Stats};
+use quadtail::sim::{sample_times, simulate, simulate_fixed_torso, Trajectory};
+use quadtail::statics::{passive_equilibrium, static_inputs};
+use quadtail::trajectory::{
     arc_angle, cubic, pendulum_direction, pendulum_for_roll, r3_for_direction, sine,
 };
 use quadtail_model::model::Skeleton;
@@ -429,51 +429,6 @@ pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
         failure,
         flags,
         gains: (ctl.kp, ctl.kd),
-    })
-}
-
-/// The model file's tail controller tracking `target` on top of the static
-/// inputs `u0` (legs and tail): the PD law for PT and R3, the cable law for
-/// the USRT (whose tail part of `u0` is unused: cables start slack).
-pub fn tail_law<'a>(
-    engine: &'a dyn Engine,
-    u0: Vec<f64>,
-    target: &'a dyn Target,
-) -> Result<Box<dyn InputLaw + 'a>, String> {
-    let model = engine.model();
-    let ctl = model.file.control.clone().ok_or_else(|| {
-        format!(
-            "model `{}` has no [control] gains (see models/*.toml)",
-            model.name()
-        )
-    })?;
-    Ok(match &model.file.tail {
-        TailParams::Usrt(u) => {
-            let segments = u.segments();
-            let cables = segments
-                .iter()
-                .map(|s| {
-                    (0..u.cables.end_link.len())
-                        .filter(|&j| u.cables.end_link[j] == s.end)
-                        .collect()
-                })
-                .collect();
-            Box::new(UsrtCableLaw {
-                engine,
-                legs: u0[..12].to_vec(),
-                kp: ctl.kp,
-                kd: ctl.kd,
-                segments,
-                cables,
-                target,
-            })
-        }
-        _ => Box::new(TailPd {
-            u_static: u0,
-            kp: ctl.kp,
-            kd: ctl.kd,
-            target,
-        }),
     })
 }
 

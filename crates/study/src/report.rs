@@ -1,8 +1,8 @@
 //! `reproduce`: every run of E1–E4 in both base modes, in parallel, one CSV
 //! per run, and `summary.md` with each claim of the paper beside our numbers.
 
-use crate::engine::Engine;
 use crate::experiments::{curvatures, run, Experiment, RunResult, RunSpec, Variant};
+use quadtail::engine::Engine;
 use quadtail_model::{BaseMode, Model};
 use rayon::prelude::*;
 use std::fmt::Write as _;
@@ -487,7 +487,7 @@ pub fn summary(outcomes: &[Outcome], modes: &[BaseMode]) -> String {
 pub fn r3_chain_angle_note() -> String {
     let m = Model::builtin(quadtail_model::TailKind::R3);
     let th = 10f64.to_radians();
-    let beta = crate::trajectory::arc_angle(th).unwrap_or(0.0) / 12.0;
+    let beta = quadtail::trajectory::arc_angle(th).unwrap_or(0.0) / 12.0;
     format!(
         "With β = α_c/12 from Eq. 86 the R3 chain's actual COM angle is {:.2}° for θ_com = 10°.",
         crate::experiments::r3_chain_com_angle(&m, beta).to_degrees()
