@@ -15,8 +15,42 @@ use quadtail::scenario::Scenario;
 use quadtail::sim::{sample_times, simulate, Constant};
 use quadtail_model::file::builtin;
 use std::cell::RefCell;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, Once};
+use std::thread::ThreadId;
+use std::time::{Duration, Instant};
+
+/// A case that runs longer than this is a hang: the watchdog prints it and
+/// aborts the test binary (proptest cannot stop a case that never returns).
+const HANG: Duration = Duration::from_secs(60);
+
+/// The case each test thread is running, since when.
+static RUNNING: Mutex<Option<HashMap<ThreadId, (Instant, String)>>> = Mutex::new(None);
+
+/// Marks the start of a case on this thread, for the watchdog.
+fn watch(case: impl FnOnce() -> String) {
+    static START: Once = Once::new();
+    START.call_once(|| {
+        std::thread::spawn(|| loop {
+            std::thread::sleep(Duration::from_secs(1));
+            let running = RUNNING.lock().unwrap();
+            for (t, c) in running.iter().flat_map(|m| m.values()) {
+                if t.elapsed() > HANG {
+                    eprintln!("a case ran longer than {HANG:?} (a hang):\n{c}");
+                    std::process::abort();
+                }
+            }
+        });
+    });
+    let id = std::thread::current().id();
+    let case = case();
+    RUNNING
+        .lock()
+        .unwrap()
+        .get_or_insert_with(HashMap::new)
+        .insert(id, (Instant::now(), case));
+}
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -380,6 +414,7 @@ fn model_files(cases: u32) -> Tally {
     TestRunner::new(config(cases))
         .run(&strategy, |(m, edits, reference)| {
             let text = apply(MODELS[m].1, &edits);
+            watch(|| format!("model file, reference = {reference}:\n{text}"));
             let path = dir.join("model.toml");
             std::fs::write(&path, &text).unwrap();
             let p = path.to_str().unwrap();
@@ -423,6 +458,7 @@ fn scenario_files(cases: u32) -> Tally {
         .run(&strategy, |(s, edits)| {
             let (path, text) = &texts[s];
             let text = apply(text, &edits);
+            watch(|| format!("scenario file {}:\n{text}", path.display()));
             let r = match Scenario::parse(&text, path) {
                 Err(e) => {
                     let msg = e.to_string();
@@ -723,6 +759,7 @@ fn command_lines(cases: u32) -> Tally {
                 args.push(format!("--out={}", outs[out]));
             }
             let argv: Vec<&str> = args.iter().map(String::as_str).collect();
+            watch(|| format!("quadtail {argv:?}"));
             let r = cli(&argv);
             check_run(&argv, &r)?;
             tally.borrow_mut().add(&cmd, &r);

@@ -665,3 +665,31 @@ fn usage_errors_exit_2_and_help_exits_0() {
     assert_eq!(code, 0);
     assert!(out.contains("Usage: quadtail"), "{out}");
 }
+
+#[test]
+fn a_degenerate_pose_is_an_error_not_a_hang() {
+    // the torso on the ground: every leg folded flat, hip on foot (the SVD
+    // of statics once looped forever on the NaN this gave)
+    let d = dir("folded");
+    let p = edited(
+        "models/usrt.toml",
+        "initial_position = [0.0, 0.0, 0.4]",
+        "initial_position = [0.0, 0.0, 1.683775693166035e-17]",
+        &d,
+        "m.toml",
+    );
+    let e = error(&["statics", "--model", &p, "--engine", "reference"]);
+    assert!(
+        e.contains("quadruped.initial_position") && e.contains("leg 1"),
+        "{e}"
+    );
+}
+
+#[test]
+fn min_norm_refuses_what_is_not_finite() {
+    use nalgebra::{DMatrix, DVector};
+    let mut a = DMatrix::<f64>::identity(3, 4);
+    a[(1, 2)] = f64::NAN;
+    let e = quadtail::statics::min_norm(&a, &DVector::zeros(3)).unwrap_err();
+    assert!(e.to_string().contains("not finite (entry"), "{e}");
+}

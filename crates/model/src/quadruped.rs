@@ -339,7 +339,8 @@ impl QuadrupedParams {
                     fixed(sn, 4),
                     fixed(lth + lsh, 4)
                 ))
-            } else if sn <= (lth - lsh).abs() {
+            } else if sn <= (lth - lsh).abs() + 1e-9 * (lth + lsh) {
+                // folded to round-off: the leg's plane has no direction (NaN)
                 Some(format!(
                     "hip–foot distance {} m ≤ |L_th − L_sh| = {} m",
                     fixed(sn, 4),

@@ -6,9 +6,26 @@ use nalgebra::{DMatrix, DVector};
 use quadtail_model::{ModelError, TailKind};
 
 /// Minimum-norm inputs `u = pinv(A)·ID` of `A u = ID` (A = `[J_qaᵀ J_taᵀ]`).
-/// Errors if A does not have full row rank (the inputs cannot balance ID).
+/// Errors if A does not have full row rank (the inputs cannot balance ID),
+/// if A or ID is not finite, or if the SVD does not converge (nalgebra's
+/// `svd` would loop forever on a NaN).
 pub fn min_norm(a: &DMatrix<f64>, id: &DVector<f64>) -> Result<DVector<f64>, ModelError> {
-    let svd = a.clone().svd(true, true);
+    for (what, x) in [
+        ("the actuation matrix", a.as_slice()),
+        ("the static load", id.as_slice()),
+    ] {
+        if let Some(index) = x.iter().position(|v| !v.is_finite()) {
+            return Err(ModelError::Singular(format!(
+                "{what} is not finite (entry {index}): the state is beyond what the model can evaluate"
+            )));
+        }
+    }
+    let svd = a
+        .clone()
+        .try_svd(true, true, f64::EPSILON, 10_000)
+        .ok_or_else(|| {
+            ModelError::Singular("the actuation matrix's SVD did not converge".into())
+        })?;
     let smax = svd.singular_values.max();
     let rank = svd
         .singular_values
