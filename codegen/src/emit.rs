@@ -89,17 +89,24 @@ pub(crate) struct Body {
 }
 
 /// The public function, which runs a body compiled for AVX2 and FMA where
-/// the CPU has them (with `std` on x86-64: the check needs `std`) and the
-/// baseline body otherwise. The bodies are the same statements; the AVX2
-/// ones run the lanes in 256-bit registers and fuse multiply–adds, and with
+/// the CPU has them and the baseline body otherwise. Which CPU: the one the
+/// crate is compiled for, when that has AVX2 and FMA (`-C target-cpu=…`,
+/// `-C target-feature=+avx2,+fma`: chosen at compile time, no check, also
+/// without `std`); else, with the `dispatch` feature, the one it runs on
+/// (checked at run time). The bodies are the same statements; the AVX2 ones
+/// run the lanes in 256-bit registers and fuse multiply–adds, and with
 /// `avx512_registers` one of them comes once more, compiled with AVX-512F/VL
 /// too, for CPUs that have those.
 fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> TokenStream {
     let s = schedule(f);
-    let avx_cfg = quote!(#[cfg(all(feature = "std", target_arch = "x86_64"))]);
+    let avx_cfg = quote!(#[cfg(all(
+        target_arch = "x86_64",
+        any(feature = "dispatch", all(target_feature = "avx2", target_feature = "fma"))
+    ))]);
     let base = Body {
         name: ident(&format!("{}_impl", f.name)),
-        attrs: quote!(#[inline(always)]),
+        // unused where the crate is compiled for AVX2
+        attrs: quote!(#[inline(always)] #[allow(dead_code)]),
         avx: false,
         kernel: false,
     };
@@ -159,19 +166,19 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
     let params = e.params(None);
     let args = e.args();
     let (ret_ty, _) = e.output();
-    // `body` where the CPU has AVX2 and FMA, or `wide` if it has AVX-512 too
-    let call = |body: &Body, wide: Option<&Body>| {
+    // `body`, or `wide` where `has_wide` (tokens of a bool) says AVX-512 too
+    let call = |body: &Body, wide: Option<&Body>, has_wide: &TokenStream| {
         let b = &body.name;
         let plain = quote! {
-            // SAFETY: the CPU has AVX2 and FMA, checked just now
+            // SAFETY: the CPU has AVX2 and FMA
             return unsafe { #b(#(#args),*) };
         };
         match wide {
             Some(w) => {
                 let w = &w.name;
                 quote! {
-                    if #math::has_avx512vl() {
-                        // SAFETY: the CPU has AVX-512F and VL, checked just now
+                    if #has_wide {
+                        // SAFETY: the CPU has AVX-512F and VL
                         return unsafe { #w(#(#args),*) };
                     }
                     #plain
@@ -180,26 +187,42 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
             None => plain,
         }
     };
-    let (kernel_call, avx2_call) = match &kernel {
+    // the AVX2 bodies' choice among themselves, given AVX2 and FMA
+    let select = |has_wide: TokenStream| match &kernel {
         Some(k) => {
-            let inner = call(k, wide.as_ref());
-            let kernel_call = quote! {
+            let inner = call(k, wide.as_ref(), &has_wide);
+            let avx2_call = call(&avx2, None, &has_wide);
+            quote! {
                 if #math::all_in_kernel_n([#(#angles),*]) {
                     #inner
                 }
-            };
-            (Some(kernel_call), call(&avx2, None))
+                #avx2_call
+            }
         }
-        None => (None, call(&avx2, wide.as_ref())),
+        None => call(&avx2, wide.as_ref(), &has_wide),
     };
+    let compiled_for = select(quote!(cfg!(all(
+        target_feature = "avx512f",
+        target_feature = "avx512vl"
+    ))));
+    let at_run_time = select(quote!(#math::has_avx512vl()));
     quote! {
         #docs
         #[must_use]
+        // compiled for AVX2: calls whose unsafe is moot, a baseline call never reached
+        #[allow(unused_unsafe, unreachable_code)]
         pub fn #name(#(#params),*) -> #ret_ty {
-            #avx_cfg
+            #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+            {
+                #compiled_for
+            }
+            #[cfg(all(
+                feature = "dispatch",
+                target_arch = "x86_64",
+                not(all(target_feature = "avx2", target_feature = "fma"))
+            ))]
             if #math::has_avx2_fma() {
-                #kernel_call
-                #avx2_call
+                #at_run_time
             }
             #imp(#(#args),*)
         }

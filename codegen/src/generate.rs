@@ -276,7 +276,10 @@ pub fn write_standalone_crate(
          [features]\n\
          default = []\n\
          # sqrt, acos and asin through f64's std methods instead of libm\n\
-         std = []\n\n\
+         std = []\n\
+         # the AVX2 (or AVX-512) body where the CPU has it, checked at run time on\n\
+         # x86-64; a build for such a CPU (-C target-cpu=native) needs no check\n\
+         dispatch = [\"std\"]\n\n\
          [dependencies]\n\
          libm = \"{LIBM_VERSION}\"\n\n\
          # a crate of its own, even when written inside another workspace\n\

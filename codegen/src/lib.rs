@@ -22,9 +22,10 @@
 //! Each function has two bodies of the same statements: the baseline one and
 //! one compiled for AVX2 and FMA with the lanes in 256-bit registers
 //! (`math::x4`) and a product read only by one add fused into it (`fuse`);
-//! with `std` on x86-64 the public function picks by the CPU at run time
-//! ([`FnSpec::avx512_registers`] adds a copy of the AVX2 body compiled with
-//! AVX-512F/VL too, for its 32 vector registers).
+//! on x86-64 the public function picks at compile time when the crate is
+//! built for a CPU with AVX2 and FMA, else at run time under the generated
+//! crate's `dispatch` feature ([`FnSpec::avx512_registers`] adds a copy of
+//! the AVX2 body compiled with AVX-512F/VL too, for its 32 vector registers).
 //! [`Function::eval`] gives the baseline's bits, [`Function::eval_fma`] the
 //! fused body's.
 //!

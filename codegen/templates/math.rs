@@ -455,7 +455,10 @@ pub mod f4 {
 /// target feature, inlined into the `#[target_feature(enable = "avx2,fma")]`
 /// bodies; safe to call only where AVX (and FMA, for the fused ones) is
 /// enabled, as in those bodies.
-#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[cfg(all(
+    target_arch = "x86_64",
+    any(feature = "dispatch", all(target_feature = "avx2", target_feature = "fma"))
+))]
 #[allow(dead_code, unused_unsafe, clippy::missing_safety_doc)]
 pub mod x4 {
     use core::arch::x86_64::*;
@@ -667,8 +670,9 @@ pub mod x4 {
 }
 
 /// Whether the CPU has AVX2 and FMA: the generated functions then run their
-/// AVX2 build (`is_x86_feature_detected!` caches the answer).
-#[cfg(all(feature = "std", target_arch = "x86_64"))]
+/// AVX2 build (`is_x86_feature_detected!` caches the answer). The `dispatch`
+/// feature's; a crate compiled for AVX2 needs no check.
+#[cfg(all(feature = "dispatch", target_arch = "x86_64"))]
 #[inline]
 #[allow(dead_code)]
 pub fn has_avx2_fma() -> bool {
@@ -678,14 +682,14 @@ pub fn has_avx2_fma() -> bool {
 /// Whether the CPU has AVX-512F and VL: functions generated with
 /// `avx512_registers` then run their AVX2 body compiled with them too (the
 /// same 256-bit vectors, 32 registers).
-#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[cfg(all(feature = "dispatch", target_arch = "x86_64"))]
 #[inline]
 #[allow(dead_code)]
 pub fn has_avx512vl() -> bool {
     std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
 }
 
-#[cfg(all(test, feature = "std", target_arch = "x86_64"))]
+#[cfg(all(test, feature = "dispatch", target_arch = "x86_64"))]
 mod tests {
     /// The AVX check of four angles is the scalar `in_kernel` in every lane,
     /// at both edges of the range, for signs, zeros, NaN and infinities.

@@ -141,7 +141,8 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         &dir,
         "Cargo.toml",
         "[package]\nname = \"gen_check\"\nversion = \"0.0.0\"\nedition = \"2021\"\n\n\
-         [features]\ndefault = [\"std\"]\nstd = []\n\n[dependencies]\nlibm = \"0.2\"\n\n[workspace]\n",
+         [features]\ndefault = [\"dispatch\"]\nstd = []\ndispatch = [\"std\"]\n\n\
+         [dependencies]\nlibm = \"0.2\"\n\n[workspace]\n",
     );
     write(&dir, "src/math.rs", MATH_MODULE);
     write(&dir, "src/generated.rs", &src);
@@ -172,13 +173,22 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
 
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     // the program's output lines, each an f64's bits
-    let run = |extra: &[&str]| -> Vec<u64> {
+    // `cpu`: target features the crate is compiled for (its own target dir)
+    let run_for = |extra: &[&str], cpu: &str| -> Vec<u64> {
+        let (target, flags) = if cpu.is_empty() {
+            (dir.join("target"), "-D warnings".to_owned())
+        } else {
+            (
+                dir.join(format!("target-{}", cpu.replace([',', '+'], ""))),
+                format!("-D warnings -C target-feature={cpu}"),
+            )
+        };
         let out = Command::new(&cargo)
             .args(["run", "--quiet", "--offline"])
             .args(extra)
             .current_dir(&dir)
-            .env("CARGO_TARGET_DIR", dir.join("target"))
-            .env("RUSTFLAGS", "-D warnings")
+            .env("CARGO_TARGET_DIR", target)
+            .env("RUSTFLAGS", flags)
             .output()
             .unwrap();
         assert!(
@@ -192,7 +202,8 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
             .map(|l| l.parse().unwrap())
             .collect()
     };
-    // with std (the default): the AVX2 body where the CPU has it
+    let run = |extra: &[&str]| run_for(extra, "");
+    // with dispatch (the default): the AVX2 body where the CPU has it
     let got = run(&[]);
     // warning-free under clippy's default lints too, where clippy is installed
     let clippy = Command::new(&cargo)
@@ -246,7 +257,7 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
     assert_eq!(
         got,
         if dispatches_to_avx2() {
-            fused
+            fused.clone()
         } else {
             baseline.clone()
         }
@@ -259,6 +270,27 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         differ == 0 && without.len() == expected.len(),
         "the baseline build (no std) and the interpreter differ in {differ} values"
     );
+    // std without dispatch: no check at run time, the baseline body
+    assert_eq!(
+        run(&["--no-default-features", "--features", "std"]),
+        baseline
+    );
+    // compiled for a CPU with AVX2 and FMA (and AVX-512): that body chosen at
+    // compile time, without std or dispatch
+    if dispatches_to_avx2() {
+        let fused_no_nan = nan_as_one(&fused);
+        let avx2 = run_for(&["--no-default-features"], "+avx2,+fma");
+        assert_eq!(nan_as_one(&avx2), fused_no_nan, "compiled for AVX2, no std");
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl") {
+            let wide = run_for(&["--no-default-features"], "+avx2,+fma,+avx512f,+avx512vl");
+            assert_eq!(
+                nan_as_one(&wide),
+                fused_no_nan,
+                "compiled for AVX-512, no std"
+            );
+        }
+    }
     // KEEP_GEN=1 keeps the crate for a look
     if std::env::var_os("KEEP_GEN").is_none() {
         let _ = std::fs::remove_dir_all(&dir);

@@ -123,7 +123,10 @@ fn dead_code_is_removed() {
     assert_eq!(f.report().after.sqrt, 0);
     assert_eq!(f.report().after.mul, 0);
     let src = f.emit(&EmitOptions::default()).unwrap();
-    assert!(!src.contains("unused") && !src.contains("sqrt"), "{src}");
+    assert!(
+        !src.contains("let unused") && !src.contains("sqrt"),
+        "{src}"
+    );
     let _ = unused;
 }
 

@@ -13,10 +13,12 @@
 //!
 //! `no_std`: angles through `libm` (inline for small arguments, with libm's
 //! digits); square roots through `libm`, or `f64::sqrt` with `std`. The four
-//! legs run as lanes of [`math::F4`]. With `std` on x86-64 each function
-//! runs a body compiled for AVX2 and FMA where the CPU has them, and the
-//! inverse dynamics and the bias one compiled with AVX-512F/VL as well where
-//! it has those (the same bits).
+//! legs run as lanes of [`math::F4`]. On x86-64 each function runs a body
+//! compiled for AVX2 and FMA where the CPU has them, and the inverse dynamics
+//! and the bias one compiled with AVX-512F/VL as well where it has those (the
+//! same bits): chosen at compile time when the crate is built for such a CPU
+//! (`-C target-cpu=native`, with or without `std`), else at run time with the
+//! `dispatch` feature (which needs `std`), else the baseline body.
 //! [`REPORT`] holds the operation counts before and after simplification.
 
 #![no_std]
