@@ -20,6 +20,17 @@
 //! (`-C target-cpu=native`, with or without `std`), else at run time with the
 //! `dispatch` feature (which needs `std`), else the baseline body.
 //! [`REPORT`] holds the operation counts before and after simplification.
+//!
+//! ```
+//! use quadtail_generated::usrt;
+//!
+//! let mut q = [0.0; usrt::N];
+//! q[2] = 0.4; // the torso at its rest height (m), tail straight
+//! let (nu, nud) = ([0.0; usrt::N], [0.0; usrt::N]);
+//! let tau = usrt::inverse_dynamics(&q, &nu, &nud); // Eq. 3, right-hand side
+//! let m = usrt::mass_matrix(&q); // [[f64; N]; N], Eq. 80–83
+//! assert!(tau[2] > 0.0 && m[2][2] > 0.0); // the legs carry the weight
+//! ```
 
 #![no_std]
 

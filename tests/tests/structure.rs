@@ -36,3 +36,31 @@ fn the_runtime_depends_on_no_plotting_threads_or_progress_bars() {
         );
     }
 }
+
+/// The README's controller snippet is the generated crate's doc test, so
+/// `cargo test` compiles and runs what a new user copies.
+#[test]
+fn the_readme_snippet_is_a_doc_test() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let lib = std::fs::read_to_string(root.join("generated/src/lib.rs")).unwrap();
+    let snippet = readme
+        .split("```rust\n")
+        .nth(1)
+        .and_then(|s| s.split("```").next())
+        .expect("a ```rust block in the README");
+    let doc: String = snippet
+        .lines()
+        .map(|l| {
+            if l.is_empty() {
+                "//!\n".to_owned()
+            } else {
+                format!("//! {l}\n")
+            }
+        })
+        .collect();
+    assert!(
+        lib.contains(&doc),
+        "README snippet not in generated/src/lib.rs:\n{doc}"
+    );
+}
