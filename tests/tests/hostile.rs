@@ -7,7 +7,7 @@
 //!
 //! A fixed seed and about 12 000 cases under `cargo test`; the long run is
 //! `cargo test --release -p quadtail-tests --test hostile -- --ignored`
-//! (10⁶ cases, its counts printed).
+//! (10⁶ cases, about 6 minutes, its counts printed).
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
@@ -798,7 +798,7 @@ fn generated_command_lines_give_finite_results_or_one_line_errors() {
 
 /// The long run: 10⁶ cases, with what they found.
 #[test]
-#[ignore = "about an hour on 2 cores in release; run with --ignored"]
+#[ignore = "about 6 minutes in release on this 2-core machine; run with --ignored"]
 fn a_million_hostile_cases() {
     let m = model_files(400_000);
     m.print("model files (each through statics and dynamics)");
