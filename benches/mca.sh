@@ -6,7 +6,7 @@
 # per function, the instructions and stack operands, the cycles of one call
 # and per call of ten in a row, the ports-only bound, and the ports under
 # the most pressure. Deterministic where timings are not, but a model: it
-# knows ports and latencies, not the memory system (BENCHMARKS.md, session 9,
+# knows ports and latencies, not the memory system (BENCHMARKS.md's history in git,
 # has how often it agreed with `ab.sh`).
 #
 # usage: benches/mca.sh [REV] [pendulum|r3|usrt]

@@ -7,7 +7,7 @@
 # engine (exact base mode, criterion's `reference_exact`) and the model's
 # twist-space function on `f64` (the generated one's own function, without
 # the base map). Criterion runs its rows minutes apart, and the machine's
-# phases move them differently (BENCHMARKS.md, session 11).
+# phases move them differently (BENCHMARKS.md, "Method").
 #
 # usage: benches/ratio.sh [pendulum|r3|usrt] [ROUNDS]
 #   CALLS (default 2000000) generated calls per run, a tenth for the reference.

@@ -64,8 +64,9 @@ impl FnSpec {
     /// Square roots and divisions first: the divider takes a vector's square
     /// root in 12 cycles and its division in 8, one at a time, and LLVM
     /// leaves those it can to the end, where the call waits on them (the
-    /// USRT ID's springs; with it the ID is 10 % faster, the mass matrix,
-    /// whose roots are all on its long paths, not: BENCHMARKS.md, session 10).
+    /// USRT ID's springs; with the springs' shared division the ID took
+    /// 0.907 of the time, the mass matrix, whose roots are all on its long
+    /// paths, 1.047: BENCHMARKS.md, the variants).
     pub fn divider_first(mut self) -> FnSpec {
         self.divider_first = true;
         self
@@ -77,7 +78,7 @@ impl FnSpec {
     /// the same bits, but 32 vector registers instead of 16, so fewer
     /// spills (USRT ID 717 → 440 stack operands). The ID and the bias gain
     /// from it, the mass matrix does not (LLVM merges its output stores into
-    /// 512-bit ones; BENCHMARKS.md, session 11).
+    /// 512-bit ones; BENCHMARKS.md, the variants).
     pub fn avx512_registers(mut self) -> FnSpec {
         self.avx512_registers = true;
         self

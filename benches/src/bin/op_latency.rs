@@ -3,7 +3,7 @@
 //! against a chain of `imul`s (3 cycles on every x86-64 core of the last
 //! decade), so the clock needs no reading; and the divider's cycles per
 //! square root or division when they do not wait on each other, which
-//! llvm-mca's Sapphire Rapids model takes for one (BENCHMARKS.md, session 10).
+//! llvm-mca's Sapphire Rapids model takes for one (BENCHMARKS.md's history in git).
 //!
 //! `cargo run --release -p quadtail-benches --bin op_latency [ROUNDS]`
 

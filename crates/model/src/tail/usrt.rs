@@ -167,7 +167,7 @@ impl Usrt {
     /// [`Self::sigma_over_sin`] and `1/x` with one division between them
     /// (`1/(d x)` for σ/sin σ's denominator `d`): the divider takes a vector
     /// division in 8 cycles, one at a time, and is what the generated ID
-    /// waits on (BENCHMARKS.md, session 10). `x` must be positive and finite.
+    /// waits on (BENCHMARKS.md, the variants). `x` must be positive and finite.
     pub fn sigma_over_sin_and_inverse<S: Real>(cos_sigma: S, x: S) -> (S, S) {
         // A's Chebyshev fit on [0, tan²(π/16)], highest degree first;
         // |error| < 1e-17 (mpmath `chebyfit`, 8 terms)
