@@ -567,17 +567,7 @@ impl Emitter<'_> {
             }
             _ => quote!(_),
         });
-        // the AVX2 body's square roots and divisions stay where they are in
-        // the order (schedule::divider_cones_first)
         let call = quote!(#l::#f #live(#(#args),*));
-        let call = if self.avx
-            && self.f.divider_first
-            && matches!(op.kind, LaneKind::Sqrt | LaneKind::Div)
-        {
-            quote!(#l::pin(#call))
-        } else {
-            call
-        };
         quote! {
             let #v = #call;
             let [#(#pats),*] = #l::lanes(#v);

@@ -40,10 +40,6 @@ pub struct FnSpec {
     /// Names of declared inputs ([`crate::Tracer::input`]), in parameter order.
     pub inputs: Vec<String>,
     pub output: Output,
-    /// Emit the square roots and divisions, and what they need, before the
-    /// rest, the lane ones kept in place in the AVX2 body
-    /// ([`FnSpec::divider_first`]).
-    pub divider_first: bool,
     /// Also emit the AVX2 body compiled with AVX-512F/VL, run where the CPU
     /// has them ([`FnSpec::avx512_registers`]).
     pub avx512_registers: bool,
@@ -56,20 +52,8 @@ impl FnSpec {
             doc: String::new(),
             inputs: inputs.iter().map(|s| (*s).to_owned()).collect(),
             output,
-            divider_first: false,
             avx512_registers: false,
         }
-    }
-
-    /// Square roots and divisions first: the divider takes a vector's square
-    /// root in 12 cycles and its division in 8, one at a time, and LLVM
-    /// leaves those it can to the end, where the call waits on them (the
-    /// USRT ID's springs; with the springs' shared division the ID took
-    /// 0.907 of the time, the mass matrix, whose roots are all on its long
-    /// paths, 1.047: BENCHMARKS.md, the variants).
-    pub fn divider_first(mut self) -> FnSpec {
-        self.divider_first = true;
-        self
     }
 
     /// A copy of the AVX2 body (its kernel-only one where it has one)
@@ -128,7 +112,6 @@ pub struct Function {
     /// The multiply–adds the AVX2 body fuses ([`crate::fuse`]).
     pub(crate) fusion: Fusion,
     pub(crate) report: Report,
-    pub(crate) divider_first: bool,
     pub(crate) avx512_registers: bool,
 }
 
@@ -169,7 +152,6 @@ impl Function {
             doc,
             inputs,
             output,
-            divider_first,
             avx512_registers,
         } = spec;
         if syn::parse_str::<syn::Ident>(&name).is_err() {
@@ -267,7 +249,6 @@ impl Function {
             lanes,
             fusion,
             report,
-            divider_first,
             avx512_registers,
         })
     }

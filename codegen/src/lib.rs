@@ -6,8 +6,7 @@
 //! node), constant folding and algebraic identities.
 //! **Schedule** — [`Tracer::function`] keeps what the outputs need (dead-code
 //! elimination); emission orders the `let`s, pairs `sin`/`cos` of one
-//! argument, and names variables ([`FnSpec::divider_first`] puts the square
-//! roots and divisions first, for the CPU's divider, which is not pipelined).
+//! argument, and names variables.
 //! **Emit** — [`emit_module`] prints straight-line `fn`s over `&[f64; N]`,
 //! calling math through a configurable module ([`MATH_MODULE`]); a function
 //! longer than [`EmitOptions::max_statements`] is cut into parts that pass

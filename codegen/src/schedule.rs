@@ -98,11 +98,6 @@ pub(crate) fn schedule(f: &Function) -> Schedule {
         partner.insert(c, (s, c));
     }
     let order = inputs_at_first_use(f, f.lanes.order(&f.nodes, &height_rank(&f.nodes)));
-    let order = if f.divider_first {
-        divider_cones_first(f, order)
-    } else {
-        order
-    };
     let lane_names = (0..f.lanes.ops.len())
         .map(|k| namer.fresh(format!("lanes_{k}")))
         .collect();
@@ -205,45 +200,6 @@ fn height_rank(nodes: &[Op]) -> Vec<NodeId> {
         rank[id] = r as NodeId;
     }
     rank
-}
-
-/// The order with every square root and division and all they depend on
-/// first ([`crate::FnSpec::divider_first`]; the emitter pins each in place).
-fn divider_cones_first(f: &Function, order: Vec<Item>) -> Vec<Item> {
-    let plan = &f.lanes;
-    let item_of = |id: NodeId| match plan.owner.get(&id) {
-        Some(&(k, _)) => Item::Lanes(k),
-        None => Item::Node(id),
-    };
-    let divider = |op: &Op| matches!(op, Op::Sqrt(_) | Op::Div(..));
-    let mut hoisted: HashSet<Item> = HashSet::new();
-    let mut stack: Vec<Item> = (0..f.nodes.len())
-        .filter(|&id| divider(&f.nodes[id]))
-        .map(|id| item_of(id as NodeId))
-        .collect();
-    while let Some(item) = stack.pop() {
-        if !hoisted.insert(item) {
-            continue;
-        }
-        // the nodes' operands, and for a lane op also the vectors it reads
-        // (a lane of one may compute a node another op owns)
-        let nodes: Vec<NodeId> = match item {
-            Item::Node(id) => vec![id],
-            Item::Lanes(k) => {
-                stack.extend(plan.ops[k].args.iter().filter_map(|src| match src {
-                    Src::Vector(h) => Some(Item::Lanes(*h)),
-                    Src::Splat(_) | Src::Gather(_) => None,
-                }));
-                plan.ops[k].lanes.iter().flatten().copied().collect()
-            }
-        };
-        let args = nodes.into_iter().flat_map(|n| f.nodes[n as usize].args());
-        stack.extend(args.map(item_of));
-    }
-    let (mut first, rest): (Vec<Item>, Vec<Item>) =
-        order.into_iter().partition(|it| hoisted.contains(it));
-    first.extend(rest);
-    first
 }
 
 /// The order with each input read just before its first user: read at the
@@ -354,41 +310,29 @@ mod tests {
     }
 
     /// A square root off the long chain is scheduled after the chain's
-    /// start by height, first with `divider_first`, its operand's cone with it.
+    /// start: longest chain first, by height.
     #[test]
-    fn divider_first_puts_square_roots_and_their_cones_first() {
+    fn the_long_chain_starts_first() {
         use crate::{FnSpec, Output, Sym, Tracer};
         use quadtail_model::Real;
-        let pos = |divider_first: bool| {
-            let mut t = Tracer::new();
-            let q = t.input_indexed("q", 3);
-            let mut x = q[0] * q[1];
-            for _ in 0..8 {
-                x = x * x + q[0];
-            }
-            let r: Sym = q[2] * q[2] + q[1];
-            let mut spec = FnSpec::new("f", &["q"], Output::Vector(vec![x + r.sqrt()]));
-            if divider_first {
-                spec = spec.divider_first();
-            }
-            let f = t.function(spec).unwrap();
-            let s = schedule(&f);
-            let at = |pred: &dyn Fn(&Op) -> bool| {
-                (s.steps.iter())
-                    .position(|st| matches!(st, Step::Let(id) if pred(&f.nodes[*id as usize])))
-                    .expect("a step")
-            };
-            let sqrt = at(&|op: &Op| matches!(op, Op::Sqrt(_)));
-            let square = at(
-                &|op: &Op| matches!(op, Op::Mul(a, b) if a == b && f.nodes[*a as usize] == Op::Input { arg: 0, index: 2 }),
-            );
-            let chain = at(&|op: &Op| matches!(op, Op::Mul(a, b) if a != b));
-            (sqrt, square, chain)
+        let mut t = Tracer::new();
+        let q = t.input_indexed("q", 3);
+        let mut x = q[0] * q[1];
+        for _ in 0..8 {
+            x = x * x + q[0];
+        }
+        let r: Sym = q[2] * q[2] + q[1];
+        let spec = FnSpec::new("f", &["q"], Output::Vector(vec![x + r.sqrt()]));
+        let f = t.function(spec).unwrap();
+        let s = schedule(&f);
+        let at = |pred: &dyn Fn(&Op) -> bool| {
+            (s.steps.iter())
+                .position(|st| matches!(st, Step::Let(id) if pred(&f.nodes[*id as usize])))
+                .expect("a step")
         };
-        let (sqrt, _, chain) = pos(false);
+        let sqrt = at(&|op: &Op| matches!(op, Op::Sqrt(_)));
+        let chain = at(&|op: &Op| matches!(op, Op::Mul(a, b) if a != b));
         assert!(chain < sqrt, "by height the chain starts first");
-        let (sqrt, square, chain) = pos(true);
-        assert!(square < sqrt && sqrt < chain, "the root and its cone first");
     }
 
     #[test]

@@ -111,7 +111,6 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
                 "Right-hand side of Eq. 3 in twist coordinates: `ID(q, ν, ν̇)`,\n\
                  `ν = [v; ω; q̇_t]`.",
             )
-            .divider_first()
             .avx512_registers(),
         FnSpec::new(
             "mass_matrix",

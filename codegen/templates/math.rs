@@ -482,16 +482,6 @@ pub mod x4 {
         }
     }
 
-    /// `v`, through an empty `asm!` that LLVM must keep in place among
-    /// the others and the loads: the code that computes `v` runs before it.
-    #[inline]
-    #[target_feature(enable = "avx")]
-    pub fn pin(mut v: __m256d) -> __m256d {
-        // SAFETY: an empty asm that changes nothing
-        unsafe { core::arch::asm!("/* {0} */", inout(ymm_reg) v, options(nostack, preserves_flags)) }
-        v
-    }
-
     #[inline]
     #[target_feature(enable = "avx")]
     pub fn new(x: [f64; 4]) -> __m256d {

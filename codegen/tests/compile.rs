@@ -74,11 +74,8 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         six[i] = a.atan2(y * l - Sym::c(0.2)) + (x * l).x_over_sin((x * l).sin());
     });
     lane_out.extend(six);
-    // its square roots and divisions first, pinned (FnSpec::divider_first),
-    // and its kernel-only body also compiled with AVX-512
-    let lane_fn = FnSpec::new("lane_ops", &["q"], Output::Vector(lane_out))
-        .divider_first()
-        .avx512_registers();
+    // its kernel-only body also compiled with AVX-512
+    let lane_fn = FnSpec::new("lane_ops", &["q"], Output::Vector(lane_out)).avx512_registers();
     let fns = [
         t.function(pos).unwrap(),
         t.function(jac).unwrap(),
@@ -123,10 +120,6 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         src.contains("m::x4::atan2::<15>(")
             && src.contains("m::x4::atan2::<3>(")
             && src.contains("m::f4::x_over_sin("),
-        "{src}"
-    );
-    assert!(
-        src.contains("m::x4::pin(m::x4::sqrt(") && src.contains("m::x4::pin(m::x4::div("),
         "{src}"
     );
     // the AVX2 body fuses multiply–adds, scalar and on lanes
