@@ -133,21 +133,13 @@ impl QuadrupedParams {
         let th_ha = (-sx).atan2(-sz).named(LEG_ANGLE_NAMES[i][0]);
         let ck = (S::c(lth * lth + lsh * lsh) - s2) / (lthlsh * S::c(2.0));
         let th_k = (ck.acos() - S::c(std::f64::consts::PI)).named(LEG_ANGLE_NAMES[i][2]);
-        // One division for the three squared denominators s², ρ² and
-        // sin²θ_k = 1 − ck² (the divider takes 8–12 cycles a vector, one at a
-        // time; products pipeline): 1/x = yz/(xyz). Then 1/‖s‖ = ‖s‖/s²,
-        // 1/ρ = ρ/ρ² and 1/sin θ_k = sin θ_k/sin²θ_k, so the division runs
-        // beside the square roots instead of after them. Reachable poses
-        // (check_reach) keep all three positive.
-        let one = S::one();
+        // ρ = √(s_x² + s_z²), the foot's distance from the hip's y axis;
+        // reachable poses (check_reach) keep ‖s‖, ρ and sin θ_k nonzero
         let rho2 = sx * sx + sz * sz;
-        let k2 = one - ck * ck;
-        let (s2rho2, s2k2) = (s2 * rho2, s2 * k2);
-        let inv_all = one / (s2rho2 * k2);
-        let (inv_s2, inv_rho2, inv_k2) = (rho2 * k2 * inv_all, s2k2 * inv_all, s2rho2 * inv_all);
-        let inv_sn = sn * inv_s2;
+        let k2 = S::one() - ck * ck;
+        let inv_sn = S::one() / sn;
         let rho = rho2.sqrt();
-        let inv_rho = rho * inv_rho2;
+        let (inv_rho, inv_rho2) = (S::one() / rho, S::one() / rho2);
         let chb = (S::c(lth * lth - lsh * lsh) + s2) * inv_sn * S::c(1.0 / (2.0 * lth));
         let sb = sy * inv_sn;
         let th_hb = (chb.acos() + sb.asin()).named(LEG_ANGLE_NAMES[i][1]);
@@ -161,7 +153,7 @@ impl QuadrupedParams {
         let (s_hb, c_hb) = (sa * cb + ca * sb, ca * cb - sa * sb);
         let (s_khb, c_khb) = (s_k * c_hb + c_k * s_hb, c_k * c_hb - s_k * s_hb);
         // G = ∂θ/∂s: rows of Eq. 11, 12 and 14 before the factor j_s
-        let inv_k = s_k * inv_k2 * S::c(1.0 / (lth * lsh)); // 1/(L_th L_sh sin θ_k)
+        let inv_k = S::one() / (S::c(lth * lsh) * s_k); // 1/(L_th L_sh sin θ_k)
         let g_ha = RowVector3::new(sz, S::zero(), -sx) * inv_rho2;
         let g_k = s.transpose() * -inv_k;
         // θ_hb's denominator L_th cos θ_hb + L_sh cos(θ_hb + θ_k) is the foot's

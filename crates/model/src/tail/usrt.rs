@@ -160,15 +160,6 @@ impl Usrt {
     /// wherever both of the joint's angles are within ±90°), 1 at σ = 0;
     /// beyond, cos σ's own rounding weighs 1/(2(1 + cos σ)) times more.
     pub fn sigma_over_sin<S: Real>(cos_sigma: S) -> S {
-        // x = 1: the same bits as with a division of its own
-        Self::sigma_over_sin_and_inverse(cos_sigma, S::one()).0
-    }
-
-    /// [`Self::sigma_over_sin`] and `1/x` with one division between them
-    /// (`1/(d x)` for σ/sin σ's denominator `d`): the divider takes a vector
-    /// division in 8 cycles, one at a time, and is what the generated ID
-    /// waits on (BENCHMARKS.md, the variants). `x` must be positive and finite.
-    pub fn sigma_over_sin_and_inverse<S: Real>(cos_sigma: S, x: S) -> (S, S) {
         // A's Chebyshev fit on [0, tan²(π/16)], highest degree first;
         // |error| < 1e-17 (mpmath `chebyfit`, 8 terms)
         const A: [f64; 8] = [
@@ -186,12 +177,10 @@ impl Usrt {
         let c2 = half(c1);
         let c3 = half(c2);
         let p = c3 * c2 * c1;
-        let den = (S::one() + c3) * p;
-        let both = S::one() / (den * x);
-        let inv = both * x;
+        let inv = S::one() / ((S::one() + c3) * p);
         let y = (S::one() - c3) * p * inv;
         let a = A[1..].iter().fold(S::c(A[0]), |a, &k| a * y + S::c(k));
-        (S::c(2.0) * a * inv, both * den)
+        S::c(2.0) * a * inv
     }
 }
 
@@ -284,11 +273,10 @@ impl TailTopology for Usrt {
             let link = &links[i];
             let d = link.to_parent(&pb) - pa;
             let len = norm(&d);
-            let (sigma_over_sin, inv_len) = Self::sigma_over_sin_and_inverse(cos_sigma, len);
-            let f = d * (S::c(es.stiffness[i]) * (len - S::c(es.rest_length[i])) * inv_len);
+            let f = d * (S::c(es.stiffness[i]) * (len - S::c(es.rest_length[i])) / len);
             link.add_central_pair(&pa, &f, out);
             // Eq. 63: k σ ∂σ/∂q = k (σ/sin σ)·g
-            let ks = k * sigma_over_sin;
+            let ks = k * Self::sigma_over_sin(cos_sigma);
             out[6 + ct] += ks * g[0];
             out[6 + cp] += ks * g[1];
             match self.damping_law {
@@ -453,18 +441,6 @@ mod tests {
             }
         }
         assert!(worst < 4.0, "{worst} ulps up to 90°");
-        // with an inverse sharing its division: the same to an ulp or two
-        for k in 0..=300 {
-            let c = (3.0 * f64::from(k) / 300.0).cos();
-            let x = 0.03 + 0.01 * f64::from(k % 7);
-            let (r, inv) = Usrt::sigma_over_sin_and_inverse(c, x);
-            let ulps = |a: f64, b: f64| ((a - b) / b).abs() / f64::EPSILON;
-            assert!(
-                ulps(r, Usrt::sigma_over_sin(c)) <= 3.0,
-                "σ/sin σ at cos σ = {c}"
-            );
-            assert!(ulps(inv, 1.0 / x) <= 3.0, "1/x at x = {x}");
-        }
         assert!(
             worst_beyond < 4.0,
             "{worst_beyond} ulps × 2(1 + cos σ) beyond 90°"
