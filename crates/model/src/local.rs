@@ -147,9 +147,8 @@ pub fn rnea<S: Real>(
     out: &mut [S],
 ) -> (Vector3<S>, Vector3<S>) {
     // outward: ω, ω̇ and the pivot's acceleration, in each link's axes, and
-    // each link's own loads once its motion is known (not as lanes over the
-    // links: those gathered each link's ω, ω̇, a and K from this chain; the
-    // USRT ID runs ~5 % faster without them, median of 77 paired runs)
+    // each link's own loads once its motion is known (a sequential chain:
+    // no lanes over the links)
     let (mut w, mut dw, mut a) = (*w0, *dw0, *a0);
     let mut k = accel_field(&w, &dw);
     let mut loads = Vec::with_capacity(links.len());

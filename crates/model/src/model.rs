@@ -205,10 +205,10 @@ impl Model {
             quad.add_leg_loads(&quad.leg(i, &torso, &p), &g_p, &mut wl);
             wl
         });
-        // the legs' sum in pairs, two adds deep (the mass matrix keeps the
-        // running sum: there LLVM's horizontal adds of the pairs were slower)
-        w.f += (legs[0].f + legs[1].f) + (legs[2].f + legs[3].f);
-        w.n += (legs[0].n + legs[1].n) + (legs[2].n + legs[3].n);
+        for l in &legs {
+            w.f += l.f;
+            w.n += l.n;
+        }
         let x = TailState {
             q: &q[6..],
             qd: &nu[6..],
