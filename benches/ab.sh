@@ -6,10 +6,10 @@
 # in turns on one core gave 1.047 against themselves on these machines (the
 # machine's phases outlast a pair); side by side they give 1.003.
 #
-# usage: benches/ab.sh REV_A REV_B [id|m|bias] [pendulum|r3|usrt] [ROUNDS]
+# usage: benches/ab.sh REV_A REV_B [id|m|bias|fs] [pendulum|r3|usrt] [ROUNDS]
 #   CALLS (default 200000) calls per run; AB_TARGET a target dir to reuse.
 set -euo pipefail
-usage="usage: benches/ab.sh REV_A REV_B [id|m|bias] [pendulum|r3|usrt] [ROUNDS]"
+usage="usage: benches/ab.sh REV_A REV_B [id|m|bias|fs] [pendulum|r3|usrt] [ROUNDS]"
 [ $# -ge 2 ] || { echo "$usage" >&2; exit 2; }
 rev_a=$1 rev_b=$2 fn=${3:-id} tail=${4:-usrt} rounds=${5:-40} calls=${CALLS:-200000}
 command -v taskset > /dev/null || { echo "ab.sh needs taskset (util-linux)" >&2; exit 2; }

@@ -3,8 +3,9 @@
 //! reference's inverse dynamics for `benches/ratio.sh`: `ref_id` through the
 //! reference engine (exact base mode, as criterion's `reference_exact`),
 //! `ref_twist` the model's twist-space function on `f64`, the same function
-//! as the generated one. Prints the mean ns per call.
-//! `loop_calls TAIL id|m|bias|ref_id|ref_twist [CALLS]`.
+//! as the generated one. Prints the mean ns per call. `fs` is the generated
+//! `forward_system` (`[M | A u − bias]`, fixed inputs).
+//! `loop_calls TAIL id|m|bias|fs|ref_id|ref_twist [CALLS]`.
 
 use std::hint::black_box;
 use std::process::ExitCode;
@@ -16,10 +17,11 @@ use quadtail_model::{BaseMode, Model, TailKind};
 type Id = fn(&[f64], &[f64], &[f64], &mut [f64]);
 type M = fn(&[f64], &mut [f64]);
 type Bias = fn(&[f64], &[f64], &mut [f64]);
+type Fs = fn(&[f64], &[f64], &[f64], &mut [f64]);
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: loop_calls pendulum|r3|usrt id|m|bias|ref_id|ref_twist [CALLS]";
+    let usage = "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|ref_id|ref_twist [CALLS]";
     let (Some(tail), Some(which)) = (args.get(1), args.get(2)) else {
         eprintln!("{usage}");
         return ExitCode::from(2);
@@ -39,25 +41,28 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    if !["id", "m", "bias", "ref_id", "ref_twist"].contains(&which.as_str()) {
+    if !["id", "m", "bias", "fs", "ref_id", "ref_twist"].contains(&which.as_str()) {
         eprintln!("unknown function `{which}`\n{usage}");
         return ExitCode::from(2);
     }
-    let (id, m, bias): (Id, M, Bias) = match tail {
+    let (id, m, bias, fs): (Id, M, Bias, Fs) = match tail {
         TailKind::Pendulum => (
             g::pendulum::inverse_dynamics_slice,
             g::pendulum::mass_matrix_slice,
             g::pendulum::bias_slice,
+            g::pendulum::forward_system_slice,
         ),
         TailKind::R3 => (
             g::r3::inverse_dynamics_slice,
             g::r3::mass_matrix_slice,
             g::r3::bias_slice,
+            g::r3::forward_system_slice,
         ),
         TailKind::Usrt => (
             g::usrt::inverse_dynamics_slice,
             g::usrt::mass_matrix_slice,
             g::usrt::bias_slice,
+            g::usrt::forward_system_slice,
         ),
     };
     let xs = quadtail_benches::states(tail, 64, 7);
@@ -65,13 +70,17 @@ fn main() -> ExitCode {
     let reference = (which == "ref_id")
         .then(|| quadtail_benches::engine(EngineKind::Reference, tail, BaseMode::Exact));
     let model = Model::builtin(tail);
-    let mut out = vec![0.0; n * n];
+    let u: Vec<f64> = (0..model.n_inputs())
+        .map(|k| 0.1 * (k + 1) as f64)
+        .collect();
+    let mut out = vec![0.0; n * (n + 1)];
     let start = std::time::Instant::now();
     for i in 0..calls {
         let (q, v, a) = &xs[i % 64];
         match which.as_str() {
             "id" => id(black_box(q), black_box(v), black_box(a), &mut out[..n]),
-            "m" => m(black_box(q), &mut out),
+            "m" => m(black_box(q), &mut out[..n * n]),
+            "fs" => fs(black_box(q), black_box(v), black_box(&u), &mut out),
             "ref_twist" => {
                 black_box(model.inverse_dynamics_twist(black_box(q), black_box(v), black_box(a)));
             }
