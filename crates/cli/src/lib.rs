@@ -495,8 +495,10 @@ fn simulate_cmd(path: &Path, dir: &Path, engine: EngineArg, out: &mut dyn Write)
     let sc = Scenario::read(path).map_err(|e| e.to_string())?;
     let e = engine.build(sc.model.clone(), sc.mode)?;
     let e = e.as_ref();
+    let q0 = sc.q0();
+    let qd0 = vec![0.0; q0.len()];
     let u = sc.constant_inputs(e).map_err(|e| e.to_string())?;
-    checked("the inputs", &u, &sc.q0(), &vec![0.0; sc.q0().len()])?;
+    checked("the inputs", &u, &q0, &qd0)?;
     out_dir(dir)?;
     let csv = dir.join("trajectory.csv");
     if same_file(&csv, path) {
@@ -507,8 +509,6 @@ fn simulate_cmd(path: &Path, dir: &Path, engine: EngineArg, out: &mut dyn Write)
         )
         .into());
     }
-    let q0 = sc.q0();
-    let qd0 = vec![0.0; q0.len()];
     let times = sample_times(sc.duration, sc.sample);
     let names = sc.model.coordinate_names();
     let write = |tr| {

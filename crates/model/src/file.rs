@@ -132,28 +132,25 @@ pub mod limits {
             Range { lo, hi, unit }
         }
     }
-    const fn r(lo: f64, hi: f64, unit: &'static str) -> Range {
-        Range::new(lo, hi, unit)
-    }
     /// Lengths, radii, spacings: 1 µm to 100 m.
-    pub const LENGTH: Range = r(1e-6, 100.0, "m");
+    pub const LENGTH: Range = Range::new(1e-6, 100.0, "m");
     /// Points and offsets (may be 0 or negative).
-    pub const POSITION: Range = r(-100.0, 100.0, "m");
+    pub const POSITION: Range = Range::new(-100.0, 100.0, "m");
     /// Offsets along a link (`com_offset`).
-    pub const OFFSET: Range = r(0.0, 100.0, "m");
-    pub const MASS: Range = r(1e-6, 1e6, "kg");
+    pub const OFFSET: Range = Range::new(0.0, 100.0, "m");
+    pub const MASS: Range = Range::new(1e-6, 1e6, "kg");
     /// Principal moments of inertia.
-    pub const INERTIA: Range = r(1e-15, 1e9, "kg·m²");
-    pub const GRAVITY: Range = r(1e-3, 1e3, "m/s²");
+    pub const INERTIA: Range = Range::new(1e-15, 1e9, "kg·m²");
+    pub const GRAVITY: Range = Range::new(1e-3, 1e3, "m/s²");
     /// Spring stiffnesses (N/m or N·m/rad).
-    pub const STIFFNESS: Range = r(0.0, 1e9, "N/m or N·m/rad");
-    pub const DAMPING: Range = r(0.0, 1e9, "N·m·s/rad");
+    pub const STIFFNESS: Range = Range::new(0.0, 1e9, "N/m or N·m/rad");
+    pub const DAMPING: Range = Range::new(0.0, 1e9, "N·m·s/rad");
     /// Controller gains (per rad, per rad/s).
-    pub const GAIN: Range = r(0.0, 1e9, "per rad or rad/s");
+    pub const GAIN: Range = Range::new(0.0, 1e9, "per rad or rad/s");
     /// Angles in a file: two turns either way.
-    pub const ANGLE_DEG: Range = r(-720.0, 720.0, "°");
+    pub const ANGLE_DEG: Range = Range::new(-720.0, 720.0, "°");
     /// Cable tensions and tail inputs given in a scenario (N or N·m).
-    pub const FORCE: Range = r(-1e6, 1e6, "N or N·m");
+    pub const FORCE: Range = Range::new(-1e6, 1e6, "N or N·m");
     /// Characters of a model `name`.
     pub const NAME_CHARS: usize = 64;
     /// R3: segments, links per segment, and links in all.

@@ -397,6 +397,11 @@ impl TailTopology for Usrt {
     /// σ/sin σ of the springs (Eq. 63, 65) has no value at σ = 180°.
     fn check_state(&self, q_t: &[f64]) -> Result<(), ModelError> {
         for (i, j) in q_t.chunks(2).enumerate() {
+            // cos σ = cos θ cos φ reaches −1 only with θ or φ near ±180°:
+            // the usual states skip the trigonometry (this runs every step)
+            if j[0].abs() < 3.0 && j[1].abs() < 3.0 {
+                continue;
+            }
             let (sigma, _, _) = Usrt::bending(j[0], j[1]);
             if std::f64::consts::PI - sigma < 1e-6 {
                 return Err(ModelError::Singular(format!(
