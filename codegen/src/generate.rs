@@ -335,8 +335,8 @@ fn check_out_dir(
     match std::fs::symlink_metadata(out_dir) {
         Err(e) => {
             // a missing folder is made, but not under a file
-            return match out_dir.ancestors().skip(1).find(|a| a.exists()) {
-                Some(a) if !a.is_dir() => Err(refuse(format!(
+            return match quadtail_model::file::file_above(out_dir) {
+                Some(a) => Err(refuse(format!(
                     "cannot be a folder: {} is a file",
                     a.display()
                 ))),
@@ -351,10 +351,8 @@ fn check_out_dir(
         }
         Ok(_) => {}
     }
-    let input = std::fs::canonicalize(model_file).ok();
     for f in files {
-        let p = out_dir.join(f);
-        if input.is_some() && std::fs::canonicalize(&p).ok() == input {
+        if quadtail_model::file::same_file(&out_dir.join(f), model_file) {
             return Err(refuse(format!(
                 "the crate's file `{}` is the model file itself; give another --out",
                 f.display()

@@ -12,7 +12,7 @@ use quadtail::generated::EngineKind;
 use quadtail::scenario::{write_trajectory_csv, Scenario};
 use quadtail::sim::{sample_times, simulate, Constant};
 use quadtail::statics::static_inputs;
-use quadtail_model::file::{write_atomic, write_atomic_with};
+use quadtail_model::file::{same_file, write_atomic, write_atomic_with};
 use quadtail_model::{BaseMode, Model, ModelFile, TailKind};
 use quadtail_study::experiments::{all_runs, Experiment, RunSpec};
 use quadtail_study::report;
@@ -325,14 +325,12 @@ fn out_dir(dir: &Path) -> Result<(), String> {
             dir.display()
         ));
     }
-    if let Some(a) = dir.ancestors().skip(1).find(|a| a.exists()) {
-        if !a.is_dir() {
-            return Err(format!(
-                "{}: cannot be a folder: {} is a file (--out)",
-                dir.display(),
-                a.display()
-            ));
-        }
+    if let Some(a) = quadtail_model::file::file_above(dir) {
+        return Err(format!(
+            "{}: cannot be a folder: {} is a file (--out)",
+            dir.display(),
+            a.display()
+        ));
     }
     std::fs::create_dir_all(dir)
         .map_err(|e| format!("{}: cannot create the folder: {e}", dir.display()))
@@ -555,14 +553,6 @@ fn simulate_cmd(path: &Path, dir: &Path, engine: EngineArg, out: &mut dyn Write)
             )
             .into())
         }
-    }
-}
-
-/// Whether `a` and `b` name one existing file (through links and `..`).
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
     }
 }
 

@@ -196,6 +196,23 @@ pub fn read_text(path: &Path) -> Result<String, ModelError> {
     })
 }
 
+/// The nearest existing ancestor of `dir` when it is not a folder: then no
+/// folder can be made at `dir`.
+pub fn file_above(dir: &Path) -> Option<&Path> {
+    dir.ancestors()
+        .skip(1)
+        .find(|a| a.exists())
+        .filter(|a| !a.is_dir())
+}
+
+/// Whether `a` and `b` name one existing file (through links and `..`).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
 /// Writes `bytes` to `path` whole or not at all: into a temporary file in
 /// the same folder, then renamed over `path`. A link planted at `path` is
 /// replaced, not written through.
