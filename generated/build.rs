@@ -17,7 +17,7 @@ fn main() {
     println!("cargo:rerun-if-env-changed={MAX_STATEMENTS_VAR}");
     let mut opts = ModuleOptions::default();
     if let Ok(v) = std::env::var(MAX_STATEMENTS_VAR) {
-        opts.max_statements = v
+        opts.emit.max_statements = v
             .parse()
             .unwrap_or_else(|_| panic!("{MAX_STATEMENTS_VAR} = `{v}` is not a count"));
     }

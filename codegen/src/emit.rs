@@ -1,15 +1,15 @@
-//! Emission: tokens with `quote`, parsed by `syn`, printed by `prettyplease`.
-//! Each function is built from its schedule one statement per step, so a
-//! later splitter can cut the step list into helper functions.
+//! Emission: each function as its public function, which picks a body, and
+//! one body per target of the [`Profile`], rendered by its backend from one
+//! schedule; tokens with `quote`, parsed by `syn`, printed by `prettyplease`.
 
-use proc_macro2::{Ident, Literal, Span, TokenStream};
+use proc_macro2::{Ident, TokenStream};
 use quote::quote;
 
+use crate::backend::render::{allow_lints, ident, Emitter};
+use crate::backend::{split, Profile, Target};
 use crate::error::CodegenError;
-use crate::function::{Function, Shape};
-use crate::fuse::{FmaKind, Fusion};
-use crate::graph::{NodeId, Op};
-use crate::lanes::{LaneKind, Src, WIDTH};
+use crate::function::Function;
+use crate::graph::Op;
 use crate::schedule::{schedule, Schedule, Step};
 
 /// First line of every emitted module.
@@ -26,6 +26,8 @@ pub struct EmitOptions {
     /// (rustc's debug info recurses once per nested `let`, and overflows
     /// its stack near 10 000). 0: never split.
     pub max_statements: usize,
+    /// The bodies each function gets ([`Profile::default`]).
+    pub profile: Profile,
 }
 
 /// Default [`EmitOptions::max_statements`].
@@ -36,6 +38,7 @@ impl Default for EmitOptions {
         EmitOptions {
             math_path: "crate::math".to_owned(),
             max_statements: MAX_STATEMENTS,
+            profile: Profile::default(),
         }
     }
 }
@@ -53,7 +56,7 @@ pub fn emit_module(fns: &[Function], opts: &EmitOptions) -> Result<String, Codeg
     let mut out = HEADER.to_owned();
     let mut first = true;
     for f in fns {
-        let mut file: syn::File = syn::parse2(function_tokens(f, &math, opts.max_statements))
+        let mut file: syn::File = syn::parse2(function_tokens(f, &math, opts))
             .map_err(|e| CodegenError::Unparsable(e.to_string()))?;
         // one item per unparse, so that items are separated by a blank line
         for item in std::mem::take(&mut file.items) {
@@ -75,55 +78,158 @@ impl Function {
     }
 }
 
-/// One body of a function: its name (its parts are `<name>_part<k>`), the
-/// attributes of each of its functions, and whether its lanes are AVX
-/// registers (`math::x4`) or the baseline's (`math::f4`).
+/// One body of a function: its target, its name (its parts are
+/// `<name>_part<k>`) and the attributes of each of its functions.
 pub(crate) struct Body {
+    pub(crate) target: Target,
     pub(crate) name: Ident,
+    /// Where it is compiled: the predicate of its `#[cfg]`, if any.
+    pub(crate) cfg: Option<TokenStream>,
     pub(crate) attrs: TokenStream,
-    pub(crate) avx: bool,
-    /// Every input angle is one where the sine and cosine kernels alone give
-    /// libm's bits (the math module's `all_in_kernel_n`, checked at entry):
-    /// the batches skip their check and libm's fallback.
-    pub(crate) kernel: bool,
 }
 
-/// The public function, which runs a body compiled for AVX2 and FMA where
-/// the CPU has them and the baseline body otherwise. Which CPU: the one the
-/// crate is compiled for, when that has AVX2 and FMA (`-C target-cpu=…`,
-/// `-C target-feature=+avx2,+fma`: chosen at compile time, no check, also
-/// without `std`); else, with the `dispatch` feature, the one it runs on
-/// (checked at run time). The bodies are the same statements; the AVX2 ones
-/// run the lanes in 256-bit registers and fuse multiply–adds, and with
-/// `avx512_registers` one of them comes once more, compiled with AVX-512F/VL
-/// too, for CPUs that have those.
-fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> TokenStream {
+/// `all(target_feature = "avx2", …)` of a body's features.
+fn feature_cfg(enable: &[&str]) -> TokenStream {
+    quote!(all(#(target_feature = #enable),*))
+}
+
+/// The bodies of `f` under `profile`, each compiled only where it can be
+/// called.
+fn bodies(f: &Function, profile: &Profile, has_angles: bool) -> Vec<Body> {
+    let targets = profile.targets();
+    // the architectures that have a baseline body of their own
+    let arches: Vec<&str> = (targets.iter())
+        .filter_map(|t| t.backend.features())
+        .filter(|ft| ft.enable.is_empty())
+        .map(|ft| ft.arch)
+        .collect();
+    (targets.iter())
+        .filter(|t| has_angles || !t.kernel_only)
+        .map(|&target| {
+            let (cfg, attrs) = match target.backend.features() {
+                Some(ft) if !ft.enable.is_empty() => {
+                    let (arch, on) = (ft.arch, feature_cfg(ft.enable));
+                    let list = ft.enable.join(",");
+                    (
+                        Some(quote!(all(target_arch = #arch, any(feature = "dispatch", #on)))),
+                        quote!(#[target_feature(enable = #list)] #[inline]),
+                    )
+                }
+                // a baseline: unused where a better body is chosen at compile time
+                Some(ft) => {
+                    let arch = ft.arch;
+                    (
+                        Some(quote!(target_arch = #arch)),
+                        quote!(#[inline(always)] #[allow(dead_code)]),
+                    )
+                }
+                None => (
+                    (!arches.is_empty()).then(|| quote!(not(any(#(target_arch = #arches),*)))),
+                    quote!(#[inline(always)]),
+                ),
+            };
+            let attrs = match &cfg {
+                Some(c) => quote!(#[cfg(#c)] #attrs),
+                None => attrs,
+            };
+            Body {
+                target,
+                name: ident(&format!("{}_{}", f.name, target.suffix())),
+                cfg,
+                attrs,
+            }
+        })
+        .collect()
+}
+
+/// The public function, which runs the first of its bodies that the CPU
+/// can run (the one it is compiled for, `-C target-cpu=…`, or with the
+/// `dispatch` feature the one it runs on) and, if kernel-only, whose input
+/// angles pass `all_in_kernel_n`, else its architecture's baseline; then
+/// the bodies.
+fn function_tokens(f: &Function, math: &TokenStream, opts: &EmitOptions) -> TokenStream {
     let s = schedule(f);
-    let avx_cfg = quote!(#[cfg(all(
-        target_arch = "x86_64",
-        any(feature = "dispatch", all(target_feature = "avx2", target_feature = "fma"))
-    ))]);
-    let base = Body {
-        name: ident(&format!("{}_impl", f.name)),
-        // unused where the crate is compiled for AVX2
-        attrs: quote!(#[inline(always)] #[allow(dead_code)]),
-        avx: false,
-        kernel: false,
-    };
-    let avx2 = Body {
-        name: ident(&format!("{}_avx2", f.name)),
-        attrs: quote!(#avx_cfg #[target_feature(enable = "avx2,fma")] #[inline]),
-        avx: true,
-        kernel: false,
-    };
     let e = Emitter {
         f,
         s: &s,
-        avx: false,
+        backend: opts.profile.targets()[0].backend,
         kernel: false,
     };
-    // the input angles whose sines and cosines the body takes
-    let angles: Vec<TokenStream> = (s.steps.iter())
+    let angles = input_angles(&e);
+    let bodies = bodies(f, &opts.profile, !angles.is_empty());
+    let args = e.args();
+    // a body that needs target features, behind its angle check if kernel-only
+    let call = |b: &Body| {
+        let name = &b.name;
+        let run = quote! {
+            // SAFETY: the CPU has the body's target features
+            return unsafe { #name(#(#args),*) };
+        };
+        if b.target.kernel_only {
+            quote!(if #math::all_in_kernel_n([#(#angles),*]) { #run })
+        } else {
+            run
+        }
+    };
+    // consecutive bodies for one CPU share its check
+    let mut choose = Vec::new();
+    let mut baseline = Vec::new();
+    let mut i = 0;
+    while i < bodies.len() {
+        let ft = bodies[i].target.backend.features();
+        let n = (bodies[i..].iter())
+            .take_while(|b| b.target.backend.features() == ft)
+            .count();
+        let group = &bodies[i..i + n];
+        i += n;
+        let Some(ft) = ft.filter(|ft| !ft.enable.is_empty()) else {
+            // a baseline, never kernel-only (Profile::new): the last resort
+            baseline.extend(group.iter().map(|b| {
+                let (name, cfg) = (&b.name, b.cfg.iter());
+                quote!(#(#[cfg(#cfg)])* let base = #name;)
+            }));
+            continue;
+        };
+        let calls: Vec<TokenStream> = group.iter().map(call).collect();
+        let (arch, on) = (ft.arch, feature_cfg(ft.enable));
+        let detect = ident(ft.detect);
+        choose.push(quote! {
+            #[cfg(all(target_arch = #arch, #on))]
+            {
+                #(#calls)*
+            }
+            #[cfg(all(feature = "dispatch", target_arch = #arch, not(#on)))]
+            if #math::#detect() {
+                #(#calls)*
+            }
+        });
+    }
+    let name = ident(&f.name);
+    let docs = e.docs();
+    let params = e.params(None);
+    let (ret_ty, _) = e.output();
+    let bodies = (bodies.iter()).map(|b| body_tokens(f, &s, math, opts.max_statements, b));
+    quote! {
+        #docs
+        #[must_use]
+        // calls whose unsafe is moot where the features are compiled in, a
+        // baseline never reached after a body chosen at compile time
+        #[allow(unused_unsafe, unreachable_code)]
+        pub fn #name(#(#params),*) -> #ret_ty {
+            #(#choose)*
+            #(#baseline)*
+            base(#(#args),*)
+        }
+
+        #(#bodies)*
+    }
+}
+
+/// The input angles whose sines and cosines the function takes: a
+/// kernel-only body checks them on entry.
+fn input_angles(e: &Emitter) -> Vec<TokenStream> {
+    let f = e.f;
+    (e.s.steps.iter())
         .flat_map(|st| match *st {
             Step::SinCos { sin, .. } => vec![sin],
             Step::SinCos4(pairs) => pairs.iter().flatten().map(|p| p.0).collect(),
@@ -135,100 +241,7 @@ fn function_tokens(f: &Function, math: &TokenStream, max_statements: usize) -> T
             }
             _ => None,
         })
-        .collect();
-    // a third body for states whose angles all pass `all_in_kernel_n` (the
-    // usual ones): the same statements and bits, no branch per batch
-    let kernel = (!angles.is_empty()).then(|| Body {
-        name: ident(&format!("{}_avx2_kernel", f.name)),
-        attrs: quote!(#avx_cfg #[target_feature(enable = "avx2,fma")] #[inline]),
-        avx: true,
-        kernel: true,
-    });
-    // with avx512_registers, a copy of the kernel-only body (or, without
-    // one, of the AVX2 body) compiled with AVX-512F/VL: 32 vector registers
-    let wide = f.avx512_registers.then(|| {
-        let copied = kernel.as_ref().unwrap_or(&avx2);
-        let suffix = if copied.kernel { "_kernel" } else { "" };
-        Body {
-            name: ident(&format!("{}_avx512{suffix}", f.name)),
-            attrs: quote!(#avx_cfg #[target_feature(enable = "avx2,fma,avx512f,avx512vl")] #[inline]),
-            avx: true,
-            kernel: copied.kernel,
-        }
-    });
-    let all = [Some(&base), Some(&avx2), kernel.as_ref(), wide.as_ref()];
-    let bodies: Vec<TokenStream> = (all.into_iter())
-        .flatten()
-        .map(|b| body_tokens(f, &s, math, max_statements, b))
-        .collect();
-    let (name, imp) = (ident(&f.name), &base.name);
-    let docs = e.docs();
-    let params = e.params(None);
-    let args = e.args();
-    let (ret_ty, _) = e.output();
-    // `body`, or `wide` where `has_wide` (tokens of a bool) says AVX-512 too
-    let call = |body: &Body, wide: Option<&Body>, has_wide: &TokenStream| {
-        let b = &body.name;
-        let plain = quote! {
-            // SAFETY: the CPU has AVX2 and FMA
-            return unsafe { #b(#(#args),*) };
-        };
-        match wide {
-            Some(w) => {
-                let w = &w.name;
-                quote! {
-                    if #has_wide {
-                        // SAFETY: the CPU has AVX-512F and VL
-                        return unsafe { #w(#(#args),*) };
-                    }
-                    #plain
-                }
-            }
-            None => plain,
-        }
-    };
-    // the AVX2 bodies' choice among themselves, given AVX2 and FMA
-    let select = |has_wide: TokenStream| match &kernel {
-        Some(k) => {
-            let inner = call(k, wide.as_ref(), &has_wide);
-            let avx2_call = call(&avx2, None, &has_wide);
-            quote! {
-                if #math::all_in_kernel_n([#(#angles),*]) {
-                    #inner
-                }
-                #avx2_call
-            }
-        }
-        None => call(&avx2, wide.as_ref(), &has_wide),
-    };
-    let compiled_for = select(quote!(cfg!(all(
-        target_feature = "avx512f",
-        target_feature = "avx512vl"
-    ))));
-    let at_run_time = select(quote!(#math::has_avx512vl()));
-    quote! {
-        #docs
-        #[must_use]
-        // compiled for AVX2: calls whose unsafe is moot, a baseline call never reached
-        #[allow(unused_unsafe, unreachable_code)]
-        pub fn #name(#(#params),*) -> #ret_ty {
-            #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
-            {
-                #compiled_for
-            }
-            #[cfg(all(
-                feature = "dispatch",
-                target_arch = "x86_64",
-                not(all(target_feature = "avx2", target_feature = "fma"))
-            ))]
-            if #math::has_avx2_fma() {
-                #at_run_time
-            }
-            #imp(#(#args),*)
-        }
-
-        #(#bodies)*
-    }
+        .collect()
 }
 
 /// One body: a single function, or parts if it is longer than
@@ -243,11 +256,12 @@ fn body_tokens(
     let e = Emitter {
         f,
         s,
-        avx: body.avx,
-        kernel: body.kernel,
+        backend: body.target.backend,
+        kernel: body.target.kernel_only,
     };
     if max_statements > 0 {
-        if let Some(parts) = crate::split::split_tokens(&e, math, max_statements, body) {
+        if let Some(parts) = split::split_tokens(&e, math, max_statements, &body.name, &body.attrs)
+        {
             return parts;
         }
     }
@@ -266,406 +280,5 @@ fn body_tokens(
             #(#stmts)*
             #ret
         }
-    }
-}
-
-/// Lints that straight-line generated code trips by its nature.
-/// `lanes`: lane ops name every lane they own, read or not.
-pub(crate) fn allow_lints(lanes: bool) -> TokenStream {
-    let unused = lanes.then(|| quote!(unused_variables,));
-    quote! {
-        #[allow(
-            non_snake_case,
-            #unused
-            clippy::approx_constant,
-            clippy::excessive_precision,
-            clippy::many_single_char_names,
-            clippy::similar_names,
-            clippy::too_many_lines,
-            clippy::unreadable_literal
-        )]
-    }
-}
-
-fn calls_math(op: &Op) -> bool {
-    !matches!(
-        op,
-        Op::Input { .. }
-            | Op::Const(_)
-            | Op::Add(..)
-            | Op::Sub(..)
-            | Op::Mul(..)
-            | Op::Div(..)
-            | Op::Neg(_)
-    )
-}
-
-pub(crate) fn ident(name: &str) -> Ident {
-    Ident::new(name, Span::call_site())
-}
-
-/// A constant that reads back to the same bits: shortest round-trip digits.
-fn literal(v: f64) -> TokenStream {
-    if v.is_nan() {
-        return quote!(f64::NAN);
-    }
-    if v.is_infinite() {
-        return if v > 0.0 {
-            quote!(f64::INFINITY)
-        } else {
-            quote!(f64::NEG_INFINITY)
-        };
-    }
-    let lit: Literal = format!("{:?}_f64", v.abs())
-        .parse()
-        .expect("f64 Debug output is a float literal");
-    if v.is_sign_negative() {
-        quote!(-#lit)
-    } else {
-        quote!(#lit)
-    }
-}
-
-pub(crate) struct Emitter<'a> {
-    pub(crate) f: &'a Function,
-    pub(crate) s: &'a Schedule,
-    /// Lanes as AVX registers through `math::x4` (the AVX2 body).
-    pub(crate) avx: bool,
-    /// The kernel-only body ([`Body::kernel`]).
-    pub(crate) kernel: bool,
-}
-
-impl Emitter<'_> {
-    /// The function's doc comment, one `#[doc]` per line.
-    pub(crate) fn docs(&self) -> TokenStream {
-        let docs = self.f.doc.lines().map(|l| {
-            let l = if l.is_empty() {
-                String::new()
-            } else {
-                format!(" {l}")
-            };
-            quote!(#[doc = #l])
-        });
-        quote!(#(#docs)*)
-    }
-
-    /// `q: &[f64; N]` for each input; with `used`, one not used is `_q`.
-    pub(crate) fn params(&self, used: Option<&[bool]>) -> Vec<TokenStream> {
-        let f = self.f;
-        f.inputs
-            .iter()
-            .zip(&self.s.params)
-            .enumerate()
-            .map(|(i, (arg, p))| {
-                let p = match used {
-                    Some(u) if !u[i] && !p.starts_with('_') => ident(&format!("_{p}")),
-                    _ => ident(p),
-                };
-                let n = Literal::usize_unsuffixed(arg.elements.len());
-                quote!(#p: &[f64; #n])
-            })
-            .collect()
-    }
-
-    /// The parameters as call arguments.
-    pub(crate) fn args(&self) -> Vec<TokenStream> {
-        self.s
-            .params
-            .iter()
-            .map(|p| {
-                let p = ident(p);
-                quote!(#p)
-            })
-            .collect()
-    }
-
-    /// The multiply–adds this body fuses: the AVX2 body's, none in the baseline.
-    pub(crate) fn fusion(&self) -> Option<&Fusion> {
-        self.avx.then_some(&self.f.fusion)
-    }
-
-    /// `steps` without the products that a fused multiply–add computes.
-    pub(crate) fn stated(&self, steps: &[Step]) -> Vec<Step> {
-        let Some(fu) = self.fusion() else {
-            return steps.to_vec();
-        };
-        (steps.iter().copied())
-            .filter(|st| match st {
-                Step::Let(id) => !fu.absorbed.contains(id),
-                Step::Lanes(k) => !fu.absorbed_ops.contains(k),
-                _ => true,
-            })
-            .collect()
-    }
-
-    /// `use <math> as m;` if any of `steps` calls math.
-    pub(crate) fn use_math(&self, steps: &[Step], math: &TokenStream) -> Option<TokenStream> {
-        steps
-            .iter()
-            .any(|st| match st {
-                Step::SinCos { .. } | Step::SinCos4(_) | Step::Lanes(_) => true,
-                Step::Let(id) => {
-                    calls_math(&self.f.nodes[*id as usize])
-                        || self.fusion().is_some_and(|fu| fu.nodes.contains_key(id))
-                }
-            })
-            .then(|| quote!(use #math as m;))
-    }
-
-    pub(crate) fn name(&self, id: NodeId) -> Ident {
-        ident(
-            self.s.names[id as usize]
-                .as_deref()
-                .expect("non-constant nodes are named"),
-        )
-    }
-
-    /// A node used as an operand: its variable, or its literal.
-    pub(crate) fn operand(&self, id: NodeId) -> TokenStream {
-        match self.f.nodes[id as usize].as_const() {
-            Some(v) => literal(v),
-            None => {
-                let n = self.name(id);
-                quote!(#n)
-            }
-        }
-    }
-
-    pub(crate) fn step(&self, step: Step) -> TokenStream {
-        self.step_in(step, &|_| true)
-    }
-
-    /// A statement; `local(k)`: lane op k's vector is a variable in scope
-    /// (else it is rebuilt from its lanes' scalars).
-    pub(crate) fn step_in(&self, step: Step, local: &dyn Fn(usize) -> bool) -> TokenStream {
-        match step {
-            Step::Lanes(k) => self.lane_step(k, local),
-            Step::Let(id) => {
-                let name = self.name(id);
-                let expr = match self.fusion().and_then(|fu| fu.nodes.get(&id)) {
-                    Some(fma) => {
-                        let f = ident(fma_name(fma.kind, false));
-                        let (x, y, c) = (
-                            self.operand(fma.x),
-                            self.operand(fma.y),
-                            self.operand(fma.c),
-                        );
-                        quote!(m::x4::#f(#x, #y, #c))
-                    }
-                    None => self.expr(self.f.nodes[id as usize]),
-                };
-                quote!(let #name = #expr;)
-            }
-            Step::SinCos { sin, cos } => {
-                let Op::Sin(arg) = self.f.nodes[sin as usize] else {
-                    unreachable!("a pair starts from a sine")
-                };
-                let (s, c, x) = (self.name(sin), self.name(cos), self.operand(arg));
-                // an angle computed in the body is not checked beforehand
-                if self.kernel && matches!(self.f.nodes[arg as usize], Op::Input { .. }) {
-                    quote!(let (#s, #c) = m::sin_cos_kernel(#x);)
-                } else {
-                    quote!(let (#s, #c) = m::sin_cos(#x);)
-                }
-            }
-            Step::SinCos4(pairs) => {
-                let l = self.lanes_module();
-                let name = |p: Option<(NodeId, NodeId)>, cos: bool| match p {
-                    Some((s, c)) => {
-                        let n = self.name(if cos { c } else { s });
-                        quote!(#n)
-                    }
-                    None => quote!(_),
-                };
-                let (s, c) = (pairs.map(|p| name(p, false)), pairs.map(|p| name(p, true)));
-                // an empty lane repeats the first angle (a 0 would leave the kernels)
-                let first = pairs[0].expect("a batch starts with a pair");
-                let x = pairs.map(|p| {
-                    let Op::Sin(arg) = self.f.nodes[p.unwrap_or(first).0 as usize] else {
-                        unreachable!("a pair starts from a sine")
-                    };
-                    self.operand(arg)
-                });
-                // batches hold inputs' angles only (schedule)
-                let f = ident(if self.kernel {
-                    "sin_cos_kernel"
-                } else {
-                    "sin_cos"
-                });
-                quote!(let ([#(#s),*], [#(#c),*]) = #l::#f([#(#x),*]);)
-            }
-        }
-    }
-
-    /// One interface, the baseline's or the AVX2 body's registers.
-    fn lanes_module(&self) -> TokenStream {
-        if self.avx {
-            quote!(m::x4)
-        } else {
-            quote!(m::f4)
-        }
-    }
-
-    /// `let lanes_k = m::f4::mul(a, b); let [a, b, c, d] = m::f4::lanes(lanes_k);`,
-    /// `_` for a lane this op does not own.
-    fn lane_step(&self, k: usize, local: &dyn Fn(usize) -> bool) -> TokenStream {
-        let plan = &self.f.lanes;
-        let op = &plan.ops[k];
-        let v = ident(&self.s.lane_names[k]);
-        let l = self.lanes_module();
-        let gather = |xs: &[Option<NodeId>; WIDTH]| {
-            let xs = xs
-                .iter()
-                .map(|x| x.map_or_else(|| literal(0.0), |x| self.operand(x)));
-            quote!(#l::new([#(#xs),*]))
-        };
-        let src = |a: &Src| match a {
-            Src::Vector(h) if local(*h) => {
-                let h = ident(&self.s.lane_names[*h]);
-                quote!(#h)
-            }
-            Src::Vector(h) => gather(&plan.ops[*h].lanes),
-            Src::Splat(x) => {
-                let x = self.operand(*x);
-                quote!(#l::splat(#x))
-            }
-            Src::Gather(xs) => gather(xs),
-        };
-        let f = ident(match op.kind {
-            LaneKind::Add => "add",
-            LaneKind::Sub => "sub",
-            LaneKind::Mul => "mul",
-            LaneKind::Div => "div",
-            LaneKind::Neg => "neg",
-            LaneKind::Sqrt => "sqrt",
-            LaneKind::Atan2 => "atan2",
-            LaneKind::XOverSin => "x_over_sin",
-        });
-        let fused = self.fusion().and_then(|fu| fu.lane_ops.get(&k));
-        let (f, args): (Ident, Vec<TokenStream>) = match fused {
-            // the product's operands and this op's other one
-            Some(l) => {
-                let prod = plan.ops[l.prod].args.iter().map(src);
-                let other = src(&op.args[1 - l.operand]);
-                let args = prod.chain(std::iter::once(other)).collect();
-                (ident(fma_name(l.kind, true)), args)
-            }
-            None => (f, op.args.iter().map(src).collect()),
-        };
-        // atan2 leaves its fast path for a bad argument: the lanes in use
-        let live = (op.kind == LaneKind::Atan2).then(|| {
-            let mask = (op.lanes.iter().enumerate())
-                .filter(|(_, l)| l.is_some())
-                .fold(0i32, |m, (i, _)| m | 1 << i);
-            let mask = Literal::i32_unsuffixed(mask);
-            quote!(::<#mask>)
-        });
-        let pats = op.lanes.iter().enumerate().map(|(i, l)| match l {
-            Some(id) if plan.owner.get(id) == Some(&(k, i)) => {
-                let n = self.name(*id);
-                quote!(#n)
-            }
-            _ => quote!(_),
-        });
-        let call = quote!(#l::#f #live(#(#args),*));
-        quote! {
-            let #v = #call;
-            let [#(#pats),*] = #l::lanes(#v);
-        }
-    }
-
-    fn expr(&self, op: Op) -> TokenStream {
-        let o = |id| self.operand(id);
-        match op {
-            Op::Input { arg, index } => {
-                let p = ident(&self.s.params[arg as usize]);
-                let i = Literal::u32_unsuffixed(index);
-                quote!(#p[#i])
-            }
-            Op::Const(_) => unreachable!("constants are inlined"),
-            Op::Add(a, b) => binary(o(a), quote!(+), o(b)),
-            Op::Sub(a, b) => binary(o(a), quote!(-), o(b)),
-            Op::Mul(a, b) => binary(o(a), quote!(*), o(b)),
-            Op::Div(a, b) => binary(o(a), quote!(/), o(b)),
-            Op::Neg(a) => {
-                let a = o(a);
-                quote!(-#a)
-            }
-            Op::Sqrt(a) => call("sqrt", &[o(a)]),
-            Op::Sin(a) => call("sin", &[o(a)]),
-            Op::Cos(a) => call("cos", &[o(a)]),
-            Op::Acos(a) => call("acos", &[o(a)]),
-            Op::Asin(a) => call("asin", &[o(a)]),
-            Op::Atan2(y, x) => call("atan2", &[o(y), o(x)]),
-            Op::XOverSin(a, s) => call("x_over_sin", &[o(a), o(s)]),
-            Op::DivOrZero(a, b) => call("div_or_zero", &[o(a), o(b)]),
-        }
-    }
-
-    /// The return type and the returned array expression.
-    pub(crate) fn output(&self) -> (TokenStream, TokenStream) {
-        let elems: Vec<TokenStream> = self.f.outputs.iter().map(|&o| self.operand(o)).collect();
-        match self.f.shape {
-            Shape::Vector(n) => {
-                let n = Literal::usize_unsuffixed(n);
-                (quote!([f64; #n]), quote!([#(#elems),*]))
-            }
-            Shape::Matrix { rows, cols } => {
-                let rows_ts = (0..rows).map(|r| {
-                    let row = &elems[r * cols..(r + 1) * cols];
-                    quote!([#(#row),*])
-                });
-                let (r, c) = (
-                    Literal::usize_unsuffixed(rows),
-                    Literal::usize_unsuffixed(cols),
-                );
-                (quote!([[f64; #c]; #r]), quote!([#(#rows_ts),*]))
-            }
-        }
-    }
-}
-
-/// The math function of a fused multiply–add, scalar or on lanes.
-fn fma_name(kind: FmaKind, lanes: bool) -> &'static str {
-    match (kind, lanes) {
-        (FmaKind::Add, false) => "mul_add",
-        (FmaKind::Sub, false) => "mul_sub",
-        (FmaKind::NegAdd, false) => "neg_mul_add",
-        (FmaKind::Add, true) => "fmadd",
-        (FmaKind::Sub, true) => "fmsub",
-        (FmaKind::NegAdd, true) => "fnmadd",
-    }
-}
-
-/// Operands are variables or literals, so no parentheses are ever needed.
-fn binary(a: TokenStream, op: TokenStream, b: TokenStream) -> TokenStream {
-    quote!(#a #op #b)
-}
-
-fn call(f: &str, args: &[TokenStream]) -> TokenStream {
-    let f = ident(f);
-    quote!(m::#f(#(#args),*))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn literals_round_trip() {
-        for v in [
-            0.1,
-            -0.5,
-            1.0,
-            1e-300,
-            6.02214076e23,
-            -0.0,
-            core::f64::consts::PI,
-        ] {
-            let s = literal(v).to_string().replace(' ', "");
-            let back: f64 = s.trim_end_matches("_f64").parse().unwrap();
-            assert_eq!(back.to_bits(), v.to_bits(), "{s}");
-        }
-        assert_eq!(literal(0.1).to_string(), "0.1_f64");
     }
 }

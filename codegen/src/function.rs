@@ -40,9 +40,6 @@ pub struct FnSpec {
     /// Names of declared inputs ([`crate::Tracer::input`]), in parameter order.
     pub inputs: Vec<String>,
     pub output: Output,
-    /// Also emit the AVX2 body compiled with AVX-512F/VL, run where the CPU
-    /// has them ([`FnSpec::avx512_registers`]).
-    pub avx512_registers: bool,
 }
 
 impl FnSpec {
@@ -52,20 +49,7 @@ impl FnSpec {
             doc: String::new(),
             inputs: inputs.iter().map(|s| (*s).to_owned()).collect(),
             output,
-            avx512_registers: false,
         }
-    }
-
-    /// A copy of the AVX2 body (its kernel-only one where it has one)
-    /// compiled with AVX-512F and VL as well, which the function runs where
-    /// the CPU has them: the same statements on the same 256-bit vectors and
-    /// the same bits, but 32 vector registers instead of 16, so fewer
-    /// spills (USRT ID 717 → 440 stack operands). The ID and the bias gain
-    /// from it, the mass matrix does not (LLVM merges its output stores into
-    /// 512-bit ones; BENCHMARKS.md, the variants).
-    pub fn avx512_registers(mut self) -> FnSpec {
-        self.avx512_registers = true;
-        self
     }
 
     pub fn doc(mut self, doc: impl Into<String>) -> FnSpec {
@@ -112,7 +96,6 @@ pub struct Function {
     /// The multiply–adds the AVX2 body fuses ([`crate::fuse`]).
     pub(crate) fusion: Fusion,
     pub(crate) report: Report,
-    pub(crate) avx512_registers: bool,
 }
 
 impl Function {
@@ -152,7 +135,6 @@ impl Function {
             doc,
             inputs,
             output,
-            avx512_registers,
         } = spec;
         if syn::parse_str::<syn::Ident>(&name).is_err() {
             return Err(CodegenError::BadFunctionName(name));
@@ -249,7 +231,6 @@ impl Function {
             lanes,
             fusion,
             report,
-            avx512_registers,
         })
     }
 }

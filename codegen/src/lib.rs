@@ -18,13 +18,13 @@
 //! arithmetic op it is emitted as one op on four lanes at a time (`math::F4`,
 //! two SSE2 registers). The sines and cosines of the inputs are computed
 //! four at a time (`math::f4::sin_cos`).
-//! Each function has two bodies of the same statements: the baseline one and
-//! one compiled for AVX2 and FMA with the lanes in 256-bit registers
-//! (`math::x4`) and a product read only by one add fused into it (`fuse`);
-//! on x86-64 the public function picks at compile time when the crate is
+//! **Backends** — each function gets one body of the same statements per
+//! target of its [`Profile`] ([`Backend`]: [`Avx2Fma`], with the lanes in
+//! 256-bit registers (`math::x4`) and a product read only by one add fused
+//! into it (`fuse`), also as a kernel-only copy; [`Sse2`]; [`Scalar`]
+//! elsewhere). The public function picks at compile time when the crate is
 //! built for a CPU with AVX2 and FMA, else at run time under the generated
-//! crate's `dispatch` feature ([`FnSpec::avx512_registers`] adds a copy of
-//! the AVX2 body compiled with AVX-512F/VL too, for its 32 vector registers).
+//! crate's `dispatch` feature, else the architecture's baseline.
 //! [`Function::eval`] gives the baseline's bits, [`Function::eval_fma`] the
 //! fused body's.
 //!
@@ -57,6 +57,7 @@
 //! `Sym` has no value; `==` is node identity), every state-dependent choice
 //! goes through a [`quadtail_model::Real`] primitive.
 
+mod backend;
 mod emit;
 mod error;
 mod function;
@@ -69,10 +70,10 @@ mod module;
 mod report;
 mod schedule;
 mod simplify;
-mod split;
 mod sym;
 mod topology;
 
+pub use backend::{Avx2Fma, Backend, Features, Profile, Scalar, Sse2, Target};
 pub use emit::{emit_module, EmitOptions, HEADER, MAX_STATEMENTS};
 pub use error::CodegenError;
 pub use function::{FnSpec, Function, InputArg, Output, Shape};

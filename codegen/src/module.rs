@@ -13,23 +13,20 @@ use crate::topology::ModelCode;
 /// modules refer to, at [`ModuleOptions::table_path`].
 pub const TABLE_MODULE: &str = include_str!("../templates/table.rs");
 
-/// Where a model module finds its helpers.
+/// Where a model module finds its helpers, and how its functions are emitted.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ModuleOptions {
-    /// Path of the math module ([`crate::MATH_MODULE`]).
-    pub math_path: String,
     /// Path of the item holding [`TABLE_MODULE`] (`Module`, `array`).
     pub table_path: String,
-    /// See [`EmitOptions::max_statements`].
-    pub max_statements: usize,
+    /// The math module's path, the parts' size and the bodies' profile.
+    pub emit: EmitOptions,
 }
 
 impl Default for ModuleOptions {
     fn default() -> ModuleOptions {
         ModuleOptions {
-            math_path: "crate::math".to_owned(),
             table_path: "crate".to_owned(),
-            max_statements: crate::MAX_STATEMENTS,
+            emit: EmitOptions::default(),
         }
     }
 }
@@ -46,13 +43,7 @@ pub fn emit_model_module(
         .table_path
         .parse()
         .map_err(|_| CodegenError::BadMathPath(opts.table_path.clone()))?;
-    let fns = emit_module(
-        &code.functions,
-        &EmitOptions {
-            math_path: opts.math_path.clone(),
-            max_statements: opts.max_statements,
-        },
-    )?;
+    let fns = emit_module(&code.functions, &opts.emit)?;
     let mut out = HEADER.to_owned();
     out.push_str(&unparse(constants(name, model_text, code))?);
     out.push('\n');

@@ -110,8 +110,7 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
             .doc(
                 "Right-hand side of Eq. 3 in twist coordinates: `ID(q, ν, ν̇)`,\n\
                  `ν = [v; ω; q̇_t]`.",
-            )
-            .avx512_registers(),
+            ),
         FnSpec::new(
             "mass_matrix",
             &["q"],
@@ -123,8 +122,7 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
         )
         .doc("Mass matrix w.r.t. the twist, composite form (Eq. 80–83); exactly\nsymmetric (the upper triangle, mirrored)."),
         FnSpec::new("bias", &["q", "nu"], Output::Vector(bias))
-            .doc("Bias `ID(q, ν, 0)`: gravity, velocity terms, springs and damping.")
-            .avx512_registers(),
+            .doc("Bias `ID(q, ν, 0)`: gravity, velocity terms, springs and damping."),
         FnSpec::new(
             "actuation",
             &["q"],

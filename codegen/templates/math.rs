@@ -331,21 +331,17 @@ pub fn div_or_zero(a: f64, b: f64) -> f64 {
 
 // The four legs' lanes. The generated code calls one interface, `new`,
 // `splat`, `lanes`, `add`, `sub`, `mul`, `div`, `neg`, `sqrt`, on `f4` (the
-// baseline body) or `x4` (the AVX2 body); every lane is the IEEE op of the
-// scalar code, so all give the same digits.
+// SSE2 body) or `x4` (the AVX2 body); every lane is the IEEE op of the
+// scalar code, so all give the same digits. Elsewhere the scalar body runs
+// each lane as a statement of its own.
 
-/// Four `f64` lanes of the baseline body: two SSE2 registers on x86-64 (so
-/// the optimiser cannot fall back to scalars; VEX-encoded in AVX2 code), an
-/// array elsewhere.
+/// Four `f64` lanes of the SSE2 body: two SSE2 registers (so the optimiser
+/// cannot fall back to scalars; VEX-encoded in AVX2 code).
 #[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy, Debug)]
 pub struct F4(core::arch::x86_64::__m128d, core::arch::x86_64::__m128d);
 
-#[cfg(not(target_arch = "x86_64"))]
-#[derive(Clone, Copy, Debug)]
-pub struct F4([f64; 4]);
-
-/// The lanes of the baseline body.
+/// The lanes of the SSE2 body.
 #[cfg(target_arch = "x86_64")]
 #[allow(dead_code, unused_unsafe)]
 pub mod f4 {
@@ -400,54 +396,6 @@ pub mod f4 {
         sub _mm_sub_pd;
         mul _mm_mul_pd;
         div _mm_div_pd;
-    }
-}
-
-/// The lanes of the baseline body.
-#[cfg(not(target_arch = "x86_64"))]
-#[allow(dead_code)]
-pub mod f4 {
-    pub use super::F4;
-    sin_cos4!(#[inline(always)]);
-    use super::all_in_kernel;
-    lane_by_lane!(#[inline(always)]);
-
-    #[inline(always)]
-    pub fn new(x: [f64; 4]) -> F4 {
-        F4(x)
-    }
-    #[inline(always)]
-    pub fn splat(x: f64) -> F4 {
-        F4([x; 4])
-    }
-    #[inline(always)]
-    pub fn lanes(v: F4) -> [f64; 4] {
-        v.0
-    }
-    #[inline(always)]
-    pub fn sqrt(a: F4) -> F4 {
-        F4(a.0.map(super::sqrt))
-    }
-    #[inline(always)]
-    pub fn neg(a: F4) -> F4 {
-        F4(a.0.map(|x| -x))
-    }
-
-    macro_rules! binary {
-        ($($f:ident $op:tt;)*) => {$(
-            #[inline(always)]
-            pub fn $f(a: F4, b: F4) -> F4 {
-                let (a, b) = (a.0, b.0);
-                F4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
-            }
-        )*};
-    }
-
-    binary! {
-        add +;
-        sub -;
-        mul *;
-        div /;
     }
 }
 
@@ -667,16 +615,6 @@ pub mod x4 {
 #[allow(dead_code)]
 pub fn has_avx2_fma() -> bool {
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
-}
-
-/// Whether the CPU has AVX-512F and VL: functions generated with
-/// `avx512_registers` then run their AVX2 body compiled with them too (the
-/// same 256-bit vectors, 32 registers).
-#[cfg(all(feature = "dispatch", target_arch = "x86_64"))]
-#[inline]
-#[allow(dead_code)]
-pub fn has_avx512vl() -> bool {
-    std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
 }
 
 #[cfg(all(test, feature = "dispatch", target_arch = "x86_64"))]

@@ -13,8 +13,7 @@ use quadtail_model::Real;
 // includes y = 0 for div_or_zero and x − y = 0 for the x_over_sin series
 const QS: [[f64; 2]; 4] = [[0.0, 0.0], [0.3, -1.2], [2.5, 0.7], [0.4, 0.4]];
 
-/// Whether the emitted functions run an AVX2 and FMA body on this CPU (with
-/// AVX-512 or without: the same statements, the same bits).
+/// Whether the emitted functions run an AVX2 and FMA body on this CPU.
 fn dispatches_to_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     return std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
@@ -54,8 +53,7 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         x.div_or_zero(y) + Sym::c(-2.0) / y,
         -(x * y) * Sym::c(core::f64::consts::PI),
     ];
-    // no input angles, so its AVX-512 copy is of the AVX2 body
-    let ops = FnSpec::new("mixed_ops", &["q"], Output::Vector(mixed)).avx512_registers();
+    let ops = FnSpec::new("mixed_ops", &["q"], Output::Vector(mixed));
     // four lanes of one computation on different constants (as the legs)
     let lanes: [Sym; 4] = Sym::lanes(|i| {
         let l = Sym::c(0.1 * (i + 1) as f64);
@@ -74,8 +72,7 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         six[i] = a.atan2(y * l - Sym::c(0.2)) + (x * l).x_over_sin((x * l).sin());
     });
     lane_out.extend(six);
-    // its kernel-only body also compiled with AVX-512
-    let lane_fn = FnSpec::new("lane_ops", &["q"], Output::Vector(lane_out)).avx512_registers();
+    let lane_fn = FnSpec::new("lane_ops", &["q"], Output::Vector(lane_out));
     let fns = [
         t.function(pos).unwrap(),
         t.function(jac).unwrap(),
@@ -89,29 +86,37 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         ..EmitOptions::default()
     };
     let split = emit_module(&fns, &split_opts).unwrap();
-    assert!(split.contains("fn end_jacobian_impl_part2("), "{split}");
+    assert!(split.contains("fn end_jacobian_sse2_part2("), "{split}");
     assert!(
         src.contains("let lanes_0 = ") && src.contains("m::f4::") && src.contains("m::x4::"),
         "{src}"
     );
     assert!(
-        split.contains("fn lane_ops_impl_part2(")
+        split.contains("fn lane_ops_sse2_part2(")
             && split.contains("fn lane_ops_avx2_part2(")
-            && split.contains("fn lane_ops_avx512_kernel_part2("),
+            && split.contains("fn lane_ops_avx2_kernel_part2(")
+            && split.contains("fn lane_ops_scalar_part2("),
         "{split}"
     );
-    // the AVX-512 copies, and the dispatch to them (the bits are checked below)
+    // no input angles, no kernel-only body
     assert!(
-        src.contains("fn lane_ops_avx512_kernel(")
-            && src.contains("fn mixed_ops_avx512(")
-            && !src.contains("fn end_position_avx512")
-            && src
-                .matches("target_feature(enable = \"avx2,fma,avx512f,avx512vl\")")
-                .count()
-                == 2
-            && src.matches("has_avx512vl()").count() == 2,
+        src.contains("fn lane_ops_avx2_kernel(") && !src.contains("fn mixed_ops_avx2_kernel("),
         "{src}"
     );
+    // the scalar body (the one off x86-64), whole and in parts, run here
+    // as the only body of a profile
+    let scalar_opts = |max_statements| EmitOptions {
+        max_statements,
+        profile: quadtail_codegen::Profile::scalar(),
+        ..EmitOptions::default()
+    };
+    let scalar = emit_module(&fns, &scalar_opts(0)).unwrap();
+    let scalar_split = emit_module(&fns, &scalar_opts(3)).unwrap();
+    assert!(
+        !scalar.contains("lanes_") && !scalar.contains("m::f4") && !scalar.contains("m::x4"),
+        "{scalar}"
+    );
+    assert!(scalar_split.contains("fn lane_ops_scalar_part2("), "{scalar_split}");
     assert!(
         src.contains("= m::f4::sin_cos([") && src.contains("= m::x4::sin_cos(["),
         "{src}"
@@ -140,6 +145,8 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
     write(&dir, "src/math.rs", MATH_MODULE);
     write(&dir, "src/generated.rs", &src);
     write(&dir, "src/split.rs", &split);
+    write(&dir, "src/scalar.rs", &scalar);
+    write(&dir, "src/scalar_split.rs", &scalar_split);
     let calls: String = QS
         .iter()
         .map(|q| {
@@ -151,7 +158,15 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
                  show(&split::end_position(&q));\n    \
                  show(&split::end_jacobian(&q).concat());\n    \
                  show(&split::mixed_ops(&q));\n    \
-                 show(&split::lane_ops(&q));\n"
+                 show(&split::lane_ops(&q));\n    \
+                 show(&scalar::end_position(&q));\n    \
+                 show(&scalar::end_jacobian(&q).concat());\n    \
+                 show(&scalar::mixed_ops(&q));\n    \
+                 show(&scalar::lane_ops(&q));\n    \
+                 show(&scalar_split::end_position(&q));\n    \
+                 show(&scalar_split::end_jacobian(&q).concat());\n    \
+                 show(&scalar_split::mixed_ops(&q));\n    \
+                 show(&scalar_split::lane_ops(&q));\n"
             )
         })
         .collect();
@@ -159,7 +174,7 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         &dir,
         "src/main.rs",
         &format!(
-            "mod generated;\nmod math;\nmod split;\n\nfn show(v: &[f64]) {{\n    for x in v {{\n        \
+            "mod generated;\nmod math;\nmod scalar;\nmod scalar_split;\nmod split;\n\nfn show(v: &[f64]) {{\n    for x in v {{\n        \
              println!(\"{{}}\", x.to_bits());\n    }}\n}}\n\nfn main() {{\n{calls}}}\n"
         ),
     );
@@ -225,21 +240,24 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
             .collect()
     };
     let plain = run(&["--no-default-features"]);
-    // the interpreter's bits of the baseline body, or of the fused AVX2 one
+    // the interpreter's bits of the baseline body, or of the fused AVX2 one,
+    // for the default profile's modules (whole and split); the scalar
+    // profile's two modules give the baseline's bits everywhere
     let want = |fused: bool| -> Vec<u64> {
         QS.iter()
             .flat_map(|q| {
-                let eval = |f: &quadtail_codegen::Function| {
-                    if fused {
-                        f.eval_fma(&[q]).unwrap()
-                    } else {
-                        f.eval(&[q]).unwrap()
-                    }
+                let eval = |fused: bool| {
+                    let f = move |f: &quadtail_codegen::Function| {
+                        if fused {
+                            f.eval_fma(&[q]).unwrap()
+                        } else {
+                            f.eval(&[q]).unwrap()
+                        }
+                    };
+                    fns.iter().flat_map(f).collect::<Vec<f64>>()
                 };
-                let mut v: Vec<f64> = fns.iter().flat_map(eval).collect();
-                let once = v.clone();
-                v.extend(once);
-                v
+                let (chosen, scalar) = (eval(fused), eval(false));
+                [chosen.clone(), chosen, scalar.clone(), scalar].concat()
             })
             .map(f64::to_bits)
             .collect()
@@ -268,21 +286,12 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         run(&["--no-default-features", "--features", "std"]),
         baseline
     );
-    // compiled for a CPU with AVX2 and FMA (and AVX-512): that body chosen at
+    // compiled for a CPU with AVX2 and FMA: that body chosen at
     // compile time, without std or dispatch
     if dispatches_to_avx2() {
         let fused_no_nan = nan_as_one(&fused);
         let avx2 = run_for(&["--no-default-features"], "+avx2,+fma");
         assert_eq!(nan_as_one(&avx2), fused_no_nan, "compiled for AVX2, no std");
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl") {
-            let wide = run_for(&["--no-default-features"], "+avx2,+fma,+avx512f,+avx512vl");
-            assert_eq!(
-                nan_as_one(&wide),
-                fused_no_nan,
-                "compiled for AVX-512, no std"
-            );
-        }
     }
     // KEEP_GEN=1 keeps the crate for a look
     if std::env::var_os("KEEP_GEN").is_none() {

@@ -174,20 +174,34 @@ fn nalgebra_products_trace_like_f64() {
 fn emitted_code_parses() {
     let src = emit_module(&arm_functions(), &EmitOptions::default()).unwrap();
     let file = syn::parse_file(&src).unwrap();
-    // per function: the public entry, its AVX2 build, the AVX2 build for
-    // angles in the sine kernels' range (these functions take sines of
-    // their inputs), the shared body
-    assert_eq!(file.items.len(), 8);
+    // per function: the public entry and one body per target of the
+    // default profile (the kernel-only one as these functions take sines of
+    // their inputs)
+    assert_eq!(file.items.len(), 10);
     for f in ["end_position", "end_jacobian"] {
         for item in [
             format!("pub fn {f}("),
             format!("fn {f}_avx2("),
             format!("fn {f}_avx2_kernel("),
-            format!("fn {f}_impl("),
+            format!("fn {f}_sse2("),
+            format!("fn {f}_scalar("),
         ] {
             assert!(src.contains(&item), "{item}\n{src}");
         }
     }
+    // with the scalar profile, one body and no target features
+    let scalar = EmitOptions {
+        profile: quadtail_codegen::Profile::scalar(),
+        ..EmitOptions::default()
+    };
+    let src = emit_module(&arm_functions(), &scalar).unwrap();
+    assert_eq!(syn::parse_file(&src).unwrap().items.len(), 4);
+    assert!(
+        src.contains("fn end_position_scalar(")
+            && !src.contains("target_feature")
+            && !src.contains("cfg("),
+        "{src}"
+    );
     assert!(
         src.contains("pub fn end_jacobian(q: &[f64; 2]) -> [[f64; 2]; 3]"),
         "{src}"

@@ -3,10 +3,10 @@
 //! slots are reused once their value is dead. The outer function keeps the
 //! signature and the doc; each part re-reads the inputs it uses.
 
-use proc_macro2::{Literal, TokenStream};
+use proc_macro2::{Ident, Literal, TokenStream};
 use quote::quote;
 
-use crate::emit::{allow_lints, ident, Emitter};
+use super::render::{allow_lints, ident, Emitter};
 use crate::graph::{NodeId, Op};
 use crate::lanes::Src;
 use crate::schedule::Step;
@@ -17,12 +17,7 @@ fn defs(e: &Emitter, step: Step) -> Vec<NodeId> {
         Step::Let(id) => vec![id],
         Step::SinCos { sin, cos } => vec![sin, cos],
         Step::SinCos4(pairs) => pairs.iter().flatten().flat_map(|&(s, c)| [s, c]).collect(),
-        Step::Lanes(k) => {
-            let plan = &e.f.lanes;
-            (plan.ops[k].lanes.iter().enumerate())
-                .filter_map(|(i, l)| l.filter(|id| plan.owner.get(id) == Some(&(k, i))))
-                .collect()
-        }
+        Step::Lanes(k) => e.owned(k).collect(),
     }
 }
 
@@ -71,9 +66,9 @@ pub(crate) fn split_tokens(
     e: &Emitter,
     math: &TokenStream,
     max: usize,
-    body: &crate::emit::Body,
+    imp: &Ident,
+    attrs: &TokenStream,
 ) -> Option<TokenStream> {
-    let (imp, attrs) = (&body.name, &body.attrs);
     let f = e.f;
     let is_input = |id: NodeId| matches!(f.nodes[id as usize], Op::Input { .. });
     // inputs are not statements of a part: each part binds the ones it reads
