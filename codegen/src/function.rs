@@ -1,13 +1,12 @@
-//! Function specs and extracted functions: the retained subgraph of a trace
-//! for one set of outputs, self-contained so it outlives the tracer.
+//! Extracted functions: the retained subgraph of a trace for one set of
+//! outputs, self-contained so it outlives the tracer, with the passes'
+//! plans (lanes, fused multiply–adds).
 
 use crate::error::CodegenError;
-use crate::fuse::Fusion;
-use crate::graph::{live_set, Graph, NodeId, Op};
-use crate::lanes::LanePlan;
+use crate::graph::{live_set, sin_cos_pairs, Graph, NodeId, Op};
+use crate::passes::fuse::Fusion;
+use crate::passes::lanes::LanePlan;
 use crate::report::{critical_path, OpCounts, Report};
-use crate::schedule::sin_cos_pairs;
-use crate::sym::Sym;
 
 /// An input argument of a generated function, emitted as `name: &[f64; N]`.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -15,47 +14,6 @@ pub struct InputArg {
     pub name: String,
     /// One name per element; their count is `N`.
     pub elements: Vec<String>,
-}
-
-/// The one output of a function.
-#[derive(Clone, Debug)]
-pub enum Output {
-    /// Returned as `[f64; N]`.
-    Vector(Vec<Sym>),
-    /// Returned as `[[f64; cols]; rows]`; `data` is row-major.
-    Matrix {
-        rows: usize,
-        cols: usize,
-        data: Vec<Sym>,
-    },
-}
-
-/// What to extract from a trace.
-#[derive(Clone, Debug)]
-pub struct FnSpec {
-    /// The Rust name of the function.
-    pub name: String,
-    /// Doc comment; may span lines.
-    pub doc: String,
-    /// Names of declared inputs ([`crate::Tracer::input`]), in parameter order.
-    pub inputs: Vec<String>,
-    pub output: Output,
-}
-
-impl FnSpec {
-    pub fn new(name: impl Into<String>, inputs: &[&str], output: Output) -> FnSpec {
-        FnSpec {
-            name: name.into(),
-            doc: String::new(),
-            inputs: inputs.iter().map(|s| (*s).to_owned()).collect(),
-            output,
-        }
-    }
-
-    pub fn doc(mut self, doc: impl Into<String>) -> FnSpec {
-        self.doc = doc.into();
-        self
-    }
 }
 
 /// The shape of an output.
@@ -91,9 +49,9 @@ pub struct Function {
     pub(crate) hints: Vec<Option<String>>,
     /// Output elements (row-major), as node indices.
     pub(crate) outputs: Vec<NodeId>,
-    /// The lane ops ([`crate::lanes`]) chosen from the trace's lane groups.
+    /// The lane ops ([`crate::passes::lanes`]) chosen from the trace's lane groups.
     pub(crate) lanes: LanePlan,
-    /// The multiply–adds the AVX2 body fuses ([`crate::fuse`]).
+    /// The multiply–adds the AVX2 body fuses ([`crate::passes::fuse`]).
     pub(crate) fusion: Fusion,
     pub(crate) report: Report,
 }
@@ -129,36 +87,21 @@ impl Function {
         })
     }
 
-    pub(crate) fn extract(g: &Graph, spec: FnSpec) -> Result<Function, CodegenError> {
-        let FnSpec {
-            name,
-            doc,
-            inputs,
-            output,
-        } = spec;
+    /// The function of `outputs` (nodes of `g`, and their nodes in the raw
+    /// record for the report), with `inputs` as its parameters.
+    pub(crate) fn extract(
+        g: &Graph,
+        name: String,
+        doc: String,
+        inputs: &[String],
+        shape: Shape,
+        outputs: &[(NodeId, NodeId)],
+    ) -> Result<Function, CodegenError> {
         if syn::parse_str::<syn::Ident>(&name).is_err() {
             return Err(CodegenError::BadFunctionName(name));
         }
-        let args = parameter_args(g, &name, &inputs)?;
-        let (shape, syms) = match output {
-            Output::Vector(v) => (Shape::Vector(v.len()), v),
-            Output::Matrix { rows, cols, data } => {
-                if data.len() != rows * cols {
-                    return Err(CodegenError::MatrixShape {
-                        function: name,
-                        rows,
-                        cols,
-                        len: data.len(),
-                    });
-                }
-                (Shape::Matrix { rows, cols }, data)
-            }
-        };
-        if syms.iter().any(|s| s.trace() != g.trace) {
-            return Err(CodegenError::ForeignSym { function: name });
-        }
-
-        let live = live_set(&g.nodes, syms.iter().map(|s| s.id()));
+        let args = parameter_args(g, &name, inputs)?;
+        let live = live_set(&g.nodes, outputs.iter().map(|o| o.0));
         let mut local = vec![NodeId::MAX; g.nodes.len()];
         let mut nodes = Vec::new();
         let mut hints = Vec::new();
@@ -182,7 +125,8 @@ impl Function {
             nodes.push(op);
             hints.push(g.names[id].clone());
         }
-        let outputs: Vec<NodeId> = syms.iter().map(|s| local[s.id() as usize]).collect();
+        let raw_outputs = outputs.iter().map(|o| o.1);
+        let outputs: Vec<NodeId> = outputs.iter().map(|o| local[o.0 as usize]).collect();
         let lane_groups = g
             .lane_groups
             .iter()
@@ -193,11 +137,12 @@ impl Function {
             })
             .filter(|grp| grp.iter().flatten().count() >= 2)
             .collect::<Vec<_>>();
-        // the trace's groups in this function's numbering (`None`: not computed here)
+        // the passes, on the trace's lane groups in this function's
+        // numbering (`None`: not computed here)
         let lanes = LanePlan::new(&nodes, &lane_groups);
         let fusion = Fusion::new(&nodes, &outputs, &lanes);
 
-        let raw_live = live_set(&g.raw, syms.iter().map(|s| s.raw()));
+        let raw_live = live_set(&g.raw, raw_outputs);
         let report = Report {
             name: name.clone(),
             before: OpCounts::of(&g.raw, &raw_live),

@@ -1,7 +1,7 @@
 //! The expression graph: hash-consed nodes in creation (= topological) order,
 //! plus the raw record of every op call, kept only for the "before" report.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
 /// Index of a node; arguments always have smaller indices than their users.
 pub(crate) type NodeId = u32;
@@ -318,6 +318,22 @@ impl Graph {
             *slot = Some(name.to_owned());
         }
     }
+}
+
+/// Arguments that have both a sine and a cosine: `arg → (sin, cos)`.
+pub(crate) fn sin_cos_pairs(nodes: &[Op]) -> BTreeMap<NodeId, (NodeId, NodeId)> {
+    let mut sin = BTreeMap::new();
+    let mut cos = BTreeMap::new();
+    for (id, op) in nodes.iter().enumerate() {
+        match *op {
+            Op::Sin(a) => sin.insert(a, id as NodeId),
+            Op::Cos(a) => cos.insert(a, id as NodeId),
+            _ => None,
+        };
+    }
+    sin.into_iter()
+        .filter_map(|(a, s)| cos.get(&a).map(|&c| (a, (s, c))))
+        .collect()
 }
 
 #[cfg(test)]

@@ -1,32 +1,33 @@
 //! quadtail-codegen: a small compiler from the generic model to flat Rust.
 //!
-//! **Trace** — run generic code (`fn f<T: Real>`) on [`Sym`], the symbolic
-//! scalar, inside a [`Tracer`]; every op becomes a node of a graph.
-//! **Simplify** — as nodes are made: hash-consing (equal `(op, args)` is one
-//! node), constant folding and algebraic identities.
-//! **Schedule** — [`Tracer::function`] keeps what the outputs need (dead-code
-//! elimination); emission orders the `let`s, pairs `sin`/`cos` of one
-//! argument, and names variables.
-//! **Emit** — [`emit_module`] prints straight-line `fn`s over `&[f64; N]`,
-//! calling math through a configurable module ([`MATH_MODULE`]); a function
-//! longer than [`EmitOptions::max_statements`] is cut into parts that pass
-//! their live values on in one array (rustc's debug info overflows its
-//! stack on ~10 000 nested `let`s).
-//! **Lanes** — a region the model marks with `Real::lanes` or
-//! `Real::lanes_for` (the four legs, the USRT's joints, the column forces of
-//! the mass matrix) is traced lane by lane; where the lanes make the same
-//! arithmetic op it is emitted as one op on four lanes at a time (`math::F4`,
-//! two SSE2 registers). The sines and cosines of the inputs are computed
-//! four at a time (`math::f4::sin_cos`).
-//! **Backends** — each function gets one body of the same statements per
-//! target of its [`Profile`] ([`Backend`]: [`Avx2Fma`], with the lanes in
-//! 256-bit registers (`math::x4`) and a product read only by one add fused
-//! into it (`fuse`), also as a kernel-only copy; [`Sse2`]; [`Scalar`]
-//! elsewhere). The public function picks at compile time when the crate is
-//! built for a CPU with AVX2 and FMA, else at run time under the generated
-//! crate's `dispatch` feature, else the architecture's baseline.
-//! [`Function::eval`] gives the baseline's bits, [`Function::eval_fma`] the
-//! fused body's.
+//! The pipeline, one module per stage (docs/codegen.md):
+//!
+//! 1. **Trace** (`trace`) — run generic code (`fn f<T: Real>`) on [`Sym`],
+//!    the symbolic scalar, inside a [`Tracer`]; every op becomes a node.
+//! 2. **Simplify** (`simplify`) — as nodes are made: hash-consing (equal
+//!    `(op, args)` is one node), constant folding, algebraic identities.
+//! 3. **Extract** (`function`) — [`Tracer::function`] keeps what an
+//!    [`FnSpec`]'s outputs need (dead-code elimination) as a [`Function`].
+//! 4. **Passes** (`passes`) — lanes: a region the model marks with
+//!    `Real::lanes` or `Real::lanes_for` (the four legs, the USRT's joints,
+//!    the mass matrix's column forces) is traced lane by lane, and where the
+//!    lanes make the same arithmetic op it becomes one op on four lanes;
+//!    FMA contraction: a product read only by one add fuses into it.
+//! 5. **Schedule** (`schedule`) — the order of the `let`s, `sin`/`cos`
+//!    pairs (the inputs' four at a time), variable names.
+//! 6. **Backends** (`backend`, `emit`) — one body of the same statements
+//!    per target of the [`Profile`] in [`EmitOptions`] ([`Backend`]:
+//!    [`Avx2Fma`], also as a kernel-only copy; [`Sse2`]; [`Scalar`]
+//!    elsewhere), and the public function that picks one: at compile time
+//!    when the crate is built for a CPU with AVX2 and FMA, else at run
+//!    time under the generated crate's `dispatch` feature, else the
+//!    architecture's baseline. A function longer than
+//!    [`EmitOptions::max_statements`] is cut into parts (rustc's debug
+//!    info overflows its stack on ~10 000 nested `let`s). Math goes
+//!    through a module written beside the code ([`MATH_MODULE`]).
+//!
+//! [`Function::eval`] gives the bits of the bodies that do not fuse,
+//! [`Function::eval_fma`] the fused body's.
 //!
 //! For the quadruped–tail model: [`trace_model`] traces the six functions
 //! of a model ([`FUNCTION_NAMES`], twist coordinates), [`emit_model_module`]
@@ -61,30 +62,29 @@ mod backend;
 mod emit;
 mod error;
 mod function;
-mod fuse;
 mod generate;
 mod graph;
 mod interp;
-mod lanes;
 mod module;
+mod passes;
 mod report;
 mod schedule;
 mod simplify;
-mod sym;
 mod topology;
+mod trace;
 
 pub use backend::{Avx2Fma, Backend, Features, Profile, Scalar, Sse2, Target};
 pub use emit::{emit_module, EmitOptions, HEADER, MAX_STATEMENTS};
 pub use error::CodegenError;
-pub use function::{FnSpec, Function, InputArg, Output, Shape};
+pub use function::{Function, InputArg, Shape};
 pub use generate::{
     generate_out_dir, read_model_list, write_standalone_crate, GenerateError, ModelSource,
     LIBM_VERSION, MARKER,
 };
 pub use module::{emit_model_module, report_text, ModuleOptions, TABLE_MODULE};
 pub use report::{OpCounts, Report};
-pub use sym::{Sym, Tracer};
 pub use topology::{trace_model, ModelCode, FUNCTION_NAMES};
+pub use trace::{FnSpec, Output, Sym, Tracer};
 
 /// Source of the math module the emitted code calls (`m::sin`, …): `f64`
 /// methods under the generated crate's `std` feature, `libm` otherwise.

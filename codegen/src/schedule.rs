@@ -5,8 +5,8 @@
 use std::collections::{BTreeMap, HashSet};
 
 use crate::function::Function;
-use crate::graph::{NodeId, Op};
-use crate::lanes::{Item, Src, WIDTH};
+use crate::graph::{sin_cos_pairs, NodeId, Op};
+use crate::passes::lanes::{Item, Src, WIDTH};
 
 /// One statement of the function body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -31,22 +31,6 @@ pub(crate) struct Schedule {
     pub(crate) steps: Vec<Step>,
     /// The names of the lane ops' vectors (the ops are [`Function`]'s).
     pub(crate) lane_names: Vec<String>,
-}
-
-/// Arguments that have both a sine and a cosine: `arg → (sin, cos)`.
-pub(crate) fn sin_cos_pairs(nodes: &[Op]) -> BTreeMap<NodeId, (NodeId, NodeId)> {
-    let mut sin = BTreeMap::new();
-    let mut cos = BTreeMap::new();
-    for (id, op) in nodes.iter().enumerate() {
-        match *op {
-            Op::Sin(a) => sin.insert(a, id as NodeId),
-            Op::Cos(a) => cos.insert(a, id as NodeId),
-            _ => None,
-        };
-    }
-    sin.into_iter()
-        .filter_map(|(a, s)| cos.get(&a).map(|&c| (a, (s, c))))
-        .collect()
 }
 
 pub(crate) fn schedule(f: &Function) -> Schedule {

@@ -9,8 +9,8 @@
 use quadtail_model::{Model, Real};
 
 use crate::error::CodegenError;
-use crate::function::{FnSpec, Function, Output};
-use crate::sym::{Sym, Tracer};
+use crate::function::Function;
+use crate::trace::{FnSpec, Output, Sym, Tracer};
 
 /// Names of the generated functions, in the order [`trace_model`] returns them.
 pub const FUNCTION_NAMES: [&str; 6] = [

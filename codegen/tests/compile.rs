@@ -116,7 +116,10 @@ fn emitted_module_builds_without_warnings_and_matches_the_interpreter() {
         !scalar.contains("lanes_") && !scalar.contains("m::f4") && !scalar.contains("m::x4"),
         "{scalar}"
     );
-    assert!(scalar_split.contains("fn lane_ops_scalar_part2("), "{scalar_split}");
+    assert!(
+        scalar_split.contains("fn lane_ops_scalar_part2("),
+        "{scalar_split}"
+    );
     assert!(
         src.contains("= m::f4::sin_cos([") && src.contains("= m::x4::sin_cos(["),
         "{src}"

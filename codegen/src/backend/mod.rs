@@ -190,17 +190,20 @@ impl Profile {
     pub fn new(targets: Vec<Target>) -> Option<Profile> {
         let last = targets.last()?;
         let ok = last.backend.features().is_none()
-            && targets.iter().enumerate().all(|(i, t)| match t.backend.features() {
-                None => i == targets.len() - 1 && !t.kernel_only,
-                Some(f) => {
-                    (!t.kernel_only || !f.enable.is_empty())
-                        && targets[..i].iter().all(|u| {
-                            u.backend
-                                .features()
-                                .is_none_or(|g| g.arch != f.arch || !g.enable.is_empty())
-                        })
-                }
-            });
+            && targets
+                .iter()
+                .enumerate()
+                .all(|(i, t)| match t.backend.features() {
+                    None => i == targets.len() - 1 && !t.kernel_only,
+                    Some(f) => {
+                        (!t.kernel_only || !f.enable.is_empty())
+                            && targets[..i].iter().all(|u| {
+                                u.backend
+                                    .features()
+                                    .is_none_or(|g| g.arch != f.arch || !g.enable.is_empty())
+                            })
+                    }
+                });
         ok.then_some(Profile { targets })
     }
 

@@ -6,9 +6,9 @@ use quote::quote;
 
 use super::Backend;
 use crate::function::{Function, Shape};
-use crate::fuse::{FmaKind, Fusion};
 use crate::graph::{NodeId, Op};
-use crate::lanes::{LaneKind, Src, WIDTH};
+use crate::passes::fuse::{FmaKind, Fusion};
+use crate::passes::lanes::{LaneKind, Src, WIDTH};
 use crate::schedule::{Schedule, Step};
 
 /// Lints that straight-line generated code trips by its nature.
@@ -147,7 +147,9 @@ impl Emitter<'_> {
                 Step::SinCos { .. } | Step::SinCos4(_) => true,
                 Step::Lanes(k) => {
                     self.backend.lanes().is_some()
-                        || self.owned(*k).any(|id| calls_math(&self.f.nodes[id as usize]))
+                        || self
+                            .owned(*k)
+                            .any(|id| calls_math(&self.f.nodes[id as usize]))
                 }
                 Step::Let(id) => {
                     calls_math(&self.f.nodes[*id as usize])
@@ -215,7 +217,8 @@ impl Emitter<'_> {
                 }
             }
             Step::SinCos4(pairs) if self.backend.lanes().is_none() => {
-                let one = |&(sin, cos): &(NodeId, NodeId)| self.step_in(Step::SinCos { sin, cos }, local);
+                let one =
+                    |&(sin, cos): &(NodeId, NodeId)| self.step_in(Step::SinCos { sin, cos }, local);
                 let pairs = pairs.iter().flatten().map(one);
                 quote!(#(#pairs)*)
             }

@@ -8,7 +8,7 @@ use quote::quote;
 
 use super::render::{allow_lints, ident, Emitter};
 use crate::graph::{NodeId, Op};
-use crate::lanes::Src;
+use crate::passes::lanes::Src;
 use crate::schedule::Step;
 
 /// The nodes a step defines.

@@ -13,11 +13,52 @@ use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAss
 use std::sync::atomic::{AtomicU32, Ordering};
 
 use crate::error::CodegenError;
-use crate::function::{FnSpec, Function};
+use crate::function::{Function, Shape};
 use crate::graph::{Graph, NodeId, Op};
 
 thread_local! {
     static ACTIVE: RefCell<Option<Graph>> = const { RefCell::new(None) };
+}
+
+/// The one output of a function.
+#[derive(Clone, Debug)]
+pub enum Output {
+    /// Returned as `[f64; N]`.
+    Vector(Vec<Sym>),
+    /// Returned as `[[f64; cols]; rows]`; `data` is row-major.
+    Matrix {
+        rows: usize,
+        cols: usize,
+        data: Vec<Sym>,
+    },
+}
+
+/// What to extract from a trace.
+#[derive(Clone, Debug)]
+pub struct FnSpec {
+    /// The Rust name of the function.
+    pub name: String,
+    /// Doc comment; may span lines.
+    pub doc: String,
+    /// Names of declared inputs ([`crate::Tracer::input`]), in parameter order.
+    pub inputs: Vec<String>,
+    pub output: Output,
+}
+
+impl FnSpec {
+    pub fn new(name: impl Into<String>, inputs: &[&str], output: Output) -> FnSpec {
+        FnSpec {
+            name: name.into(),
+            doc: String::new(),
+            inputs: inputs.iter().map(|s| (*s).to_owned()).collect(),
+            output,
+        }
+    }
+
+    pub fn doc(mut self, doc: impl Into<String>) -> FnSpec {
+        self.doc = doc.into();
+        self
+    }
 }
 
 /// Trace ids, unique per process, so a stale `Sym` is caught.
@@ -54,18 +95,6 @@ pub struct Sym {
 }
 
 impl Sym {
-    pub(crate) fn id(self) -> NodeId {
-        self.id
-    }
-
-    pub(crate) fn raw(self) -> NodeId {
-        self.raw
-    }
-
-    pub(crate) fn trace(self) -> u32 {
-        self.trace
-    }
-
     /// The value if this `Sym` simplified to a constant.
     pub fn as_const(self) -> Option<f64> {
         with_graph(&[self], |g| g.as_const(self.id))
@@ -291,7 +320,33 @@ impl Tracer {
     /// Extracts one function: the nodes its outputs need (dead code gone),
     /// renumbered into a self-contained [`Function`].
     pub fn function(&self, spec: FnSpec) -> Result<Function, CodegenError> {
-        with_graph(&[], |g| Function::extract(g, spec))
+        let FnSpec {
+            name,
+            doc,
+            inputs,
+            output,
+        } = spec;
+        let (shape, syms) = match output {
+            Output::Vector(v) => (Shape::Vector(v.len()), v),
+            Output::Matrix { rows, cols, data } => {
+                if data.len() != rows * cols {
+                    return Err(CodegenError::MatrixShape {
+                        function: name,
+                        rows,
+                        cols,
+                        len: data.len(),
+                    });
+                }
+                (Shape::Matrix { rows, cols }, data)
+            }
+        };
+        if syms.iter().any(|s| s.trace != self.trace) {
+            return Err(CodegenError::ForeignSym { function: name });
+        }
+        let outputs: Vec<(NodeId, NodeId)> = syms.iter().map(|s| (s.id, s.raw)).collect();
+        with_graph(&[], |g| {
+            Function::extract(g, name, doc, &inputs, shape, &outputs)
+        })
     }
 
     /// Nodes in the simplified graph so far (inputs and constants included).
@@ -336,7 +391,7 @@ mod tests {
         assert_ne!(x[0], x[1]);
         assert_eq!(Sym::zero(), Sym::c(0.0));
         assert!(Sym::zero().is_zero() && !x[0].is_zero() && Sym::one().is_one());
-        assert_eq!(t.trace, x[0].trace());
+        assert_eq!(t.trace, x[0].trace);
     }
 
     #[test]
@@ -371,8 +426,8 @@ mod tests {
         assert_eq!(s2, s);
         assert_eq!(t.node_count(), n);
         with_graph(&[], |g| {
-            assert_eq!(g.names[s.id() as usize].as_deref(), Some("first"))
+            assert_eq!(g.names[s.id as usize].as_deref(), Some("first"))
         });
-        assert_eq!(s.raw() + 1, t.op_calls() as u32);
+        assert_eq!(s.raw + 1, t.op_calls() as u32);
     }
 }

@@ -7,7 +7,7 @@
 use std::collections::{HashMap, HashSet};
 
 use crate::graph::{NodeId, Op};
-use crate::lanes::{LaneKind, LanePlan, Src};
+use crate::passes::lanes::{LaneKind, LanePlan, Src};
 
 /// `x y + c`, `x y − c` or `c − x y`, each rounded once.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
