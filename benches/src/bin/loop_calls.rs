@@ -4,11 +4,19 @@
 //! reference engine (exact base mode, as criterion's `reference_exact`),
 //! `ref_twist` the model's twist-space function on `f64`, the same function
 //! as the generated one. Prints the mean ns per call. `fs` is the generated
-//! `forward_system` (`[M | A u − bias]`, fixed inputs).
-//! `loop_calls TAIL id|m|bias|fs|ref_id|ref_twist [CALLS]`.
+//! `forward_system` (`[M | A u − bias]`, fixed inputs). `fd` is the forward
+//! dynamics on the fixed-size path, as criterion's
+//! `forward_dynamics/<tail>/generated_fixed`: the generated `mass_matrix` and
+//! `bias` over fixed-size arrays, nalgebra's fixed-size Cholesky, and
+//! `M ν̇ = τ − bias` with τ = 0.5 (`benches/pinocchio.sh` runs it against
+//! Pinocchio's ABA).
+//! `loop_calls TAIL id|m|bias|fs|fd|ref_id|ref_twist [CALLS]`.
 
 use std::hint::black_box;
 use std::process::ExitCode;
+use std::time::Duration;
+
+use nalgebra::{SMatrix, SVector};
 
 use quadtail::generated::EngineKind;
 use quadtail_generated as g;
@@ -18,10 +26,37 @@ type Id = fn(&[f64], &[f64], &[f64], &mut [f64]);
 type M = fn(&[f64], &mut [f64]);
 type Bias = fn(&[f64], &[f64], &mut [f64]);
 type Fs = fn(&[f64], &[f64], &[f64], &mut [f64]);
+type MFixed<const N: usize> = fn(&[f64; N]) -> [[f64; N]; N];
+type BiasFixed<const N: usize> = fn(&[f64; N], &[f64; N]) -> [f64; N];
+
+/// `fd` over CALLS calls: the states as fixed-size arrays (converted before
+/// the clock starts), then `benches/dynamics.rs`'s `fd_fixed` per call.
+fn time_fd<const N: usize>(
+    m: MFixed<N>,
+    bias: BiasFixed<N>,
+    xs: &[(Vec<f64>, Vec<f64>, Vec<f64>)],
+    calls: usize,
+) -> Duration {
+    let fixed: Vec<([f64; N], [f64; N])> = xs
+        .iter()
+        .map(|(q, v, _)| (q[..].try_into().unwrap(), v[..].try_into().unwrap()))
+        .collect();
+    let tau = SVector::<f64, N>::from_element(0.5);
+    let start = std::time::Instant::now();
+    for i in 0..calls {
+        let (q, v) = &fixed[i % fixed.len()];
+        let (q, v) = (black_box(q), black_box(v));
+        let rows = m(q);
+        let mm = SMatrix::<f64, N, N>::from_fn(|r, c| rows[r][c]);
+        let h = SVector::<f64, N>::from(bias(q, v));
+        black_box(mm.cholesky().unwrap().solve(&(tau - h)));
+    }
+    start.elapsed()
+}
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|ref_id|ref_twist [CALLS]";
+    let usage = "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|fd|ref_id|ref_twist [CALLS]";
     let (Some(tail), Some(which)) = (args.get(1), args.get(2)) else {
         eprintln!("{usage}");
         return ExitCode::from(2);
@@ -41,7 +76,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    if !["id", "m", "bias", "fs", "ref_id", "ref_twist"].contains(&which.as_str()) {
+    if !["id", "m", "bias", "fs", "fd", "ref_id", "ref_twist"].contains(&which.as_str()) {
         eprintln!("unknown function `{which}`\n{usage}");
         return ExitCode::from(2);
     }
@@ -66,6 +101,16 @@ fn main() -> ExitCode {
         ),
     };
     let xs = quadtail_benches::states(tail, 64, 7);
+    if which == "fd" {
+        let t = match tail {
+            TailKind::Pendulum => time_fd(g::pendulum::mass_matrix, g::pendulum::bias, &xs, calls),
+            TailKind::R3 => time_fd(g::r3::mass_matrix, g::r3::bias, &xs, calls),
+            TailKind::Usrt => time_fd(g::usrt::mass_matrix, g::usrt::bias, &xs, calls),
+        };
+        let ns = t.as_nanos() as f64 / calls as f64;
+        println!("{tail} {which}: {ns:.1} ns/call");
+        return ExitCode::SUCCESS;
+    }
     let n = xs[0].0.len();
     let reference = (which == "ref_id")
         .then(|| quadtail_benches::engine(EngineKind::Reference, tail, BaseMode::Exact));
