@@ -3,6 +3,7 @@
 //! `ν = [v; ω; q̇_t]` (MODEL.md: Jacobians are taken w.r.t. ν and mapped to q̇
 //! by the base mode afterwards).
 
+use crate::local::{LocalJoint, Rot};
 use crate::Real;
 use nalgebra::{Dyn, Matrix3, OMatrix, Vector3, U3};
 
@@ -22,21 +23,15 @@ pub fn mc<S: Real>(m: &Matrix3<f64>) -> Matrix3<S> {
 }
 
 pub fn rot_x<S: Real>(a: S) -> Matrix3<S> {
-    let (s, c) = (a.sin(), a.cos());
-    let (o, l) = (S::zero(), S::one());
-    Matrix3::new(l, o, o, o, c, -s, o, s, c)
+    Axis::X.rot(a)
 }
 
 pub fn rot_y<S: Real>(a: S) -> Matrix3<S> {
-    let (s, c) = (a.sin(), a.cos());
-    let (o, l) = (S::zero(), S::one());
-    Matrix3::new(c, o, s, o, l, o, -s, o, c)
+    Axis::Y.rot(a)
 }
 
 pub fn rot_z<S: Real>(a: S) -> Matrix3<S> {
-    let (s, c) = (a.sin(), a.cos());
-    let (o, l) = (S::zero(), S::one());
-    Matrix3::new(c, -s, o, s, c, o, o, o, l)
+    Axis::Z.rot(a)
 }
 
 /// Columns of a Jacobian crossed with a fixed vector: `col_k × r`.
@@ -61,30 +56,23 @@ pub struct FrameKin<S: Real> {
 }
 
 impl<S: Real> FrameKin<S> {
-    /// Rotation about the unit axis `axis` (components in this frame) by the
-    /// joint angle `coef·q_c`, `q_c` the tail coordinate with index `col` in ν.
-    /// The axis is fixed in this (parent) frame, so it turns with `self.w`
-    /// (Eq. 33, 36, 40; Eq. 45–47 for the USRT's two axes in turn). Also
-    /// returns the joint's axis in the world frame with its column and
+    /// The frame turned by the joint rotation `j` (about its principal axis,
+    /// components in this frame, by `coef·q_col`; its sine and cosine are
+    /// `j.rot`'s). The axis is fixed in this (parent) frame, so it turns with
+    /// `self.w` (Eq. 33, 36, 40; Eq. 45–47 for the USRT's two axes in turn).
+    /// Also returns the joint's axis in the world frame with its column and
     /// coefficient (for [`crate::chain`]).
-    pub fn joint(
-        &self,
-        axis: Axis,
-        angle: S,
-        col: usize,
-        rate: S,
-        acc: S,
-        coef: f64,
-    ) -> (Self, JointAxis<S>) {
-        let u = self.r * axis.unit::<S>();
+    pub fn joint(&self, j: &LocalJoint<S>) -> (Self, JointAxis<S>) {
+        let (col, coef) = (j.col, j.coef);
+        let u = self.r * j.rot.axis.unit::<S>();
         let k = S::c(coef);
         let mut jw = self.jw.clone();
         let cur = jw.column(col).into_owned();
         jw.set_column(col, &(cur + u * k));
         let f = FrameKin {
-            r: self.r * axis.rot(angle),
-            w: self.w + u * (rate * k),
-            dw: self.dw + u * (acc * k) + self.w.cross(&u) * (rate * k),
+            r: self.r * j.rot.matrix(),
+            w: self.w + u * (j.rate * k),
+            dw: self.dw + u * (j.acc * k) + self.w.cross(&u) * (j.rate * k),
             jw,
         };
         (f, JointAxis { u, col, coef })
@@ -119,11 +107,7 @@ impl Axis {
         }
     }
     pub fn rot<S: Real>(self, a: S) -> Matrix3<S> {
-        match self {
-            Axis::X => rot_x(a),
-            Axis::Y => rot_y(a),
-            Axis::Z => rot_z(a),
-        }
+        Rot::new(self, a).matrix()
     }
 }
 

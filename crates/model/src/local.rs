@@ -18,7 +18,7 @@ use crate::Real;
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
 /// A rotation about a principal axis by the angle whose sine and cosine
-/// are `s` and `c`: `Rx`, `Ry` or `Rz` of [`crate::kin`].
+/// are `s` and `c`: `Rx`, `Ry` or `Rz`.
 #[derive(Clone, Copy, Debug)]
 pub struct Rot<S> {
     pub axis: Axis,
@@ -32,6 +32,16 @@ impl<S: Real> Rot<S> {
             axis,
             s: angle.sin(),
             c: angle.cos(),
+        }
+    }
+
+    /// `R` (`Rx`, `Ry` or `Rz`)
+    pub fn matrix(&self) -> Matrix3<S> {
+        let (s, c, o, l) = (self.s, self.c, S::zero(), S::one());
+        match self.axis {
+            Axis::X => Matrix3::new(l, o, o, o, c, -s, o, s, c),
+            Axis::Y => Matrix3::new(c, o, s, o, l, o, -s, o, c),
+            Axis::Z => Matrix3::new(c, -s, o, s, c, o, o, o, l),
         }
     }
 

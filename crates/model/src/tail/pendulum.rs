@@ -38,8 +38,8 @@ impl TailTopology for Pendulum {
         x: TailState<S>,
     ) -> TailKin<S> {
         // pitch joint about x_P, then yaw joint about the rotated z (Eq. 25)
-        let (f1, ax_a) = torso.joint(Axis::X, x.q[0], 6, x.qd[0], x.qdd[0], 1.0);
-        let (f2, ax_b) = f1.joint(Axis::Z, x.q[1], 7, x.qd[1], x.qdd[1], 1.0);
+        let (f1, ax_a) = torso.joint(&local_joint(Axis::X, &x, 0));
+        let (f2, ax_b) = f1.joint(&local_joint(Axis::Z, &x, 1));
         // tip N = T + t (Eq. 24, 26–29)
         let tip = t.offset_local(&f2, &v3(0.0, -self.length, 0.0));
         TailKin {

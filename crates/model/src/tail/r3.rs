@@ -53,7 +53,7 @@ impl TailTopology for R3 {
         x: TailState<S>,
     ) -> TailKin<S> {
         // link 0: roll about y_0 = y_P (Eq. 30, 33, 36, 40)
-        let (f0, ax_alpha) = torso.joint(Axis::Y, x.q[0], 6, x.qd[0], x.qdd[0], 1.0);
+        let (f0, ax_alpha) = torso.joint(&local_joint(Axis::Y, &x, 0));
         let mut kin = TailKin {
             links: vec![ChainLink {
                 pivot: t.p,
@@ -73,7 +73,7 @@ impl TailTopology for R3 {
             for _ in 0..self.links_per_segment {
                 // every joint of the segment turns by β_j about x_0 (Eq. 30)
                 let parent = kin.frames.last().expect("link 0 is there");
-                let (f, ax) = parent.joint(Axis::X, x.q[c], 6 + c, x.qd[c], x.qdd[c], 1.0);
+                let (f, ax) = parent.joint(&local_joint(Axis::X, &x, c));
                 kin.push_link(f, vec![ax], self.com_offset, self.joint_spacing, &self.link);
             }
         }

@@ -214,9 +214,8 @@ impl TailTopology for Usrt {
         for i in 0..self.joints {
             let (ct, cp) = (2 * i, 2 * i + 1);
             // Eq. 44–47: φ_i about x_{i−1}, then θ_i about z_i
-            let (f1, ax_phi) =
-                kin.frames[i].joint(Axis::X, x.q[cp], 6 + cp, x.qd[cp], x.qdd[cp], 1.0);
-            let (f, ax_theta) = f1.joint(Axis::Z, x.q[ct], 6 + ct, x.qd[ct], x.qdd[ct], 1.0);
+            let (f1, ax_phi) = kin.frames[i].joint(&local_joint(Axis::X, &x, cp));
+            let (f, ax_theta) = f1.joint(&local_joint(Axis::Z, &x, ct));
             kin.push_link(
                 f,
                 vec![ax_phi, ax_theta],
