@@ -99,14 +99,23 @@ pub enum LocalBody {
     Bar { mass: f64, ends: [Vector3<f64>; 2] },
 }
 
-/// A link of a chain in link coordinates: its pivot from the parent's pivot
-/// in the parent's axes (from P for the first link, whose parent is the
-/// torso), the rotations of its joint applied in turn, its bodies.
+/// A link of a chain in link coordinates: the rotations of the joint it
+/// hangs on (at its pivot), applied in turn, its bodies (in its axes from its
+/// pivot) and `end`, its distal joint point in the same coordinates: where
+/// the next link's pivot sits, or the tail's tip. The first link's pivot is
+/// the chain's base (the tail base T).
 #[derive(Clone, Debug)]
 pub struct LocalLink<S> {
-    pub offset: Vector3<f64>,
     pub joints: Vec<LocalJoint<S>>,
     pub bodies: Vec<LocalBody>,
+    pub end: Vector3<f64>,
+}
+
+/// Link `l`'s pivot from its parent's pivot in the parent's axes: `base`
+/// (the chain's base from P, in P's axes) for the first link, the parent's
+/// `end` for the others.
+fn offset<'a, S>(links: &'a [LocalLink<S>], base: &'a Vector3<f64>, l: usize) -> &'a Vector3<f64> {
+    l.checked_sub(1).map_or(base, |p| &links[p].end)
 }
 
 impl<S: Real> LocalLink<S> {
@@ -145,12 +154,13 @@ pub fn accel_field<S: Real>(w: &Vector3<S>, dw: &Vector3<S>) -> Matrix3<S> {
     )
 }
 
-/// The inverse dynamics of the chain `links` on the torso, whose `ω`, `ω̇`
-/// and `p̈ + g e_z` (at P) are given in P's axes. Adds each joint's row
+/// The inverse dynamics of the chain `links` on the torso, its base at
+/// `base` from P, the torso's `ω`, `ω̇` and `p̈ + g e_z` (at P) given in P's axes. Adds each joint's row
 /// (`Σ coef·u·N` of [`crate::chain`]) to `out` and returns the force and
 /// moment about P, in P's axes, that the chain's loads need from the torso.
 pub fn rnea<S: Real>(
     links: &[LocalLink<S>],
+    base: &Vector3<f64>,
     w0: &Vector3<S>,
     dw0: &Vector3<S>,
     a0: &Vector3<S>,
@@ -162,8 +172,8 @@ pub fn rnea<S: Real>(
     let (mut w, mut dw, mut a) = (*w0, *dw0, *a0);
     let mut k = accel_field(&w, &dw);
     let mut loads = Vec::with_capacity(links.len());
-    for link in links {
-        a += k * vc::<S>(&link.offset);
+    for (l, link) in links.iter().enumerate() {
+        a += k * vc::<S>(offset(links, base, l));
         for j in &link.joints {
             // ω_c = Rᵀω + e q̇, ω̇_c = Rᵀω̇ + e q̈ + (Rᵀω) × e q̇ (Eq. 33, 36, 40, 45–47)
             let e: Vector3<S> = j.rot.axis.unit::<S>() * S::c(j.coef);
@@ -187,7 +197,7 @@ pub fn rnea<S: Real>(
     }
     // inward: each subtree's wrench about its pivot, in its link's axes
     let (mut f, mut n) = (Vector3::zeros(), Vector3::zeros());
-    for (link, (fl, nl)) in links.iter().zip(&loads).rev() {
+    for (l, (link, (fl, nl))) in links.iter().zip(&loads).enumerate().rev() {
         f += fl;
         n += nl;
         for j in link.joints.iter().rev() {
@@ -195,7 +205,7 @@ pub fn rnea<S: Real>(
             (f, n) = (j.rot.apply(&f), j.rot.apply(&n)); // not as lanes, as outward
         }
         // about the parent's pivot
-        n += vc::<S>(&link.offset).cross(&f);
+        n += vc::<S>(offset(links, base, l)).cross(&f);
     }
     (f, n)
 }
@@ -351,8 +361,8 @@ pub struct ColumnForce<S> {
     pub f: Vector3<S>,
 }
 
-/// The chain's share of the mass matrix w.r.t. the twist (Eq. 80–83) by
-/// composite rigid bodies in link coordinates (Featherstone, §6.2): adds
+/// The share of the chain `links` (its base at `base` from P, in P's axes)
+/// of the mass matrix w.r.t. the twist (Eq. 80–83) by composite rigid bodies in link coordinates (Featherstone, §6.2): adds
 /// the rows and columns of the tail coordinates to `m` (n×n, row-major) and
 /// returns the chain's composite inertia about P in P's axes and each tail
 /// column's force at P in P's axes (the torso rows of that column, before
@@ -367,12 +377,13 @@ pub struct ColumnForce<S> {
 /// of its own joints count in both orders.
 pub fn crba<S: Real>(
     links: &[LocalLink<S>],
+    base: &Vector3<f64>,
     m: &mut [S],
     n: usize,
 ) -> (SpatialInertia<S>, Vec<ColumnForce<S>>) {
     let mut ic = SpatialInertia::zero();
     let mut cols: Vec<ColumnForce<S>> = Vec::with_capacity(n);
-    for link in links.iter().rev() {
+    for (l, link) in links.iter().enumerate().rev() {
         for body in &link.bodies {
             ic.add(&SpatialInertia::of_body(body));
         }
@@ -408,8 +419,9 @@ pub fn crba<S: Real>(
             });
         }
         // about the parent's pivot
-        ic = ic.shifted(&link.offset);
-        let d = vc::<S>(&link.offset);
+        let d = offset(links, base, l);
+        ic = ic.shifted(d);
+        let d = vc::<S>(d);
         S::lanes_for(cols.len(), |i| {
             let c = &mut cols[i];
             c.n += d.cross(&c.f);
@@ -481,9 +493,9 @@ mod tests {
             acc: 0.0,
         };
         let link = LocalLink {
-            offset: Vector3::zeros(),
             joints: vec![joint(Axis::X, 0.5), joint(Axis::Z, -0.3)],
             bodies: vec![],
+            end: Vector3::zeros(),
         };
         let x = Vector3::new(0.1, -0.2, 0.05);
         let want = Axis::X.rot::<f64>(0.5) * Axis::Z.rot::<f64>(-0.3) * x;

@@ -117,7 +117,8 @@ impl Model {
             qd: &nu[6..],
             qdd: &nud[6..],
         };
-        let tail = with_tail!(&self.file.tail, t => t.kinematics(&torso, &tail_base, x));
+        let links = with_tail!(&self.file.tail, t => t.chain(x));
+        let tail = TailKin::new(&torso, &tail_base, &links);
         Kinematics {
             torso,
             p,
@@ -214,8 +215,8 @@ impl Model {
             qd: &nu[6..],
             qdd: &nud[6..],
         };
-        let links = with_tail!(&self.file.tail, t => t.local_links(&quad.tail_base.into(), x));
-        let (ft, nt) = crate::local::rnea(&links, &wp, &dwp, &a0, &mut out);
+        let links = with_tail!(&self.file.tail, t => t.chain(x));
+        let (ft, nt) = crate::local::rnea(&links, &quad.tail_base.into(), &wp, &dwp, &a0, &mut out);
         w.f += ft;
         w.n += nt;
         Wrench {
@@ -243,8 +244,8 @@ impl Model {
             qd: &z[6..],
             qdd: &z[6..],
         };
-        let links = with_tail!(&self.file.tail, t => t.local_links(&quad.tail_base.into(), x));
-        let (tail, mut cols) = crate::local::crba(&links, &mut m, n);
+        let links = with_tail!(&self.file.tail, t => t.chain(x));
+        let (tail, mut cols) = crate::local::crba(&links, &quad.tail_base.into(), &mut m, n);
         // the tail columns' torso rows in world axes, B·(f; n), while the
         // forces are at hand
         let r = &torso.r;
@@ -515,10 +516,14 @@ impl Model {
             m += mb;
             c += p * mb;
         }
+        let mut tail: Vec<_> = k.tail.joints.iter().map(|j| j.p).collect();
+        // the R3's roll link ends where it starts: T once, so that `tail[1..]`
+        // is the points beyond T
+        tail.dedup();
         Skeleton {
             torso: [corner(0), corner(1), corner(2), corner(3)],
             legs: std::array::from_fn(|i| [k.legs[i].hip.p, k.legs[i].knee.p, k.legs[i].foot.p]),
-            tail: k.tail.joints.iter().map(|j| j.p).collect(),
+            tail,
             tail_com: c / m,
         }
     }

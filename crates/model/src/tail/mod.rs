@@ -1,17 +1,24 @@
 //! The tails (Sect. 3.2, 4.2, 4.3). Each topology is one implementation of
-//! [`TailTopology`]: its coordinates, its bodies, its passive loadings and its
-//! actuation. A fourth tail is a new file here and one arm of [`TailParams`].
+//! [`TailTopology`]. To add a tail, write a new file here that describes the
+//! tail once, as a chain of links in link coordinates
+//! ([`TailTopology::chain`]: each link's joint rotations, bodies and distal
+//! joint point), from which the model derives both its world-frame
+//! kinematics ([`TailKin::new`]) and its link-frame recursive passes
+//! ([`crate::local`]); add its passive loads, its actuation and the checks of
+//! its parameters (and of its states, where a law is singular); then give it
+//! an arm of [`TailParams`] (and of its `Deserialize`), of `with_tail!` and
+//! of [`TailKind`].
 
 pub mod pendulum;
 pub mod r3;
 pub mod usrt;
 
-use crate::body::Body;
+use crate::body::{Bar, Body, RigidBody};
 use crate::chain::ChainLink;
-use crate::kin::{FrameKin, JointAxis, PointKin};
+use crate::kin::{vc, FrameKin, PointKin};
 use crate::local::{LocalBody, LocalJoint, LocalLink, Rot};
 use crate::Real;
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// The tail part of the state, in ν (q̇_t and q̈_t are plain coordinate rates).
@@ -22,15 +29,18 @@ pub struct TailState<'a, S> {
     pub qdd: &'a [S],
 }
 
-/// The kinematics of a tail at one state.
+/// The world-frame kinematics of a tail at one state, from its chain
+/// ([`TailKin::new`]).
 #[derive(Clone, Debug)]
 pub struct TailKin<S: Real> {
+    /// The links' bodies, link by link.
     pub bodies: Vec<Body<S>>,
-    /// Frames of the links the joints connect: `frames[0]` is the frame the
-    /// first joint is fixed in (the torso, or the R3's base link), then link 1, 2, …
+    /// `frames[0]` is the torso's frame, `frames[ℓ+1]` link ℓ's.
     pub frames: Vec<FrameKin<S>>,
-    /// Joint points `J_1 = T, J_2, …, J_{N+1}` (`joints[i]` is fixed in `frames[i]`
-    /// and in `frames[i+1]`).
+    /// Joint points `J_1 = T, J_2, …, J_{N+1}` of N links: link ℓ hangs on
+    /// `joints[ℓ]` and ends at `joints[ℓ+1]`, so `joints[i]` is fixed in
+    /// `frames[i]` and `frames[i+1]`; the last is the tip. (The R3's roll
+    /// link ends where it starts: T twice.)
     pub joints: Vec<PointKin<S>>,
     /// The links as a chain for [`crate::chain`]: `links[ℓ]` hangs on
     /// `links[ℓ−1]` (on the torso for ℓ = 0) by its joint.
@@ -60,20 +70,14 @@ pub trait TailTopology {
     fn coordinate_names(&self) -> Vec<String>;
     /// Names of the tail's actuator inputs, with units.
     fn input_names(&self) -> Vec<String>;
-    /// Link kinematics given the torso frame and the tail base point T.
-    /// Tail coordinate k is column `6 + k` of every Jacobian.
-    fn kinematics<S: Real>(
-        &self,
-        torso: &FrameKin<S>,
-        t: &PointKin<S>,
-        x: TailState<S>,
-    ) -> TailKin<S>;
-    /// The tail as a chain in link coordinates for the inverse dynamics
-    /// ([`crate::local::rnea`]); the first link's offset is the tail base T
-    /// from P, in P's axes. Tail coordinate k is column `6 + k` of ν.
-    fn local_links<S: Real>(&self, tail_base: &Vector3<f64>, x: TailState<S>) -> Vec<LocalLink<S>>;
+    /// The tail, described once: its chain of links in link coordinates,
+    /// link 0 hanging on the torso at T, each further link at its parent's
+    /// `end`. Tail coordinate k is column `6 + k` of ν. The model derives
+    /// the world-frame kinematics ([`TailKin::new`]) and the link-frame
+    /// passes ([`crate::local::rnea`], [`crate::local::crba`]) from it.
+    fn chain<S: Real>(&self, x: TailState<S>) -> Vec<LocalLink<S>>;
     /// Springs and damping, added to the right-hand side of Eq. 3, from the
-    /// chain of [`local_links`](Self::local_links).
+    /// chain of [`chain`](Self::chain).
     fn add_passive_loads<S: Real>(
         &self,
         _links: &[LocalLink<S>],
@@ -81,8 +85,9 @@ pub trait TailTopology {
         _out: &mut [S],
     ) {
     }
-    /// The generalized actuation `J_taᵀ` (Eq. 70–78): column `c` of the tail's
-    /// inputs into `a` (n rows × `ncols`, row-major) starting at column `col0`.
+    /// The generalized actuation `J_taᵀ` (Eq. 70–78), `kin` the kinematics of
+    /// [`chain`](Self::chain): column `c` of the tail's inputs into `a`
+    /// (n rows × `ncols`, row-major) starting at column `col0`.
     fn add_actuation<S: Real>(&self, kin: &TailKin<S>, a: &mut [S], ncols: usize, col0: usize);
     /// Checks the parameters read from a model file (`tail.*` fields).
     fn validate(&self, c: &crate::file::Check) -> Result<(), crate::ModelError>;
@@ -208,9 +213,23 @@ impl LinkInertia {
         }
     }
 
-    pub fn matrix(&self) -> nalgebra::Matrix3<f64> {
-        nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::from(self.inertia))
+    /// A link of this inertia on the joint `joints`, pointing down its −y
+    /// axis: its COM `com_offset` and its distal joint point `joint_spacing`
+    /// from its pivot (Eq. 31–32: `C_i = J_i − L_J2C·y_i`,
+    /// `J_{i+1} = J_i − L_J2J·y_i`).
+    pub fn link<S>(
+        &self,
+        joints: Vec<LocalJoint<S>>,
+        com_offset: f64,
+        joint_spacing: f64,
+    ) -> LocalLink<S> {
+        LocalLink {
+            joints,
+            bodies: vec![self.local_body(Vector3::new(0.0, -com_offset, 0.0))],
+            end: Vector3::new(0.0, -joint_spacing, 0.0),
+        }
     }
+
     pub fn validate(&self, c: &crate::file::Check, field: &str) -> Result<(), crate::ModelError> {
         c.within(
             &format!("{field}.mass"),
@@ -222,34 +241,61 @@ impl LinkInertia {
 }
 
 impl<S: Real> TailKin<S> {
-    /// Appends a link that hangs on the last joint point by the joint whose
-    /// world axes are `axes`, with `frame` its frame: a rigid body with its COM
-    /// `com_offset` down the link axis (−y), and the next joint point
-    /// `joint_spacing` further (Eq. 31–32: `C_i = J_i − L_J2C·y_i`,
-    /// `J_{i+1} = J_i − L_J2J·y_i`).
-    pub(crate) fn push_link(
-        &mut self,
-        frame: FrameKin<S>,
-        axes: Vec<JointAxis<S>>,
-        com_offset: f64,
-        joint_spacing: f64,
-        link: &LinkInertia,
-    ) {
-        let j = self
-            .joints
-            .last()
-            .expect("a tail starts at its base point T")
-            .clone();
-        self.links.push(ChainLink { pivot: j.p, axes });
-        let com = j.offset_local(&frame, &crate::kin::v3(0.0, -com_offset, 0.0));
-        self.bodies.push(Body::Rigid(crate::body::RigidBody {
-            mass: link.mass,
-            inertia: link.matrix(),
-            frame: frame.clone(),
-            com,
-        }));
-        self.joints
-            .push(j.offset_local(&frame, &crate::kin::v3(0.0, -joint_spacing, 0.0)));
-        self.frames.push(frame);
+    /// The world-frame kinematics of the chain `links` on the torso (frame
+    /// `torso`), its base at `t`: each link's frame turned from its parent's
+    /// by its joint's rotations in turn (Eq. 33, 36, 40, 45–47), its bodies
+    /// and its distal joint point fixed in it from its pivot (Eq. 34–35,
+    /// 37–38, 41–42).
+    pub fn new(torso: &FrameKin<S>, t: &PointKin<S>, links: &[LocalLink<S>]) -> Self {
+        let mut kin = TailKin {
+            bodies: Vec::with_capacity(links.len()),
+            frames: vec![torso.clone()],
+            joints: vec![t.clone()],
+            links: Vec::with_capacity(links.len()),
+        };
+        for (l, link) in links.iter().enumerate() {
+            let pivot = kin.joints[l].clone();
+            let mut frame = kin.frames[l].clone();
+            let mut axes = Vec::with_capacity(link.joints.len());
+            for j in &link.joints {
+                let (f, ax) = frame.joint(j);
+                frame = f;
+                axes.push(ax);
+            }
+            // a point of the link from its pivot; the pivot itself as it is
+            // (the R3's roll link: its COM and its end)
+            let at = |r: &Vector3<f64>| {
+                if *r == Vector3::zeros() {
+                    pivot.clone()
+                } else {
+                    pivot.offset_local(&frame, &vc(r))
+                }
+            };
+            kin.bodies.extend(link.bodies.iter().map(|b| match b {
+                LocalBody::Rigid { mass, com, inertia } => Body::Rigid(RigidBody {
+                    mass: *mass,
+                    inertia: Matrix3::from_diagonal(inertia),
+                    frame: frame.clone(),
+                    com: at(com),
+                }),
+                LocalBody::Bar { mass, ends } => Body::Bar(Bar {
+                    mass: *mass,
+                    ends: ends.each_ref().map(at),
+                }),
+            }));
+            kin.joints.push(at(&link.end));
+            kin.links.push(ChainLink {
+                pivot: pivot.p,
+                axes,
+            });
+            kin.frames.push(frame);
+        }
+        kin
+    }
+
+    /// The point fixed in `frames[i]` at `r` (in its axes) from `joints[i]`:
+    /// on the torso from T (i = 0), on link i−1 from its distal joint point.
+    pub fn point(&self, i: usize, r: &Vector3<S>) -> PointKin<S> {
+        self.joints[i].offset_local(&self.frames[i], r)
     }
 }

@@ -2,10 +2,8 @@
 //! `q_t = [θ_ta, θ_tb]`, `P_t = Rx(θ_ta)·Rz(θ_tb)·[0, −L_t, 0]` (Eq. 24–29).
 
 use super::{local_joint, TailKin, TailState, TailTopology};
-use crate::body::{Bar, Body};
-use crate::chain::ChainLink;
 use crate::file::{limits, Check};
-use crate::kin::{v3, Axis, FrameKin, PointKin};
+use crate::kin::Axis;
 use crate::local::{LocalBody, LocalLink};
 use crate::{ModelError, Real};
 use nalgebra::Vector3;
@@ -31,39 +29,17 @@ impl TailTopology for Pendulum {
         vec!["tau_ta [N·m]".into(), "tau_tb [N·m]".into()]
     }
 
-    fn kinematics<S: Real>(
-        &self,
-        torso: &FrameKin<S>,
-        t: &PointKin<S>,
-        x: TailState<S>,
-    ) -> TailKin<S> {
-        // pitch joint about x_P, then yaw joint about the rotated z (Eq. 25)
-        let (f1, ax_a) = torso.joint(&local_joint(Axis::X, &x, 0));
-        let (f2, ax_b) = f1.joint(&local_joint(Axis::Z, &x, 1));
-        // tip N = T + t (Eq. 24, 26–29)
-        let tip = t.offset_local(&f2, &v3(0.0, -self.length, 0.0));
-        TailKin {
-            bodies: vec![Body::Bar(Bar {
-                mass: self.mass,
-                ends: [t.clone(), tip.clone()],
-            })],
-            frames: vec![torso.clone(), f2],
-            joints: vec![t.clone(), tip],
-            links: vec![ChainLink {
-                pivot: t.p,
-                axes: vec![ax_a, ax_b],
-            }],
-        }
-    }
-
-    fn local_links<S: Real>(&self, tail_base: &Vector3<f64>, x: TailState<S>) -> Vec<LocalLink<S>> {
+    fn chain<S: Real>(&self, x: TailState<S>) -> Vec<LocalLink<S>> {
+        // pitch joint about x_P, then yaw joint about the rotated z (Eq. 25);
+        // the bar from T to the tip N = T + t (Eq. 24, 26–29)
+        let tip = Vector3::new(0.0, -self.length, 0.0);
         vec![LocalLink {
-            offset: *tail_base,
             joints: vec![local_joint(Axis::X, &x, 0), local_joint(Axis::Z, &x, 1)],
             bodies: vec![LocalBody::Bar {
                 mass: self.mass,
-                ends: [Vector3::zeros(), Vector3::new(0.0, -self.length, 0.0)],
+                ends: [Vector3::zeros(), tip],
             }],
+            end: tip,
         }]
     }
 

@@ -3,10 +3,8 @@
 //! β_j (Eq. 30–43, 60, 71–73). Segment and link counts come from the model file.
 
 use super::{local_joint, LinkInertia, TailKin, TailState, TailTopology};
-use crate::body::{Body, RigidBody};
-use crate::chain::ChainLink;
 use crate::file::{limits, Check};
-use crate::kin::{Axis, FrameKin, PointKin};
+use crate::kin::Axis;
 use crate::local::LocalLink;
 use crate::{ModelError, Real};
 use nalgebra::Vector3;
@@ -46,63 +44,20 @@ impl TailTopology for R3 {
         v
     }
 
-    fn kinematics<S: Real>(
-        &self,
-        torso: &FrameKin<S>,
-        t: &PointKin<S>,
-        x: TailState<S>,
-    ) -> TailKin<S> {
-        // link 0: roll about y_0 = y_P (Eq. 30, 33, 36, 40)
-        let (f0, ax_alpha) = torso.joint(&local_joint(Axis::Y, &x, 0));
-        let mut kin = TailKin {
-            links: vec![ChainLink {
-                pivot: t.p,
-                axes: vec![ax_alpha],
-            }],
-            bodies: vec![Body::Rigid(RigidBody {
-                mass: self.base_link.mass,
-                inertia: self.base_link.matrix(),
-                frame: f0.clone(),
-                com: t.clone(),
-            })],
-            frames: vec![f0],
-            joints: vec![t.clone()],
-        };
-        for seg in 0..self.segments {
-            let c = 1 + seg;
-            for _ in 0..self.links_per_segment {
-                // every joint of the segment turns by β_j about x_0 (Eq. 30)
-                let parent = kin.frames.last().expect("link 0 is there");
-                let (f, ax) = parent.joint(&local_joint(Axis::X, &x, c));
-                kin.push_link(f, vec![ax], self.com_offset, self.joint_spacing, &self.link);
-            }
-        }
-        kin
-    }
-
-    fn local_links<S: Real>(&self, tail_base: &Vector3<f64>, x: TailState<S>) -> Vec<LocalLink<S>> {
-        // link 0 rolls at T with its COM there; link 1 bends at T too, every
-        // further link one joint spacing down the previous link's axis (−y)
+    fn chain<S: Real>(&self, x: TailState<S>) -> Vec<LocalLink<S>> {
+        // link 0 rolls about y_0 = y_P at T, its COM there; link 1 bends at
+        // T too (Eq. 30, 33, 36, 40)
         let mut links = vec![LocalLink {
-            offset: *tail_base,
             joints: vec![local_joint(Axis::Y, &x, 0)],
             bodies: vec![self.base_link.local_body(Vector3::zeros())],
+            end: Vector3::zeros(),
         }];
-        let step = Vector3::new(0.0, -self.joint_spacing, 0.0);
         for seg in 0..self.segments {
-            for _ in 0..self.links_per_segment {
-                links.push(LocalLink {
-                    offset: if links.len() == 1 {
-                        Vector3::zeros()
-                    } else {
-                        step
-                    },
-                    joints: vec![local_joint(Axis::X, &x, 1 + seg)],
-                    bodies: vec![self
-                        .link
-                        .local_body(Vector3::new(0.0, -self.com_offset, 0.0))],
-                });
-            }
+            // every joint of segment j turns by β_j about x_0 (Eq. 30)
+            links.extend((0..self.links_per_segment).map(|_| {
+                let joint = vec![local_joint(Axis::X, &x, 1 + seg)];
+                self.link.link(joint, self.com_offset, self.joint_spacing)
+            }));
         }
         links
     }

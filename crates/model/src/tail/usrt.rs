@@ -91,11 +91,7 @@ impl Usrt {
             vc(&self.extension_springs.anchor_b.into()),
         );
         (1..=self.joints)
-            .map(|i| {
-                let a = kin.joints[i - 1].offset_local(&kin.frames[i - 1], &pa);
-                let b = kin.joints[i].offset_local(&kin.frames[i], &pb);
-                (a, b)
-            })
+            .map(|i| (kin.point(i - 1, &pa), kin.point(i, &pb)))
             .collect()
     }
 
@@ -103,7 +99,7 @@ impl Usrt {
     pub fn cable_holes<S: Real>(&self, kin: &TailKin<S>, j: usize) -> Vec<PointKin<S>> {
         let d = vc(&self.cables.hole(j));
         (0..=self.cables.end_link[j])
-            .map(|i| kin.joints[i].offset_local(&kin.frames[i], &d))
+            .map(|i| kin.point(i, &d))
             .collect()
     }
 
@@ -199,50 +195,15 @@ impl TailTopology for Usrt {
             .collect()
     }
 
-    fn kinematics<S: Real>(
-        &self,
-        torso: &crate::kin::FrameKin<S>,
-        t: &PointKin<S>,
-        x: TailState<S>,
-    ) -> TailKin<S> {
-        let mut kin = TailKin {
-            bodies: Vec::with_capacity(self.joints),
-            frames: vec![torso.clone()],
-            joints: vec![t.clone()],
-            links: Vec::new(),
-        };
-        for i in 0..self.joints {
-            let (ct, cp) = (2 * i, 2 * i + 1);
-            // Eq. 44–47: φ_i about x_{i−1}, then θ_i about z_i
-            let (f1, ax_phi) = kin.frames[i].joint(&local_joint(Axis::X, &x, cp));
-            let (f, ax_theta) = f1.joint(&local_joint(Axis::Z, &x, ct));
-            kin.push_link(
-                f,
-                vec![ax_phi, ax_theta],
-                self.com_offset,
-                self.joint_spacing,
-                &self.link,
-            );
-        }
-        kin
-    }
-
-    fn local_links<S: Real>(&self, tail_base: &Vector3<f64>, x: TailState<S>) -> Vec<LocalLink<S>> {
+    fn chain<S: Real>(&self, x: TailState<S>) -> Vec<LocalLink<S>> {
         // joint i at J_i: φ_i about x_{i−1}, then θ_i about z_i (Eq. 44–47)
         (0..self.joints)
-            .map(|i| LocalLink {
-                offset: if i == 0 {
-                    *tail_base
-                } else {
-                    Vector3::new(0.0, -self.joint_spacing, 0.0)
-                },
-                joints: vec![
+            .map(|i| {
+                let joint = vec![
                     local_joint(Axis::X, &x, 2 * i + 1),
                     local_joint(Axis::Z, &x, 2 * i),
-                ],
-                bodies: vec![self
-                    .link
-                    .local_body(Vector3::new(0.0, -self.com_offset, 0.0))],
+                ];
+                self.link.link(joint, self.com_offset, self.joint_spacing)
             })
             .collect()
     }
@@ -252,13 +213,15 @@ impl TailTopology for Usrt {
         // Eq. 65: extension springs, exact: the force along AB at both anchors,
         // a central pair between links i−1 and i, so only joint i's θ_i, φ_i
         // rows get it (LocalLink::add_central_pair). In frame i−1 from J_i:
-        // A_i = p_JA, B_i = i−1_R_i·(p_JB − L_J2J y) (B_i is given from J_{i+1}).
-        // The pair's moment is the same about any point of the line AB: taken
-        // at A, whose coordinates are constants.
+        // A_i = p_JA, B_i = i−1_R_i·(p_JB + end) (B_i is given from J_{i+1},
+        // link i's end). The pair's moment is the same about any point of the
+        // line AB: taken at A, whose coordinates are constants.
         let es = &self.extension_springs;
         let pa = vc::<S>(&es.anchor_a.into());
-        let pb =
-            vc::<S>(&(Vector3::from(es.anchor_b) - Vector3::new(0.0, self.joint_spacing, 0.0)));
+        let pb: Vec<Vector3<S>> = links
+            .iter()
+            .map(|l| vc(&(Vector3::from(es.anchor_b) + l.end)))
+            .collect();
         // every joint's springs by the same law: side by side as lanes
         S::lanes_for(self.joints, |i| {
             let (ct, cp) = (2 * i, 2 * i + 1);
@@ -270,7 +233,7 @@ impl TailTopology for Usrt {
             // the extension spring's length, whose inverse shares σ/sin σ's
             // division
             let link = &links[i];
-            let d = link.to_parent(&pb) - pa;
+            let d = link.to_parent(&pb[i]) - pa;
             let len = norm(&d);
             let f = d * (S::c(es.stiffness[i]) * (len - S::c(es.rest_length[i])) / len);
             link.add_central_pair(&pa, &f, out);
