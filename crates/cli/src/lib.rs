@@ -16,6 +16,7 @@ use quadtail_model::file::{same_file, write_atomic, write_atomic_with};
 use quadtail_model::{BaseMode, Model, ModelFile, TailKind};
 use quadtail_study::experiments::{all_runs, Experiment, RunSpec};
 use quadtail_study::report;
+use quadtail_study::sweep::{self, Shard, Space};
 use serde_json::json;
 use std::ffi::OsString;
 use std::io::Write;
@@ -107,6 +108,29 @@ enum Command {
         out: PathBuf,
         #[command(flatten)]
         engine: EngineArg,
+    },
+    /// Runs one experiment on every design of a space file: DIR/rows/*.csv and DIR/results.csv.
+    Sweep {
+        /// The design-space file (TOML): model, [[parameter]], [experiment].
+        space: PathBuf,
+        /// Output folder: new, empty, or this sweep's (then finished points are skipped).
+        #[arg(long)]
+        out: PathBuf,
+        /// Only this share K of N (1 ≤ K ≤ N): the points whose index ≡ K−1 mod N.
+        #[arg(long, default_value = "1/1")]
+        shard: Shard,
+        /// Points run in parallel (default: all cores).
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..=4096))]
+        jobs: Option<u16>,
+    },
+    /// Merges the folders of a sweep's shards into one, with its results.csv.
+    SweepMerge {
+        /// The shard folders (`sweep --out` of each).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output folder: new, empty, or of the same sweep.
+        #[arg(long)]
+        out: PathBuf,
     },
 }
 
@@ -304,7 +328,64 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
             }
             experiments_cmd(&specs, &modes, &dir, engine, out)
         }
+        Command::Sweep {
+            space,
+            out: dir,
+            shard,
+            jobs,
+        } => sweep_cmd(&space, &dir, shard, jobs.map(usize::from), out),
+        Command::SweepMerge { dirs, out: dir } => {
+            let s = sweep::merge(&dirs, &dir)?;
+            writeln!(
+                out,
+                "{} rows of {} points ({} ok, {} infeasible, {} failed) → {}",
+                s.rows,
+                s.points,
+                s.ok,
+                s.infeasible,
+                s.failed,
+                dir.join("results.csv").display()
+            )?;
+            Ok(())
+        }
     }
+}
+
+fn sweep_cmd(
+    path: &Path,
+    dir: &Path,
+    shard: Shard,
+    jobs: Option<usize>,
+    out: &mut dyn Write,
+) -> Res {
+    let space = Space::read(path)?;
+    let start = std::time::Instant::now();
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} designs")
+            .map_err(|e| e.to_string())?
+            .progress_chars("=> "),
+    );
+    let in_shard = (0..space.len()).filter(|&i| shard.contains(i)).count();
+    bar.set_length(in_shard as u64);
+    let s = sweep::sweep(&space, dir, shard, jobs, &|_| bar.inc(1));
+    bar.finish_and_clear();
+    let s = s?;
+    writeln!(
+        out,
+        "{} of {} points (shard {shard}): {} computed, {} already done, in {:.1} s; {} rows ({} ok, {} infeasible, {} failed) → {}",
+        s.in_shard,
+        s.points,
+        s.computed,
+        s.skipped,
+        start.elapsed().as_secs_f64(),
+        s.rows,
+        s.ok,
+        s.infeasible,
+        s.failed,
+        dir.join("results.csv").display()
+    )?;
+    Ok(())
 }
 
 /// `--modes exact,exact` would run twice and write once.

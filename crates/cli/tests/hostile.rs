@@ -693,3 +693,93 @@ fn min_norm_refuses_what_is_not_finite() {
     let e = quadtail::statics::min_norm(&a, &DVector::zeros(3)).unwrap_err();
     assert!(e.to_string().contains("not finite (entry"), "{e}");
 }
+
+/// A space file in `d` over the shipped PT: `params`, then E2 at 40° for 0.05 s.
+fn space(d: &Path, name: &str, params: &str) -> String {
+    let p = d.join(name);
+    let model = root().join("models/pendulum.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "model = \"{}\"\n{params}\n[experiment]\nkind = \"e2\"\nangle_deg = 40.0\nduration = 0.05\n",
+            model.display()
+        ),
+    )
+    .unwrap();
+    p.to_str().unwrap().to_owned()
+}
+
+#[test]
+fn sweep_arguments_and_space_files() {
+    let d = dir("sweep");
+    let good = space(
+        &d,
+        "good.toml",
+        "[[parameter]]\npath = \"tail.mass\"\nvalues = [0.5, 1.0, 2.0]\n",
+    );
+    let out = d.join("out");
+    let out = out.to_str().unwrap();
+    // usage errors: a shard out of 1..=N, no --out, --jobs 0, a merge of nothing
+    for args in [
+        vec!["sweep", &good, "--out", out, "--shard", "0/2"],
+        vec!["sweep", &good, "--out", out, "--shard", "3/2"],
+        vec!["sweep", &good, "--out", out, "--shard", "1"],
+        vec!["sweep", &good, "--out", out, "--jobs", "0"],
+        vec!["sweep", &good],
+        vec!["sweep-merge", "--out", out],
+    ] {
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+    }
+    assert!(!d.join("out").exists(), "a usage error wrote output");
+
+    // bad files: exit 1, one line naming the file, the field and the value
+    let e = error(&["sweep", "/nonexistent/space.toml", "--out", out]);
+    assert!(e.contains("/nonexistent/space.toml"), "{e}");
+    let unknown = space(
+        &d,
+        "unknown.toml",
+        "[[parameter]]\npath = \"tail.mass\"\nvalues = [1.0]\nstep = 1\n",
+    );
+    let e = error(&["sweep", &unknown, "--out", out]);
+    assert!(e.contains("unknown.toml: parameter[0].step"), "{e}");
+    let wrong = space(
+        &d,
+        "wrong.toml",
+        "[[parameter]]\npath = \"tail.mass\"\nrange = [2.0, 1.0]\ncount = 2\n",
+    );
+    let e = error(&["sweep", &wrong, "--out", out]);
+    assert!(e.contains("wrong.toml: parameter[0].range = [2, 1]"), "{e}");
+
+    // a run, its resume, two shards and their merge
+    let (code, o, err) = run(&["sweep", &good, "--out", out, "--jobs", "1"]);
+    assert_eq!(code, 0, "{o}{err}");
+    assert!(o.contains("3 computed, 0 already done"), "{o}");
+    let (code, o, _) = run(&["sweep", &good, "--out", out]);
+    assert_eq!(code, 0);
+    assert!(o.contains("0 computed, 3 already done"), "{o}");
+    let (s1, s2, m) = (d.join("s1"), d.join("s2"), d.join("m"));
+    let (s1, s2, m) = (
+        s1.to_str().unwrap(),
+        s2.to_str().unwrap(),
+        m.to_str().unwrap(),
+    );
+    for (k, dir) in [("1/2", s1), ("2/2", s2)] {
+        assert_eq!(run(&["sweep", &good, "--out", dir, "--shard", k]).0, 0);
+    }
+    let (code, o, err) = run(&["sweep-merge", s1, s2, "--out", m]);
+    assert_eq!(code, 0, "{o}{err}");
+    let results = |dir: &str| std::fs::read_to_string(Path::new(dir).join("results.csv")).unwrap();
+    assert_eq!(results(m), results(out));
+
+    // another sweep into the same folder, or into a folder of the user's files: refused
+    let other = space(
+        &d,
+        "other.toml",
+        "[[parameter]]\npath = \"tail.length\"\nvalues = [0.4]\n",
+    );
+    let e = error(&["sweep", &other, "--out", out]);
+    assert!(e.contains("holds another sweep"), "{e}");
+    let e = error(&["sweep", &good, "--out", d.to_str().unwrap()]);
+    assert!(e.contains("neither empty nor a sweep folder"), "{e}");
+}

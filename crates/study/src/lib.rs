@@ -6,3 +6,4 @@
 pub mod experiments;
 pub mod plots;
 pub mod report;
+pub mod sweep;

@@ -1,0 +1,884 @@
+//! Design sweeps (issue 19): one experiment run on every point of a grid of
+//! model-file parameters, one CSV row per point, resumable and shardable.
+//!
+//! A space file names the base model file, the parameters to vary (dotted
+//! paths into it) and the experiment. Each point's model file is the base
+//! with those fields set, loaded through the model's own validation, so a
+//! design out of limits is an `infeasible` row and never stops the sweep.
+//!
+//! Output folder: `.quadtail-sweep` (the space's signature; a folder holding
+//! another sweep is refused), `rows/<id>.csv` (one per point, written when
+//! the point is done, so a preempted run resumes where it stopped) and
+//! `results.csv` (every row, sorted by id).
+
+use crate::experiments::{run, Experiment, RunResult, RunSpec, Variant};
+use quadtail::generated::EngineKind;
+use quadtail_model::file::{from_toml, num, read_text, write_atomic, Check};
+use quadtail_model::{BaseMode, Model, ModelFile, TailKind};
+use rayon::prelude::*;
+use serde::Deserialize;
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The most points one space may have: beyond it a typo in `count` is more
+/// likely than a wish for a week of computing.
+pub const MAX_POINTS: usize = 100_000;
+
+/// The marker and signature file of a sweep's output folder.
+pub const MARKER: &str = ".quadtail-sweep";
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SpaceToml {
+    model: String,
+    #[serde(default)]
+    parameter: Vec<ParameterToml>,
+    experiment: ExperimentToml,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ParameterToml {
+    path: String,
+    values: Option<Vec<f64>>,
+    range: Option<Vec<f64>>,
+    count: Option<usize>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ExperimentToml {
+    kind: String,
+    angle_deg: Option<f64>,
+    #[serde(default = "default_duration")]
+    duration: f64,
+    #[serde(default)]
+    mode: BaseMode,
+}
+
+fn default_duration() -> f64 {
+    0.3
+}
+
+/// One varied model-file field and its values, in the order they are swept.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Parameter {
+    pub path: String,
+    pub values: Vec<f64>,
+    /// The base file has an integer there (a link count): values stay integers.
+    integer: bool,
+}
+
+/// A parsed, checked design space.
+#[derive(Clone, Debug)]
+pub struct Space {
+    pub path: PathBuf,
+    pub model_path: PathBuf,
+    base: toml::Table,
+    base_hash: String,
+    pub parameters: Vec<Parameter>,
+    pub spec: RunSpec,
+}
+
+/// One design: its index in the canonical order (the first parameter
+/// varies slowest), its id and its parameter values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Point {
+    pub index: usize,
+    pub id: String,
+    pub values: Vec<f64>,
+}
+
+/// `--shard K/N`: the points whose index ≡ K−1 (mod N).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    pub k: usize,
+    pub n: usize,
+}
+
+impl Default for Shard {
+    fn default() -> Self {
+        Shard { k: 1, n: 1 }
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("`{s}`: expected K/N with 1 ≤ K ≤ N, e.g. 1/4");
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let (k, n): (usize, usize) = (
+            k.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if k == 0 || k > n {
+            return Err(bad());
+        }
+        Ok(Shard { k, n })
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.k, self.n)
+    }
+}
+
+impl Shard {
+    pub fn contains(&self, index: usize) -> bool {
+        index % self.n == self.k - 1
+    }
+}
+
+/// The first 16 hex digits of SHA-256: stable across Rust versions and
+/// machines (std's hasher is not).
+pub fn hash16(text: &str) -> String {
+    Sha256::digest(text.as_bytes())
+        .iter()
+        .take(8)
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// A number in its shortest round-trip form (Rust's `Display` of f64), so
+/// equal values always print, hash and compare alike.
+fn exact(x: f64) -> String {
+    format!("{x}")
+}
+
+impl Space {
+    /// Reads and checks a space file; errors name the file, the field and the value.
+    pub fn read(path: &Path) -> Result<Space, String> {
+        let text = read_text(path).map_err(|e| e.to_string())?;
+        let raw: SpaceToml = from_toml(&text, path).map_err(|e| e.to_string())?;
+        let c = Check {
+            path: path.to_owned(),
+        };
+        let bad =
+            |field: &str, value: String, reason: &str| c.invalid(field, value, reason).to_string();
+        let model_path = path.parent().unwrap_or(Path::new("")).join(&raw.model);
+        let model_text = read_text(&model_path)
+            .map_err(|e| format!("{}: model = \"{}\": {e}", path.display(), raw.model))?;
+        let base_file = ModelFile::parse(&model_text, &model_path).map_err(|e| e.to_string())?;
+        let base: toml::Table = toml::from_str(&model_text).map_err(|e| e.to_string())?;
+
+        let kind = match raw.experiment.kind.parse::<Experiment>() {
+            Ok(k) => k,
+            Err(e) => {
+                return Err(bad(
+                    "experiment.kind",
+                    format!("\"{}\"", raw.experiment.kind),
+                    &e,
+                ))
+            }
+        };
+        let tail = base_file.tail.kind();
+        let variant = match (kind, tail) {
+            (Experiment::E1 | Experiment::E2 | Experiment::E3, TailKind::Pendulum) => Variant::Pt,
+            (_, TailKind::R3) => Variant::R3,
+            (Experiment::E4, TailKind::Usrt) => Variant::Usrt,
+            _ => {
+                return Err(bad(
+                    "experiment.kind",
+                    format!("\"{}\"", raw.experiment.kind),
+                    &format!(
+                    "not defined for the {tail} tail of {} (E1–E3: pendulum or r3; E4: r3 or usrt)",
+                    model_path.display()
+                ),
+                ))
+            }
+        };
+        if base_file.control.is_none() {
+            return Err(bad(
+                "model",
+                format!("\"{}\"", raw.model),
+                "the model file has no [control] gains, which the experiments need",
+            ));
+        }
+        let angle_deg = match (kind, raw.experiment.angle_deg) {
+            (Experiment::E3, None) => 0.0,
+            (Experiment::E3, Some(a)) => {
+                return Err(bad(
+                    "experiment.angle_deg",
+                    num(a),
+                    "e3 has no angle to choose",
+                ))
+            }
+            (_, None) => {
+                return Err(c
+                    .invalid(
+                        "experiment.angle_deg",
+                        "(missing)",
+                        "e1, e2 and e4 need an angle (degrees)",
+                    )
+                    .to_string())
+            }
+            (_, Some(a)) => {
+                c.within(
+                    "experiment.angle_deg",
+                    a,
+                    quadtail_model::file::limits::ANGLE_DEG,
+                )
+                .map_err(|e| e.to_string())?;
+                a
+            }
+        };
+        let d = raw.experiment.duration;
+        if !(d.is_finite() && d > 0.0 && d <= 60.0) {
+            return Err(bad(
+                "experiment.duration",
+                num(d),
+                "must be within (0, 60] s",
+            ));
+        }
+
+        if raw.parameter.is_empty() {
+            return Err(bad(
+                "parameter",
+                "[]".into(),
+                "give at least one [[parameter]] (path = \"tail.length\", values = [..] or range = [lo, hi] with count = n)",
+            ));
+        }
+        let mut parameters: Vec<Parameter> = Vec::new();
+        for (i, p) in raw.parameter.iter().enumerate() {
+            let field = |f: &str| format!("parameter[{i}].{f}");
+            if parameters.iter().any(|q| q.path == p.path) {
+                return Err(bad(
+                    &field("path"),
+                    format!("\"{}\"", p.path),
+                    "listed twice",
+                ));
+            }
+            let integer = match lookup(&base, &p.path) {
+                Some(toml::Value::Float(_)) => false,
+                Some(toml::Value::Integer(_)) => true,
+                Some(v) => {
+                    return Err(bad(
+                        &field("path"),
+                        format!("\"{}\"", p.path),
+                        &format!("is a {} in {}, not a number", v.type_str(), model_path.display()),
+                    ))
+                }
+                None => {
+                    return Err(bad(
+                        &field("path"),
+                        format!("\"{}\"", p.path),
+                        &format!(
+                            "no such field in {} (a dotted path to a number, e.g. tail.length; array entries by index, e.g. quadruped.tail_base.1)",
+                            model_path.display()
+                        ),
+                    ))
+                }
+            };
+            let values = match (&p.values, &p.range, p.count) {
+                (Some(v), None, None) => {
+                    if v.is_empty() {
+                        return Err(bad(
+                            &field("values"),
+                            "[]".into(),
+                            "must list at least one value",
+                        ));
+                    }
+                    v.clone()
+                }
+                (None, Some(r), Some(n)) => {
+                    let &[lo, hi] = r.as_slice() else {
+                        return Err(bad(
+                            &field("range"),
+                            quadtail_model::file::num_list(r),
+                            "must be [lo, hi]",
+                        ));
+                    };
+                    if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                        return Err(bad(
+                            &field("range"),
+                            quadtail_model::file::num_list(r),
+                            "must be two finite numbers, lo ≤ hi",
+                        ));
+                    }
+                    if n == 0 || n > MAX_POINTS || (n == 1 && lo != hi) || (n > 1 && lo == hi) {
+                        return Err(bad(
+                            &field("count"),
+                            n.to_string(),
+                            &format!("must be 2 to {MAX_POINTS} for lo < hi (1 only for lo = hi); both ends are included"),
+                        ));
+                    }
+                    grid(lo, hi, n)
+                }
+                _ => {
+                    return Err(c
+                        .invalid(
+                            &field("path"),
+                            format!("\"{}\"", p.path),
+                            "give either values = [..] or range = [lo, hi] with count = n",
+                        )
+                        .to_string())
+                }
+            };
+            for (j, &x) in values.iter().enumerate() {
+                if !x.is_finite() {
+                    return Err(bad(&field("values"), num(x), "must be finite"));
+                }
+                if integer && x.fract() != 0.0 {
+                    return Err(bad(
+                        &field("values"),
+                        num(x),
+                        &format!("{} is an integer (a count)", p.path),
+                    ));
+                }
+                if values[..j].contains(&x) {
+                    return Err(bad(
+                        &field("values"),
+                        num(x),
+                        "listed twice (the design would run twice)",
+                    ));
+                }
+            }
+            parameters.push(Parameter {
+                path: p.path.clone(),
+                values,
+                integer,
+            });
+        }
+        let total = parameters.iter().try_fold(1usize, |n, p| {
+            n.checked_mul(p.values.len()).filter(|&n| n <= MAX_POINTS)
+        });
+        if total.is_none() {
+            let sizes: Vec<String> = parameters
+                .iter()
+                .map(|p| p.values.len().to_string())
+                .collect();
+            return Err(bad(
+                "parameter",
+                format!("{} points", sizes.join(" × ")),
+                &format!("at most {MAX_POINTS} points per space"),
+            ));
+        }
+        Ok(Space {
+            path: path.to_owned(),
+            model_path,
+            base,
+            base_hash: hash16(&model_text),
+            parameters,
+            spec: RunSpec {
+                experiment: kind,
+                variant,
+                mode: raw.experiment.mode,
+                angle_deg,
+                duration: d,
+                fixed_torso: false,
+            },
+        })
+    }
+
+    /// The number of points (≤ [`MAX_POINTS`]).
+    pub fn len(&self) -> usize {
+        self.parameters.iter().map(|p| p.values.len()).product()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Every point in the canonical order (the first parameter varies slowest).
+    pub fn points(&self) -> Vec<Point> {
+        (0..self.len())
+            .map(|index| {
+                let mut rest = index;
+                let mut values = vec![0.0; self.parameters.len()];
+                for (k, p) in self.parameters.iter().enumerate().rev() {
+                    values[k] = p.values[rest % p.values.len()];
+                    rest /= p.values.len();
+                }
+                Point {
+                    index,
+                    id: self.point_id(&values),
+                    values,
+                }
+            })
+            .collect()
+    }
+
+    /// The id of a design: a hash of its `path=value` lines, so it depends on
+    /// the parameters alone, not on the run order or the shard.
+    pub fn point_id(&self, values: &[f64]) -> String {
+        let text: String = self
+            .parameters
+            .iter()
+            .zip(values)
+            .map(|(p, v)| format!("{}={}\n", p.path, exact(*v)))
+            .collect();
+        hash16(&text)
+    }
+
+    /// What makes two runs the same sweep: the base model, the experiment and
+    /// every parameter's values. Shards of one sweep share it.
+    pub fn signature(&self) -> String {
+        let s = &self.spec;
+        let mut t = format!(
+            "# quadtail sweep (written by `quadtail sweep`; do not edit)\nbase_model_sha256 = {}\nexperiment = {} {} angle_deg={} duration={} mode={}\npoints = {}\n",
+            self.base_hash,
+            s.experiment.name(),
+            s.variant.name(),
+            exact(s.angle_deg),
+            exact(s.duration),
+            s.mode,
+            self.len()
+        );
+        for p in &self.parameters {
+            let v: Vec<String> = p.values.iter().map(|&x| exact(x)).collect();
+            t += &format!("parameter {} = {}\n", p.path, v.join(","));
+        }
+        t
+    }
+
+    /// The model-file text of a point: the base with the point's fields set.
+    pub fn design_text(&self, values: &[f64]) -> String {
+        let mut t = self.base.clone();
+        for (p, &v) in self.parameters.iter().zip(values) {
+            let new = if p.integer {
+                toml::Value::Integer(v as i64)
+            } else {
+                toml::Value::Float(v)
+            };
+            if let Some(slot) = lookup_mut(&mut t, &p.path) {
+                *slot = new;
+            }
+        }
+        toml::to_string(&t).unwrap_or_default()
+    }
+
+    /// The CSV header of the rows.
+    pub fn header(&self) -> String {
+        let mut h = vec!["id", "status", "reason", "flags"]
+            .into_iter()
+            .map(String::from)
+            .collect::<Vec<_>>();
+        h.extend(self.parameters.iter().map(|p| p.path.clone()));
+        h.extend(
+            [
+                "net_phi_x_deg",
+                "net_phi_y_deg",
+                "net_phi_z_deg",
+                "max_tracking_error_deg",
+                "tail_mass_kg",
+                "net_rotation_per_kg_deg",
+                "engine",
+                "model_sha256",
+                "version",
+            ]
+            .map(String::from),
+        );
+        h.join(",")
+    }
+
+    /// Evaluates one point: its CSV row (no newline). Never panics on a design.
+    pub fn evaluate(&self, point: &Point) -> String {
+        let text = self.design_text(&point.values);
+        let hash = hash16(&text);
+        let label = PathBuf::from(format!("design {}", point.id));
+        // Err: the design cannot even start (out of limits, unreachable pose…)
+        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let file = ModelFile::parse(&text, &label).map_err(|e| e.to_string())?;
+            let model = Model::new(file);
+            let tail_mass = tail_mass(&model);
+            // folded generated code when the design is a built-in model file, else the generic code
+            let (engine, kind) = match EngineKind::Generated.build(model.clone(), self.spec.mode) {
+                Ok(e) => (e, EngineKind::Generated),
+                Err(_) => (
+                    EngineKind::Reference
+                        .build(model, self.spec.mode)
+                        .map_err(|e| e.to_string())?,
+                    EngineKind::Reference,
+                ),
+            };
+            let r = run(&self.spec, engine.as_ref())?;
+            Ok::<Row, String>(Row::from_run(&r, tail_mass, kind))
+        }));
+        let row = match outcome {
+            Ok(Ok(r)) => r,
+            Ok(Err(reason)) => Row::infeasible(reason),
+            Err(p) => {
+                let msg = p
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_default();
+                Row {
+                    status: "failed",
+                    reason: format!("internal error (panic): {msg}"),
+                    ..Row::default()
+                }
+            }
+        };
+        let mut f = vec![
+            point.id.clone(),
+            row.status.to_string(),
+            csv_field(&row.reason),
+            csv_field(&row.flags.join("; ")),
+        ];
+        f.extend(point.values.iter().map(|&v| exact(v)));
+        f.extend(row.metrics.iter().map(|m| m.map(exact).unwrap_or_default()));
+        f.push(row.engine.clone());
+        f.push(hash);
+        f.push(env!("CARGO_PKG_VERSION").to_string());
+        f.join(",")
+    }
+}
+
+/// The linspace of a range, both ends exact.
+fn grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    if n == 1 {
+        return vec![lo];
+    }
+    (0..n)
+        .map(|i| {
+            if i == n - 1 {
+                hi
+            } else {
+                lo + (hi - lo) * i as f64 / (n - 1) as f64
+            }
+        })
+        .collect()
+}
+
+fn lookup<'a>(t: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
+    let mut parts = path.split('.');
+    let mut v = t.get(parts.next()?)?;
+    for p in parts {
+        v = match v {
+            toml::Value::Table(t) => t.get(p)?,
+            toml::Value::Array(a) => a.get(p.parse::<usize>().ok()?)?,
+            _ => return None,
+        };
+    }
+    Some(v)
+}
+
+fn lookup_mut<'a>(t: &'a mut toml::Table, path: &str) -> Option<&'a mut toml::Value> {
+    let mut parts = path.split('.');
+    let mut v = t.get_mut(parts.next()?)?;
+    for p in parts {
+        v = match v {
+            toml::Value::Table(t) => t.get_mut(p)?,
+            toml::Value::Array(a) => a.get_mut(p.parse::<usize>().ok()?)?,
+            _ => return None,
+        };
+    }
+    Some(v)
+}
+
+/// The tail's mass (kg): its links' bodies at the initial pose.
+pub fn tail_mass(model: &Model) -> f64 {
+    let q = model.initial_q(&vec![0.0; model.n() - 6]);
+    let z = vec![0.0; model.n()];
+    let k = model.kinematics(&q, &z, &z);
+    k.tail
+        .bodies
+        .iter()
+        .map(|b| match b {
+            quadtail_model::body::Body::Rigid(r) => r.mass,
+            quadtail_model::body::Body::Bar(b) => b.mass,
+        })
+        .sum()
+}
+
+/// A CSV field, quoted when it holds a comma, a quote or a line break.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\"").replace(['\n', '\r'], " "))
+    } else {
+        s.to_string()
+    }
+}
+
+#[derive(Default)]
+struct Row {
+    status: &'static str,
+    reason: String,
+    flags: Vec<String>,
+    metrics: [Option<f64>; 6],
+    engine: String,
+}
+
+impl Row {
+    fn infeasible(reason: String) -> Row {
+        Row {
+            status: "infeasible",
+            reason,
+            ..Row::default()
+        }
+    }
+
+    fn from_run(r: &RunResult, tail_mass: f64, engine: EngineKind) -> Row {
+        let engine = engine.to_string();
+        if let Some(f) = &r.failure {
+            // metrics of a partial run would rank a design that did not finish
+            return Row {
+                status: "failed",
+                reason: format!("the run stopped {f}"),
+                flags: r.flags.clone(),
+                engine,
+                ..Row::default()
+            };
+        }
+        let net = [r.net_deg(3), r.net_deg(4), r.net_deg(5)];
+        let mag = net.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let track = r.max_tracking_error_deg().into_iter().fold(0.0, f64::max);
+        Row {
+            status: "ok",
+            reason: String::new(),
+            flags: r.flags.clone(),
+            metrics: [
+                Some(net[0]),
+                Some(net[1]),
+                Some(net[2]),
+                Some(track),
+                Some(tail_mass),
+                Some(mag / tail_mass),
+            ],
+            engine,
+        }
+    }
+}
+
+/// What a sweep (or a merge) did.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Summary {
+    /// points of the space
+    pub points: usize,
+    /// points of this shard
+    pub in_shard: usize,
+    /// computed in this run
+    pub computed: usize,
+    /// found complete in the folder and skipped
+    pub skipped: usize,
+    /// rows in results.csv, by status
+    pub ok: usize,
+    pub infeasible: usize,
+    pub failed: usize,
+    pub rows: usize,
+}
+
+/// Makes `dir` a sweep folder of `signature`: a new or empty folder gets the
+/// marker; a folder with the same marker is resumed; anything else is refused,
+/// so a sweep never writes among a user's own files.
+fn claim(dir: &Path, signature: &str, what: &str) -> Result<(), String> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(format!(
+            "{}: is a file, not a folder ({what})",
+            dir.display()
+        ));
+    }
+    if let Some(a) = quadtail_model::file::file_above(dir) {
+        return Err(format!(
+            "{}: cannot be a folder: {} is a file ({what})",
+            dir.display(),
+            a.display()
+        ));
+    }
+    let marker = dir.join(MARKER);
+    if dir.is_dir() {
+        match std::fs::read_to_string(&marker) {
+            Ok(s) if s == signature => return Ok(()),
+            Ok(_) => {
+                return Err(format!(
+                    "{}: holds another sweep (its {MARKER} names another model, experiment or parameters); give another {what}",
+                    dir.display()
+                ))
+            }
+            Err(_) => {
+                let empty = std::fs::read_dir(dir)
+                    .map_err(|e| format!("{}: cannot read: {e}", dir.display()))?
+                    .next()
+                    .is_none();
+                if !empty {
+                    return Err(format!(
+                        "{}: is neither empty nor a sweep folder (no {MARKER}); give a new or empty folder ({what})",
+                        dir.display()
+                    ));
+                }
+            }
+        }
+    }
+    std::fs::create_dir_all(dir.join("rows"))
+        .map_err(|e| format!("{}: cannot create the folder: {e}", dir.display()))?;
+    write_atomic(&marker, signature.as_bytes())
+        .map_err(|e| format!("{}: cannot write: {e}", marker.display()))
+}
+
+/// A row file's row if it is complete and belongs to `id` under `header`.
+fn read_row(path: &Path, header: &str, id: &str) -> Option<String> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let mut lines = text.lines();
+    (lines.next()? == header).then_some(())?;
+    let row = lines.next()?;
+    (row.split(',').next()? == id).then(|| row.to_string())
+}
+
+/// Runs the points of `shard` not yet complete in `dir`, on `jobs` threads
+/// (all cores when `None`), then writes `dir/results.csv`. `done` is
+/// called after each point computed.
+pub fn sweep(
+    space: &Space,
+    dir: &Path,
+    shard: Shard,
+    jobs: Option<usize>,
+    done: &(dyn Fn(&Point) + Sync),
+) -> Result<Summary, String> {
+    let signature = space.signature();
+    claim(dir, &signature, "--out")?;
+    let header = space.header();
+    let rows = dir.join("rows");
+    let mine: Vec<Point> = space
+        .points()
+        .into_iter()
+        .filter(|p| shard.contains(p.index))
+        .collect();
+    let todo: Vec<&Point> = mine
+        .iter()
+        .filter(|p| read_row(&rows.join(format!("{}.csv", p.id)), &header, &p.id).is_none())
+        .collect();
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(j) = jobs {
+        pool = pool.num_threads(j);
+    }
+    let pool = pool
+        .build()
+        .map_err(|e| format!("cannot start the worker threads: {e}"))?;
+    let computed = AtomicUsize::new(0);
+    pool.install(|| {
+        todo.par_iter().try_for_each(|p| {
+            let row = space.evaluate(p);
+            let path = rows.join(format!("{}.csv", p.id));
+            write_atomic(&path, format!("{header}\n{row}\n").as_bytes())
+                .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+            computed.fetch_add(1, Ordering::Relaxed);
+            done(p);
+            Ok::<(), String>(())
+        })
+    })?;
+    let mut s = write_results(dir, &header)?;
+    s.points = space.len();
+    s.in_shard = mine.len();
+    s.computed = computed.into_inner();
+    s.skipped = mine.len() - todo.len();
+    Ok(s)
+}
+
+/// `dir/results.csv` from every row in `dir/rows`, sorted by id.
+fn write_results(dir: &Path, header: &str) -> Result<Summary, String> {
+    let rows_dir = dir.join("rows");
+    let mut rows = Vec::new();
+    for e in std::fs::read_dir(&rows_dir)
+        .map_err(|e| format!("{}: cannot read: {e}", rows_dir.display()))?
+    {
+        let e = e.map_err(|e| format!("{}: cannot read: {e}", rows_dir.display()))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(id) = name.strip_suffix(".csv") else {
+            continue;
+        };
+        if let Some(r) = read_row(&e.path(), header, id) {
+            rows.push((id.to_string(), r));
+        }
+    }
+    rows.sort();
+    let mut s = Summary::default();
+    let mut text = format!("{header}\n");
+    for (_, r) in &rows {
+        match r.split(',').nth(1) {
+            Some("ok") => s.ok += 1,
+            Some("infeasible") => s.infeasible += 1,
+            _ => s.failed += 1,
+        }
+        text += r;
+        text.push('\n');
+    }
+    s.rows = rows.len();
+    let path = dir.join("results.csv");
+    write_atomic(&path, text.as_bytes())
+        .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+    Ok(s)
+}
+
+/// Merges the rows of shard folders (`sweep --out` of one sweep) into `out`
+/// and writes its `results.csv`. The same id with different rows is an error.
+pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Summary, String> {
+    let first = inputs.first().ok_or("give at least one folder to merge")?;
+    let read_sig = |d: &Path| {
+        std::fs::read_to_string(d.join(MARKER))
+            .map_err(|e| format!("{}: not a sweep folder ({MARKER}: {e})", d.display()))
+    };
+    let signature = read_sig(first)?;
+    for d in &inputs[1..] {
+        if read_sig(d)? != signature {
+            return Err(format!(
+                "{}: holds another sweep than {} (their {MARKER} differ)",
+                d.display(),
+                first.display()
+            ));
+        }
+    }
+    let points: usize = signature
+        .lines()
+        .find_map(|l| l.strip_prefix("points = "))
+        .and_then(|n| n.parse().ok())
+        .ok_or_else(|| format!("{}: {MARKER} has no `points = ` line", first.display()))?;
+    claim(out, &signature, "--out")?;
+    let mut header: Option<String> = None;
+    for d in inputs {
+        if quadtail_model::file::same_file(d, out) {
+            continue;
+        }
+        let rows = d.join("rows");
+        let list = std::fs::read_dir(&rows)
+            .map_err(|e| format!("{}: cannot read: {e}", rows.display()))?;
+        for e in list {
+            let e = e.map_err(|e| format!("{}: cannot read: {e}", rows.display()))?;
+            let name = e.file_name().to_string_lossy().into_owned();
+            if !name.ends_with(".csv") || name.starts_with('.') {
+                continue;
+            }
+            let text = std::fs::read_to_string(e.path())
+                .map_err(|err| format!("{}: cannot read: {err}", e.path().display()))?;
+            let h = text.lines().next().unwrap_or("").to_string();
+            match &header {
+                None => header = Some(h),
+                Some(x) if *x != h => {
+                    return Err(format!(
+                        "{}: another CSV header than the other rows (another program version?)",
+                        e.path().display()
+                    ))
+                }
+                _ => {}
+            }
+            let target = out.join("rows").join(&name);
+            match std::fs::read_to_string(&target) {
+                Ok(t) if t == text => {}
+                Ok(_) => {
+                    return Err(format!(
+                        "{}: differs from {} for the same design",
+                        e.path().display(),
+                        target.display()
+                    ))
+                }
+                Err(_) => write_atomic(&target, text.as_bytes())
+                    .map_err(|e| format!("{}: cannot write: {e}", target.display()))?,
+            }
+        }
+    }
+    let header = match header {
+        Some(h) => h,
+        None => std::fs::read_dir(out.join("rows"))
+            .ok()
+            .and_then(|mut d| d.next())
+            .and_then(|e| e.ok())
+            .and_then(|e| std::fs::read_to_string(e.path()).ok())
+            .and_then(|t| t.lines().next().map(String::from))
+            .unwrap_or_default(),
+    };
+    let mut s = write_results(out, &header)?;
+    s.points = points;
+    Ok(s)
+}

@@ -1,0 +1,229 @@
+//! Design sweeps: shard union, resume, infeasible rows, bad space files.
+
+use quadtail_study::sweep::{self, hash16, Shard, Space};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+fn models() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models")
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("quadtail-sweep-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A space file in `d` over the shipped PT, with `params` as its [[parameter]] tables.
+fn space_file(d: &Path, name: &str, params: &str, experiment: &str) -> PathBuf {
+    let p = d.join(name);
+    let text = format!(
+        "model = \"{}\"\n{params}\n[experiment]\n{experiment}\n",
+        models().join("pendulum.toml").display()
+    );
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const E2_SHORT: &str = "kind = \"e2\"\nangle_deg = 40.0\nduration = 0.05";
+
+/// 2 lengths × 3 masses, E2 over 0.05 s.
+fn small(d: &Path) -> Space {
+    let params = "[[parameter]]\npath = \"tail.length\"\nvalues = [0.4, 0.48]\n\
+                  [[parameter]]\npath = \"tail.mass\"\nrange = [0.5, 1.5]\ncount = 3\n";
+    Space::read(&space_file(d, "space.toml", params, E2_SHORT)).unwrap()
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap()
+}
+
+fn data_rows(results: &str) -> Vec<String> {
+    results.lines().skip(1).map(String::from).collect()
+}
+
+#[test]
+fn ids_depend_on_the_parameters_alone() {
+    // SHA-256 of "tail.length=0.48\n" (sha256sum), first 16 hex digits
+    assert_eq!(hash16("tail.length=0.48\n"), "6ea76951503d257e");
+    let d = dir("ids");
+    let a = small(&d);
+    let params = "[[parameter]]\npath = \"tail.length\"\nvalues = [0.48, 0.4, 0.3]\n\
+                  [[parameter]]\npath = \"tail.mass\"\nvalues = [1.5, 1.0, 0.5]\n";
+    let b = Space::read(&space_file(&d, "b.toml", params, E2_SHORT)).unwrap();
+    let ids = |s: &Space| {
+        let mut v: Vec<(Vec<String>, String)> = s
+            .points()
+            .into_iter()
+            .map(|p| (p.values.iter().map(|x| x.to_string()).collect(), p.id))
+            .collect();
+        v.sort();
+        v
+    };
+    let (ia, ib) = (ids(&a), ids(&b));
+    assert_eq!(ia.len(), 6);
+    assert!(ia.iter().all(|x| ib.contains(x)), "{ia:?} vs {ib:?}");
+    let mut uniq: Vec<_> = ia.iter().map(|x| &x.1).collect();
+    uniq.dedup();
+    assert_eq!(uniq.len(), 6);
+}
+
+#[test]
+fn shards_together_are_the_unsharded_sweep_and_resume_computes_nothing() {
+    let d = dir("shards");
+    let space = small(&d);
+    let count = AtomicUsize::new(0);
+    let tick = |_: &sweep::Point| {
+        count.fetch_add(1, Ordering::Relaxed);
+    };
+    let all = d.join("all");
+    let s = sweep::sweep(&space, &all, Shard::default(), Some(2), &tick).unwrap();
+    assert_eq!(
+        (s.points, s.in_shard, s.computed, s.skipped, s.rows),
+        (6, 6, 6, 0, 6)
+    );
+    assert_eq!(s.ok, 6, "{}", read(&all.join("results.csv")));
+    let whole = read(&all.join("results.csv"));
+
+    let (s1, s2) = (d.join("s1"), d.join("s2"));
+    let a = sweep::sweep(&space, &s1, "1/2".parse().unwrap(), Some(1), &tick).unwrap();
+    let b = sweep::sweep(&space, &s2, "2/2".parse().unwrap(), Some(1), &tick).unwrap();
+    assert_eq!((a.in_shard, b.in_shard), (3, 3));
+    let mut union = data_rows(&read(&s1.join("results.csv")));
+    union.extend(data_rows(&read(&s2.join("results.csv"))));
+    union.sort();
+    assert_eq!(union, data_rows(&whole));
+
+    let merged = d.join("merged");
+    let m = sweep::merge(&[s1.clone(), s2.clone()], &merged).unwrap();
+    assert_eq!((m.rows, m.points), (6, 6));
+    assert_eq!(read(&merged.join("results.csv")), whole);
+
+    // resume: nothing new, rows unchanged; one row removed is the only one recomputed
+    let before = count.load(Ordering::Relaxed);
+    let r = sweep::sweep(&space, &all, Shard::default(), None, &tick).unwrap();
+    assert_eq!((r.computed, r.skipped), (0, 6));
+    assert_eq!(count.load(Ordering::Relaxed), before);
+    assert_eq!(read(&all.join("results.csv")), whole);
+    let one = std::fs::read_dir(all.join("rows"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    std::fs::remove_file(&one).unwrap();
+    let r = sweep::sweep(&space, &all, Shard::default(), None, &tick).unwrap();
+    assert_eq!((r.computed, r.skipped), (1, 5));
+    assert_eq!(read(&all.join("results.csv")), whole);
+}
+
+#[test]
+fn an_out_of_limits_design_is_an_infeasible_row() {
+    let d = dir("infeasible");
+    let params = "[[parameter]]\npath = \"tail.length\"\nvalues = [-0.1, 0.48]\n";
+    let space = Space::read(&space_file(&d, "space.toml", params, E2_SHORT)).unwrap();
+    let s = sweep::sweep(&space, &d.join("out"), Shard::default(), Some(1), &|_| {}).unwrap();
+    assert_eq!((s.rows, s.ok, s.infeasible), (2, 1, 1));
+    let text = read(&d.join("out/results.csv"));
+    let row = text.lines().find(|l| l.contains(",infeasible,")).unwrap();
+    assert!(
+        row.contains("tail.length = -0.1") && row.contains(",-0.1,"),
+        "{row}"
+    );
+    let ok = text.lines().find(|l| l.contains(",ok,")).unwrap();
+    // the shipped design keeps the folded generated code
+    assert!(ok.contains(",generated,"), "{ok}");
+}
+
+#[test]
+fn a_folder_of_another_sweep_or_with_other_files_is_refused() {
+    let d = dir("claim");
+    let space = small(&d);
+    let out = d.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let e = sweep::sweep(&space, &out, Shard::default(), Some(1), &|_| {}).unwrap_err();
+    assert!(e.contains("neither empty nor a sweep folder"), "{e}");
+    assert_eq!(read(&out.join("notes.txt")), "mine");
+
+    let params = "[[parameter]]\npath = \"tail.length\"\nvalues = [0.48]\n";
+    let other = Space::read(&space_file(&d, "o.toml", params, E2_SHORT)).unwrap();
+    let out2 = d.join("out2");
+    sweep::sweep(&other, &out2, Shard::default(), Some(1), &|_| {}).unwrap();
+    let e = sweep::sweep(&space, &out2, Shard::default(), Some(1), &|_| {}).unwrap_err();
+    assert!(e.contains("holds another sweep"), "{e}");
+    let e = sweep::merge(&[out2.clone(), d.join("out")], &d.join("m")).unwrap_err();
+    assert!(e.contains("not a sweep folder"), "{e}");
+}
+
+#[test]
+fn shard_arguments() {
+    assert_eq!("2/3".parse::<Shard>(), Ok(Shard { k: 2, n: 3 }));
+    for bad in ["0/2", "3/2", "1", "a/2", "1/0", "-1/2"] {
+        assert!(bad.parse::<Shard>().is_err(), "{bad}");
+    }
+}
+
+/// The error of a space file with `params` and `experiment`.
+fn bad(name: &str, params: &str, experiment: &str) -> String {
+    let d = dir(&format!("bad-{name}"));
+    let p = space_file(&d, &format!("{name}.toml"), params, experiment);
+    let e = Space::read(&p).unwrap_err();
+    assert!(
+        e.contains(&format!("{name}.toml")),
+        "does not name the file: {e}"
+    );
+    e
+}
+
+#[test]
+fn bad_space_files_name_the_file_the_field_and_the_value() {
+    let length = "[[parameter]]\npath = \"tail.length\"\n";
+    let cases: &[(&str, String, &str, &[&str])] = &[
+        ("unknown", format!("{length}values = [0.4]\nstep = 2\n"), E2_SHORT, &["parameter[0]", "step"]),
+        ("type", format!("{length}values = \"0.4\"\n"), E2_SHORT, &["parameter[0].values", "string"]),
+        ("nopath", "[[parameter]]\npath = \"tail.lenght\"\nvalues = [1.0]\n".into(), E2_SHORT, &["parameter[0].path", "tail.lenght", "no such field"]),
+        ("string", "[[parameter]]\npath = \"tail.kind\"\nvalues = [1.0]\n".into(), E2_SHORT, &["parameter[0].path", "tail.kind", "string"]),
+        ("range", format!("{length}range = [0.5, 0.4]\ncount = 3\n"), E2_SHORT, &["parameter[0].range", "[0.5, 0.4]"]),
+        ("range3", format!("{length}range = [0.1, 0.4, 0.5]\ncount = 3\n"), E2_SHORT, &["parameter[0].range", "[0.1, 0.4, 0.5]"]),
+        ("count", format!("{length}range = [0.1, 0.4]\ncount = 0\n"), E2_SHORT, &["parameter[0].count = 0"]),
+        ("nocount", format!("{length}range = [0.1, 0.4]\n"), E2_SHORT, &["parameter[0].path", "count"]),
+        ("both", format!("{length}values = [0.4]\nrange = [0.1, 0.4]\ncount = 2\n"), E2_SHORT, &["parameter[0]", "either"]),
+        ("twice", format!("{length}values = [0.4, 0.4]\n"), E2_SHORT, &["parameter[0].values = 0.4", "twice"]),
+        ("empty", String::new(), E2_SHORT, &["parameter = []", "at least one"]),
+        ("emptyvalues", format!("{length}values = []\n"), E2_SHORT, &["parameter[0].values = []"]),
+        ("many", format!("{length}range = [0.1, 0.4]\ncount = 1000\n[[parameter]]\npath = \"tail.mass\"\nrange = [0.1, 1.0]\ncount = 1000\n"), E2_SHORT, &["1000 × 1000 points", "100000"]),
+        ("kind", format!("{length}values = [0.4]\n"), "kind = \"e4\"\nangle_deg = 20.0", &["experiment.kind = \"e4\"", "pendulum"]),
+        ("kind5", format!("{length}values = [0.4]\n"), "kind = \"e5\"\nangle_deg = 20.0", &["experiment.kind = \"e5\""]),
+        ("noangle", format!("{length}values = [0.4]\n"), "kind = \"e2\"", &["experiment.angle_deg", "missing"]),
+        ("duration", format!("{length}values = [0.4]\n"), "kind = \"e2\"\nangle_deg = 40.0\nduration = -1.0", &["experiment.duration = -1"]),
+        ("mode", format!("{length}values = [0.4]\n"), "kind = \"e2\"\nangle_deg = 40.0\nmode = \"fast\"", &["experiment.mode", "fast"]),
+    ];
+    for (name, params, experiment, wants) in cases {
+        let e = bad(name, params, experiment);
+        for w in *wants {
+            assert!(e.contains(w), "{name}: `{w}` not in: {e}");
+        }
+    }
+    // a missing model file is named with the field
+    let d = dir("bad-model");
+    let p = d.join("space.toml");
+    std::fs::write(&p, format!("model = \"nowhere.toml\"\n[[parameter]]\npath = \"tail.length\"\nvalues = [0.4]\n[experiment]\n{E2_SHORT}\n")).unwrap();
+    let e = Space::read(&p).unwrap_err();
+    assert!(
+        e.contains("space.toml")
+            && e.contains("model = \"nowhere.toml\"")
+            && e.contains("nowhere.toml: cannot read"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_shipped_example_space_is_small() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sweeps/pt_length_mass.toml");
+    let s = Space::read(&p).unwrap();
+    assert!(s.len() <= 50 && s.len() >= 20, "{}", s.len());
+    // the paper's PT (0.48 m, 1 kg) is one of its designs
+    assert!(s.points().iter().any(|p| p.values == [0.48, 1.0]));
+}
