@@ -63,6 +63,17 @@ fn ids_depend_on_the_parameters_alone() {
     };
     let (ia, ib) = (ids(&a), ids(&b));
     assert_eq!(ia.len(), 6);
+    // the canonical order: the first parameter varies slowest
+    let order: Vec<Vec<f64>> = a.points().into_iter().map(|p| p.values).collect();
+    assert_eq!(
+        order[..4],
+        [
+            vec![0.4, 0.5],
+            vec![0.4, 1.0],
+            vec![0.4, 1.5],
+            vec![0.48, 0.5]
+        ]
+    );
     assert!(ia.iter().all(|x| ib.contains(x)), "{ia:?} vs {ib:?}");
     let mut uniq: Vec<_> = ia.iter().map(|x| &x.1).collect();
     uniq.dedup();
@@ -99,6 +110,27 @@ fn shards_together_are_the_unsharded_sweep_and_resume_computes_nothing() {
     let m = sweep::merge(&[s1.clone(), s2.clone()], &merged).unwrap();
     assert_eq!((m.rows, m.points), (6, 6));
     assert_eq!(read(&merged.join("results.csv")), whole);
+    // two different rows for one design are not merged
+    let row = std::fs::read_dir(s1.join("rows"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let edited = read(&row).replace(",ok,", ",ok,x");
+    std::fs::write(&row, edited).unwrap();
+    let e = sweep::merge(&[s1.clone(), s2.clone()], &merged).unwrap_err();
+    assert!(
+        e.contains("differs from") && e.contains("for the same design"),
+        "{e}"
+    );
+    // nor the folders of another sweep
+    let other = d.join("other");
+    let params = "[[parameter]]\npath = \"tail.length\"\nvalues = [0.48]\n";
+    let o = Space::read(&space_file(&d, "o.toml", params, E2_SHORT)).unwrap();
+    sweep::sweep(&o, &other, Shard::default(), Some(1), &tick).unwrap();
+    let e = sweep::merge(&[s2.clone(), other.clone()], &d.join("m2")).unwrap_err();
+    assert!(e.contains("holds another sweep"), "{e}");
 
     // resume: nothing new, rows unchanged; one row removed is the only one recomputed
     let before = count.load(Ordering::Relaxed);
@@ -226,4 +258,72 @@ fn the_shipped_example_space_is_small() {
     assert!(s.len() <= 50 && s.len() >= 20, "{}", s.len());
     // the paper's PT (0.48 m, 1 kg) is one of its designs
     assert!(s.points().iter().any(|p| p.values == [0.48, 1.0]));
+}
+
+#[test]
+fn a_run_that_stops_and_an_unreachable_pose_are_rows_with_their_reasons() {
+    // R3 in E3 with the printed base kinematics stops at t = 0.293 s (leg 1
+    // straight, README); a torso 0.6 m up is beyond the legs' 0.5 m reach.
+    let d = dir("failed");
+    let p = d.join("r3.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "model = \"{}\"\n[[parameter]]\npath = \"quadruped.initial_position.2\"\nvalues = [0.4, 0.6]\n\
+             [[parameter]]\npath = \"tail.links_per_segment\"\nvalues = [6]\n\
+             [experiment]\nkind = \"e3\"\nmode = \"paper\"\n",
+            models().join("r3.toml").display()
+        ),
+    )
+    .unwrap();
+    let space = Space::read(&p).unwrap();
+    let s = sweep::sweep(&space, &d.join("out"), Shard::default(), None, &|_| {}).unwrap();
+    assert_eq!((s.rows, s.failed, s.infeasible), (2, 1, 1));
+    let text = read(&d.join("out/results.csv"));
+    let failed = text.lines().find(|l| l.contains(",failed,")).unwrap();
+    assert!(
+        failed.contains("the run stopped") && failed.contains("0.29"),
+        "{failed}"
+    );
+    let infeasible = text.lines().find(|l| l.contains(",infeasible,")).unwrap();
+    assert!(
+        infeasible.contains("quadruped.initial_position = [0, 0, 0.6]"),
+        "{infeasible}"
+    );
+    // an integer field takes integers only
+    std::fs::write(&p, read(&p).replace("values = [6]", "values = [6.5]")).unwrap();
+    let e = Space::read(&p).unwrap_err();
+    assert!(
+        e.contains("parameter[1].values = 6.5") && e.contains("integer"),
+        "{e}"
+    );
+}
+
+#[test]
+fn e1_on_the_r3_and_e4_on_the_usrt_run() {
+    let d = dir("kinds");
+    for (model, experiment) in [
+        (
+            "r3.toml",
+            "kind = \"e1\"\nangle_deg = 40.0\nduration = 0.05",
+        ),
+        (
+            "usrt.toml",
+            "kind = \"e4\"\nangle_deg = 20.0\nduration = 0.05",
+        ),
+    ] {
+        let p = d.join(format!("space-{model}"));
+        std::fs::write(
+            &p,
+            format!(
+                "model = \"{}\"\n[[parameter]]\npath = \"gravity\"\nvalues = [9.8]\n[experiment]\n{experiment}\n",
+                models().join(model).display()
+            ),
+        )
+        .unwrap();
+        let space = Space::read(&p).unwrap();
+        let out = d.join(format!("out-{model}"));
+        let s = sweep::sweep(&space, &out, Shard::default(), None, &|_| {}).unwrap();
+        assert_eq!(s.ok, 1, "{model}: {}", read(&out.join("results.csv")));
+    }
 }
