@@ -313,6 +313,9 @@ pub struct RunResult {
     /// tail-coordinate targets at each sample
     pub target: Vec<Vec<f64>>,
     pub tail_com: Vec<[f64; 3]>,
+    /// the actuator inputs at each sample, legs first (the run's input law
+    /// evaluated again at the sampled state: the laws hold no state)
+    pub inputs: Vec<Vec<f64>>,
     pub stats: Stats,
     /// why the run stopped early, if it did
     pub failure: Option<String>,
@@ -414,6 +417,13 @@ pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
         }
     };
     let target = tr.t.iter().map(|&t| plan.at(t)).collect();
+    let inputs = (tr.t.iter().zip(&tr.q).zip(&tr.qd))
+        .map(|((&t, q), qd)| {
+            let mut u = vec![0.0; model.n_inputs()];
+            law.inputs(t, q, qd, &mut u);
+            u
+        })
+        .collect();
     let skeletons: Vec<Skeleton> = tr.q.iter().map(|q| model.skeleton(q)).collect();
     let tail_com = skeletons.iter().map(|s| s.tail_com.into()).collect();
     let flags = contact_flags(model, &tr, &skeletons);
@@ -425,6 +435,7 @@ pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
         qd: tr.qd,
         target,
         tail_com,
+        inputs,
         stats: tr.stats,
         failure,
         flags,

@@ -464,6 +464,8 @@ impl Space {
                 "max_tracking_error_deg",
                 "tail_mass_kg",
                 "net_rotation_per_kg_deg",
+                "peak_tail_input",
+                "peak_tail_power_w",
                 "engine",
                 "model_sha256",
                 "version",
@@ -494,7 +496,8 @@ impl Space {
                 ),
             };
             let r = run(&self.spec, engine.as_ref())?;
-            Ok::<Row, String>(Row::from_run(&r, tail_mass, kind))
+            let power = peak_tail_power(&r, engine.as_ref());
+            Ok::<Row, String>(Row::from_run(&r, tail_mass, power, kind))
         }));
         let row = match outcome {
             Ok(Ok(r)) => r,
@@ -584,6 +587,30 @@ pub fn tail_mass(model: &Model) -> f64 {
         .sum()
 }
 
+/// The largest |u| of any tail input over the samples (N·m or N, the
+/// tail's own inputs: PT τ_ta, τ_tb; R3 τ_α, T_β; USRT cable tensions).
+pub fn peak_tail_input(r: &RunResult) -> f64 {
+    r.inputs
+        .iter()
+        .flat_map(|u| u[12..].iter().map(|x| x.abs()))
+        .fold(0.0, f64::max)
+}
+
+/// The largest |power| of the tail inputs over the samples (W):
+/// `Σ_j u_j·(A_j · q̇)` over the tail's columns j of the actuation matrix.
+pub fn peak_tail_power(r: &RunResult, engine: &dyn quadtail::engine::Engine) -> f64 {
+    (r.q.iter().zip(&r.qd).zip(&r.inputs))
+        .map(|((q, qd), u)| {
+            let a = engine.actuation(q);
+            let qd = nalgebra::DVector::from_column_slice(qd);
+            (12..u.len())
+                .map(|j| u[j] * a.column(j).dot(&qd))
+                .sum::<f64>()
+                .abs()
+        })
+        .fold(0.0, f64::max)
+}
+
 /// A CSV field, quoted when it holds a comma, a quote or a line break.
 fn csv_field(s: &str) -> String {
     if s.contains([',', '"', '\n', '\r']) {
@@ -598,7 +625,7 @@ struct Row {
     status: &'static str,
     reason: String,
     flags: Vec<String>,
-    metrics: [Option<f64>; 6],
+    metrics: [Option<f64>; 8],
     engine: String,
 }
 
@@ -611,7 +638,7 @@ impl Row {
         }
     }
 
-    fn from_run(r: &RunResult, tail_mass: f64, engine: EngineKind) -> Row {
+    fn from_run(r: &RunResult, tail_mass: f64, power: f64, engine: EngineKind) -> Row {
         let engine = engine.to_string();
         if let Some(f) = &r.failure {
             // metrics of a partial run would rank a design that did not finish
@@ -637,6 +664,8 @@ impl Row {
                 Some(track),
                 Some(tail_mass),
                 Some(mag / tail_mass),
+                Some(peak_tail_input(r)),
+                Some(power),
             ],
             engine,
         }

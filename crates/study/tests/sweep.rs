@@ -327,3 +327,42 @@ fn e1_on_the_r3_and_e4_on_the_usrt_run() {
         assert_eq!(s.ok, 1, "{model}: {}", read(&out.join("results.csv")));
     }
 }
+
+#[test]
+fn the_inputs_start_static_and_the_pt_power_is_torque_times_rate() {
+    use quadtail::generated::EngineKind;
+    use quadtail_study::experiments::{run, Experiment, RunSpec, Variant};
+    let model = quadtail_model::Model::builtin(quadtail_model::TailKind::Pendulum);
+    let e = EngineKind::Generated
+        .build(model, quadtail_model::BaseMode::Exact)
+        .unwrap();
+    let spec = RunSpec {
+        experiment: Experiment::E2,
+        variant: Variant::Pt,
+        mode: quadtail_model::BaseMode::Exact,
+        angle_deg: 40.0,
+        duration: 0.3,
+        fixed_torso: false,
+    };
+    let r = run(&spec, e.as_ref()).unwrap();
+    let q0 = &r.q[0];
+    let u0 = quadtail::statics::static_inputs(e.as_ref(), q0).unwrap();
+    assert_eq!(r.inputs.len(), r.t.len());
+    // at rest on the plan's start: the static inputs (the tail's up to the
+    // D term on the plan's numerical rate)
+    for (i, (a, b)) in r.inputs[0].iter().zip(u0.iter()).enumerate() {
+        let tol = if i < 12 { 1e-9 } else { 1e-2 };
+        assert!((a - b).abs() < tol, "input {i}: {a} vs {b}");
+    }
+    // the PT's torques act on its own two joint angles alone
+    let by_hand = (r.inputs.iter().zip(&r.qd))
+        .map(|(u, qd)| (u[12] * qd[6] + u[13] * qd[7]).abs())
+        .fold(0.0, f64::max);
+    let p = sweep::peak_tail_power(&r, e.as_ref());
+    assert!(
+        p > 0.0 && (p - by_hand).abs() < 1e-9 * p,
+        "{p} vs {by_hand}"
+    );
+    let peak = sweep::peak_tail_input(&r);
+    assert!(peak >= u0[12].abs().max(u0[13].abs()) && peak.is_finite());
+}
