@@ -338,12 +338,9 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
             let s = sweep::merge(&dirs, &dir)?;
             writeln!(
                 out,
-                "{} rows of {} points ({} ok, {} infeasible, {} failed) → {}",
-                s.rows,
+                "{} points: {} → {}",
                 s.points,
-                s.ok,
-                s.infeasible,
-                s.failed,
+                s.tally(),
                 dir.join("results.csv").display()
             )?;
             Ok(())
@@ -373,16 +370,13 @@ fn sweep_cmd(
     let s = s?;
     writeln!(
         out,
-        "{} of {} points (shard {shard}): {} computed, {} already done, in {:.1} s; {} rows ({} ok, {} infeasible, {} failed) → {}",
+        "{} of {} points (shard {shard}): {} computed, {} already done, in {:.1} s; {} → {}",
         s.in_shard,
         s.points,
         s.computed,
         s.skipped,
         start.elapsed().as_secs_f64(),
-        s.rows,
-        s.ok,
-        s.infeasible,
-        s.failed,
+        s.tally(),
         dir.join("results.csv").display()
     )?;
     Ok(())
@@ -400,18 +394,8 @@ fn unique_modes(modes: &[BaseMode]) -> Result<(), String> {
 
 /// Creates the output folder `dir`, or says why it cannot be one.
 fn out_dir(dir: &Path) -> Result<(), String> {
-    if dir.exists() && !dir.is_dir() {
-        return Err(format!(
-            "{}: is a file, not a folder (--out)",
-            dir.display()
-        ));
-    }
-    if let Some(a) = quadtail_model::file::file_above(dir) {
-        return Err(format!(
-            "{}: cannot be a folder: {} is a file (--out)",
-            dir.display(),
-            a.display()
-        ));
+    if let Some(e) = quadtail_model::file::folder_problem(dir, "--out") {
+        return Err(e);
     }
     std::fs::create_dir_all(dir)
         .map_err(|e| format!("{}: cannot create the folder: {e}", dir.display()))

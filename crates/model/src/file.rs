@@ -205,6 +205,24 @@ pub fn file_above(dir: &Path) -> Option<&Path> {
         .filter(|a| !a.is_dir())
 }
 
+/// Why no output folder can be at `dir` (`flag` names the option in the
+/// message), or `None` when one is there or can be made.
+pub fn folder_problem(dir: &Path, flag: &str) -> Option<String> {
+    if dir.exists() && !dir.is_dir() {
+        return Some(format!(
+            "{}: is a file, not a folder ({flag})",
+            dir.display()
+        ));
+    }
+    file_above(dir).map(|a| {
+        format!(
+            "{}: cannot be a folder: {} is a file ({flag})",
+            dir.display(),
+            a.display()
+        )
+    })
+}
+
 /// Whether `a` and `b` name one existing file (through links and `..`).
 pub fn same_file(a: &Path, b: &Path) -> bool {
     match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {

@@ -690,22 +690,22 @@ pub struct Summary {
     pub rows: usize,
 }
 
+impl Summary {
+    /// `N rows (a ok, b infeasible, c failed)`
+    pub fn tally(&self) -> String {
+        format!(
+            "{} rows ({} ok, {} infeasible, {} failed)",
+            self.rows, self.ok, self.infeasible, self.failed
+        )
+    }
+}
+
 /// Makes `dir` a sweep folder of `signature`: a new or empty folder gets the
 /// marker; a folder with the same marker is resumed; anything else is refused,
 /// so a sweep never writes among a user's own files.
 fn claim(dir: &Path, signature: &str, what: &str) -> Result<(), String> {
-    if dir.exists() && !dir.is_dir() {
-        return Err(format!(
-            "{}: is a file, not a folder ({what})",
-            dir.display()
-        ));
-    }
-    if let Some(a) = quadtail_model::file::file_above(dir) {
-        return Err(format!(
-            "{}: cannot be a folder: {} is a file ({what})",
-            dir.display(),
-            a.display()
-        ));
+    if let Some(e) = quadtail_model::file::folder_problem(dir, what) {
+        return Err(e);
     }
     let marker = dir.join(MARKER);
     if dir.is_dir() {
