@@ -39,6 +39,8 @@ pub enum CodegenError {
     Unparsable(String),
     #[error("function `{function}`: a constant is {value} (the model's magnitudes overflow f64)")]
     NonFiniteConstant { function: String, value: String },
+    #[error("parameter `{variable}` was declared but the model never read it through Real::param (it reads a copy of its field, so the parametric code would fold it in)")]
+    UnreadParameter { variable: String },
     #[error("model name `{name}` would make the module `{module}`, {why}; rename the model")]
     ReservedName {
         name: String,

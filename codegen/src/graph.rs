@@ -172,6 +172,10 @@ pub(crate) struct Graph {
     /// Lane groups of finished regions: the k-th op call of each lane, for
     /// every k; the lanes of a group may run as one SIMD operation.
     pub(crate) lane_groups: Vec<Vec<NodeId>>,
+    /// Model parameters read as inputs ([`crate::Tracer::parameters`]): by
+    /// the address of their field, the `(id, raw)` of their input node and
+    /// whether the model has read them.
+    pub(crate) params: HashMap<usize, ((NodeId, NodeId), bool)>,
 }
 
 /// The op calls of a lane region so far, by lane: per call, every node its
@@ -193,6 +197,7 @@ impl Graph {
             inputs: Vec::new(),
             lane_log: None,
             lane_groups: Vec::new(),
+            params: HashMap::new(),
         }
     }
 
@@ -296,6 +301,17 @@ impl Graph {
         let id = NodeId::try_from(self.raw.len()).expect("trace exceeds u32 op calls");
         self.raw.push(op);
         id
+    }
+
+    /// Records the call `op`, simplified to node `id`: as a constant when
+    /// its arguments were constants, as the model's own `f64` arithmetic
+    /// on them would have been (a folded parameter costs no "before" ops).
+    pub(crate) fn record_call(&mut self, op: Op, id: NodeId) -> NodeId {
+        let constant_args = op.args().all(|a| self.raw[a as usize].as_const().is_some());
+        match self.as_const(id) {
+            Some(v) if constant_args => self.record_raw(Op::constant(v)),
+            _ => self.record_raw(op),
+        }
     }
 
     pub(crate) fn constant(&mut self, v: f64) -> NodeId {

@@ -78,12 +78,14 @@ pub use emit::{emit_module, EmitOptions, HEADER, MAX_STATEMENTS};
 pub use error::CodegenError;
 pub use function::{Function, InputArg, Shape};
 pub use generate::{
-    generate_out_dir, read_model_list, write_standalone_crate, GenerateError, ModelSource,
+    generate_out_dir, read_model_list, write_standalone_crate, Emitted, GenerateError, ModelSource,
     LIBM_VERSION, MARKER,
 };
-pub use module::{emit_model_module, report_text, ModuleOptions, TABLE_MODULE};
+pub use module::{
+    emit_model_module, emit_parametric_module, report_text, ModuleOptions, TABLE_MODULE,
+};
 pub use report::{OpCounts, Report};
-pub use topology::{trace_model, ModelCode, FUNCTION_NAMES};
+pub use topology::{trace_model, trace_parametric, ModelCode, FUNCTION_NAMES};
 pub use trace::{FnSpec, Output, Sym, Tracer};
 
 /// Source of the math module the emitted code calls (`m::sin`, …): `f64`

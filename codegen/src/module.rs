@@ -20,6 +20,8 @@ pub struct ModuleOptions {
     pub table_path: String,
     /// The math module's path, the parts' size and the bodies' profile.
     pub emit: EmitOptions,
+    /// Also emit the parametric flavour ([`emit_parametric_module`]).
+    pub parametric: bool,
 }
 
 impl Default for ModuleOptions {
@@ -27,30 +29,81 @@ impl Default for ModuleOptions {
         ModuleOptions {
             table_path: "crate".to_owned(),
             emit: EmitOptions::default(),
+            parametric: true,
         }
     }
 }
 
 /// The module source for `code`, traced from the model file `model_text`
 /// (kept verbatim as `MODEL_FILE`). Deterministic.
+///
+/// `parametric`: the path of the module of its parametric flavour
+/// ([`emit_parametric_module`]), which `MODULE.parametric` then names.
 pub fn emit_model_module(
     name: &str,
     model_text: &str,
     code: &ModelCode,
+    parametric: Option<&str>,
     opts: &ModuleOptions,
 ) -> Result<String, CodegenError> {
-    let table: TokenStream = opts
-        .table_path
-        .parse()
-        .map_err(|_| CodegenError::BadMathPath(opts.table_path.clone()))?;
+    let table = table_path(opts)?;
     let fns = emit_module(&code.functions, &opts.emit)?;
     let mut out = HEADER.to_owned();
     out.push_str(&unparse(constants(name, model_text, code))?);
-    out.push('\n');
-    out.push_str(fns.strip_prefix(HEADER).unwrap_or(&fns));
-    out.push('\n');
-    out.push_str(&unparse(wrappers(&table))?);
-    Ok(out)
+    let entry = match parametric {
+        Some(path) => {
+            let path: TokenStream = path
+                .parse()
+                .map_err(|_| CodegenError::BadMathPath(path.to_owned()))?;
+            quote!(Some(&#path::MODULE))
+        }
+        None => quote!(None),
+    };
+    out.push_str(&unparse(quote! {
+        /// The parametric flavour's entry, if this model has one.
+        pub const PARAMETRIC: Option<&#table::ParametricModule> = #entry;
+    })?);
+    assemble(out, &fns, wrappers(&table, false))
+}
+
+/// `head`, then the functions `fns` (an emitted module), then `tail`.
+fn assemble(mut head: String, fns: &str, tail: TokenStream) -> Result<String, CodegenError> {
+    head.push('\n');
+    head.push_str(fns.strip_prefix(HEADER).unwrap_or(fns));
+    head.push('\n');
+    head.push_str(&unparse(tail)?);
+    Ok(head)
+}
+
+/// The module of the parametric flavour of `code` ([`crate::trace_parametric`]):
+/// `P`, `PARAMETERS`, `UNITS`, `VALUES`, the functions with `p: &[f64; P]`
+/// first, their slice forms and its `MODULE`.
+pub fn emit_parametric_module(code: &ModelCode, opts: &ModuleOptions) -> Result<String, CodegenError> {
+    let table = table_path(opts)?;
+    let fns = emit_module(&code.functions, &opts.emit)?;
+    let p = Literal::usize_unsuffixed(code.parameters.len());
+    let paths = code.parameters.iter().map(|(path, _, _)| path);
+    let units = code.parameters.iter().map(|(_, unit, _)| unit);
+    let values = code.parameters.iter().map(|(_, _, v)| Literal::f64_suffixed(*v));
+    let mut out = HEADER.to_owned();
+    out.push_str(&unparse(quote! {
+        /// The number of parameters.
+        pub const P: usize = #p;
+        /// Each parameter's dotted path in the model file (array entries by index).
+        pub const PARAMETERS: [&str; P] = [#(#paths),*];
+        /// Each parameter's unit.
+        pub const UNITS: [&str; P] = [#(#units),*];
+        /// The values of the model file this flavour was traced from (the
+        /// folded flavour's constants).
+        pub const VALUES: [f64; P] = [#(#values),*];
+    })?);
+    assemble(out, &fns, wrappers(&table, true))
+}
+
+fn table_path(opts: &ModuleOptions) -> Result<TokenStream, CodegenError> {
+    opts.table_path
+        .parse()
+        .map_err(|_| CodegenError::BadMathPath(opts.table_path.clone()))
 }
 
 /// One `#[doc]` per line, as `///` comments print.
@@ -119,7 +172,9 @@ fn constants(name: &str, model_text: &str, code: &ModelCode) -> TokenStream {
     }
 }
 
-fn wrappers(table: &TokenStream) -> TokenStream {
+/// The slice wrappers and the table entry; `parametric`: each function's
+/// first argument is the parameters `p`.
+fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
     let doc = |f: &str| {
         docs(&format!(
             "[`{f}`] on slices, into `out`.\n\n# Panics\nIf a length differs from the fixed-size function's."
@@ -134,6 +189,11 @@ fn wrappers(table: &TokenStream) -> TokenStream {
         doc("forward_system"),
     );
     let arr = quote!(#table::array);
+    let (pp, pa) = if parametric {
+        (quote!(p: &[f64],), quote!(#arr(p),))
+    } else {
+        (quote!(), quote!())
+    };
     let names = [
         "inverse_dynamics_slice",
         "mass_matrix_slice",
@@ -144,46 +204,67 @@ fn wrappers(table: &TokenStream) -> TokenStream {
     ]
     .map(|s| format_ident!("{s}"));
     let [ids, ms, bs, acts, ls, fss] = &names;
+    let entry = if parametric {
+        quote! {
+            /// This flavour's entry of its model's table entry.
+            pub const MODULE: #table::ParametricModule = #table::ParametricModule {
+                parameters: &PARAMETERS,
+                units: &UNITS,
+                values: &VALUES,
+                inverse_dynamics: #ids,
+                mass_matrix: #ms,
+                bias: #bs,
+                actuation: #acts,
+                leg_angles: #ls,
+                forward_system: #fss,
+            };
+        }
+    } else {
+        quote! {
+            /// This model's entry of the table of generated models.
+            pub const MODULE: #table::Module = #table::Module {
+                name: NAME,
+                n: N,
+                n_inputs: N_INPUTS,
+                model_file: MODEL_FILE,
+                coordinates: &COORDINATES,
+                inputs: &INPUTS,
+                report: REPORT,
+                inverse_dynamics: #ids,
+                mass_matrix: #ms,
+                bias: #bs,
+                actuation: #acts,
+                leg_angles: #ls,
+                forward_system: #fss,
+                parametric: PARAMETRIC,
+            };
+        }
+    };
     quote! {
         #id
-        pub fn #ids(q: &[f64], nu: &[f64], nud: &[f64], out: &mut [f64]) {
-            out.copy_from_slice(&inverse_dynamics(#arr(q), #arr(nu), #arr(nud)));
+        pub fn #ids(#pp q: &[f64], nu: &[f64], nud: &[f64], out: &mut [f64]) {
+            out.copy_from_slice(&inverse_dynamics(#pa #arr(q), #arr(nu), #arr(nud)));
         }
         #m
-        pub fn #ms(q: &[f64], out: &mut [f64]) {
-            out.copy_from_slice(mass_matrix(#arr(q)).as_flattened());
+        pub fn #ms(#pp q: &[f64], out: &mut [f64]) {
+            out.copy_from_slice(mass_matrix(#pa #arr(q)).as_flattened());
         }
         #b
-        pub fn #bs(q: &[f64], nu: &[f64], out: &mut [f64]) {
-            out.copy_from_slice(&bias(#arr(q), #arr(nu)));
+        pub fn #bs(#pp q: &[f64], nu: &[f64], out: &mut [f64]) {
+            out.copy_from_slice(&bias(#pa #arr(q), #arr(nu)));
         }
         #a
-        pub fn #acts(q: &[f64], out: &mut [f64]) {
-            out.copy_from_slice(actuation(#arr(q)).as_flattened());
+        pub fn #acts(#pp q: &[f64], out: &mut [f64]) {
+            out.copy_from_slice(actuation(#pa #arr(q)).as_flattened());
         }
         #l
-        pub fn #ls(q: &[f64], out: &mut [f64]) {
-            out.copy_from_slice(&leg_angles(#arr(q)));
+        pub fn #ls(#pp q: &[f64], out: &mut [f64]) {
+            out.copy_from_slice(&leg_angles(#pa #arr(q)));
         }
         #fs
-        pub fn #fss(q: &[f64], nu: &[f64], u: &[f64], out: &mut [f64]) {
-            out.copy_from_slice(forward_system(#arr(q), #arr(nu), #arr(u)).as_flattened());
+        pub fn #fss(#pp q: &[f64], nu: &[f64], u: &[f64], out: &mut [f64]) {
+            out.copy_from_slice(forward_system(#pa #arr(q), #arr(nu), #arr(u)).as_flattened());
         }
-        /// This model's entry of the table of generated models.
-        pub const MODULE: #table::Module = #table::Module {
-            name: NAME,
-            n: N,
-            n_inputs: N_INPUTS,
-            model_file: MODEL_FILE,
-            coordinates: &COORDINATES,
-            inputs: &INPUTS,
-            report: REPORT,
-            inverse_dynamics: #ids,
-            mass_matrix: #ms,
-            bias: #bs,
-            actuation: #acts,
-            leg_angles: #ls,
-            forward_system: #fss,
-        };
+        #entry
     }
 }

@@ -30,6 +30,10 @@ pub struct ModelCode {
     pub n_inputs: usize,
     pub coordinate_names: Vec<String>,
     pub input_names: Vec<String>,
+    /// The parametric flavour's parameters (`p`): `(path, unit, the traced
+    /// file's value)`, in [`quadtail_model::ModelFile::parameters_mut`]'s
+    /// order; empty for folded code.
+    pub parameters: Vec<(String, &'static str, f64)>,
     /// In the order of [`FUNCTION_NAMES`].
     pub functions: Vec<Function>,
 }
@@ -63,10 +67,45 @@ fn twist_names(coords: &[String]) -> (Vec<String>, Vec<String>) {
 /// all six, so they share the kinematics' nodes while tracing; each
 /// function keeps only what its outputs need.
 pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
+    trace(model, false)
+}
+
+/// [`trace_model`] with the model file's parameters as the first input of
+/// every function, `p` (the parametric flavour): every length, mass,
+/// inertia, stiffness, damping, cable angle and gravity a runtime input.
+pub fn trace_parametric(model: &Model) -> Result<ModelCode, CodegenError> {
+    trace(model, true)
+}
+
+/// The variable name of parameter `path` (`tail.link.mass` → `p_tail_link_mass`).
+fn parameter_variable(path: &str) -> String {
+    let tail: String = path
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    format!("p_{tail}")
+}
+
+fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
     let (n, c) = (model.n(), model.n_inputs());
     let coords = model.coordinate_names();
     let (nu_names, nud_names) = twist_names(&coords);
     let mut t = Tracer::new();
+    // traced on a copy whose fields stay put, so their addresses name them
+    let mut copy = model.clone();
+    let parameters: Vec<(String, &'static str, f64)> = if parametric {
+        let params = copy.file.parameters_mut();
+        let fields: Vec<(String, *const f64)> = (params.iter())
+            .map(|p| (parameter_variable(&p.path), core::ptr::from_ref(&*p.value)))
+            .collect();
+        let list = params.iter().map(|p| (p.path.clone(), p.unit, *p.value)).collect();
+        drop(params);
+        t.parameters("p", &fields);
+        list
+    } else {
+        Vec::new()
+    };
+    let model = &copy;
     let q = t.input("q", &coords);
     let nu = t.input("nu", &nu_names);
     let nud = t.input("nud", &nud_names);
@@ -151,9 +190,17 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
              `bias`, all from one kinematics pass. Solve `M ν̇ = A u − bias`.",
         ),
     ];
+    if let Some(p) = t.unread_parameters().into_iter().next() {
+        return Err(CodegenError::UnreadParameter { variable: p });
+    }
     let functions: Vec<Function> = specs
         .into_iter()
-        .map(|s| t.function(s))
+        .map(|mut s| {
+            if parametric {
+                s.inputs.insert(0, "p".to_owned());
+            }
+            t.function(s)
+        })
         .collect::<Result<_, _>>()?;
     if let Some((f, v)) = functions
         .iter()
@@ -169,6 +216,7 @@ pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
         n_inputs: c,
         coordinate_names: coords,
         input_names: model.input_names(),
+        parameters,
         functions,
     })
 }

@@ -113,24 +113,26 @@ impl Sym {
     }
 
     fn unary(self, op: fn(NodeId) -> Op) -> Sym {
-        with_graph(&[self], |g| Sym {
-            raw: g.record_raw(op(self.raw)),
-            id: {
-                g.begin_call();
-                g.make(op(self.id))
-            },
-            trace: g.trace,
+        with_graph(&[self], |g| {
+            g.begin_call();
+            let id = g.make(op(self.id));
+            Sym {
+                raw: g.record_call(op(self.raw), id),
+                id,
+                trace: g.trace,
+            }
         })
     }
 
     fn binary(self, other: Sym, op: fn(NodeId, NodeId) -> Op) -> Sym {
-        with_graph(&[self, other], |g| Sym {
-            raw: g.record_raw(op(self.raw, other.raw)),
-            id: {
-                g.begin_call();
-                g.make(op(self.id, other.id))
-            },
-            trace: g.trace,
+        with_graph(&[self, other], |g| {
+            g.begin_call();
+            let id = g.make(op(self.id, other.id));
+            Sym {
+                raw: g.record_call(op(self.raw, other.raw), id),
+                id,
+                trace: g.trace,
+            }
         })
     }
 }
@@ -200,6 +202,21 @@ impl num_traits::One for Sym {
 impl quadtail_model::Real for Sym {
     fn c(x: f64) -> Sym {
         Sym::constant(x)
+    }
+    /// The input declared for this field by [`Tracer::parameters`], if any;
+    /// else its value, a constant.
+    fn param(x: &f64) -> Sym {
+        let addr = core::ptr::from_ref(x) as usize;
+        let input = with_graph(&[], |g| {
+            g.params.get_mut(&addr).map(|(ids, read)| {
+                *read = true;
+                *ids
+            })
+        });
+        match input {
+            Some((id, raw)) => with_graph(&[], |g| Sym { id, raw, trace: g.trace }),
+            None => Sym::constant(*x),
+        }
     }
     fn sin(self) -> Sym {
         self.unary(Op::Sin)
@@ -308,6 +325,40 @@ impl Tracer {
                 .collect();
             g.inputs.push((name.to_owned(), names));
             syms
+        })
+    }
+
+    /// Declares the input argument `name` whose elements are model
+    /// parameters: `(element name, the field's address)`. While this
+    /// tracer is active, the model's `Real::param(&field)` of a field at one
+    /// of these addresses reads its input element (any other field stays a
+    /// constant). The fields must stay where they are until the trace ends.
+    ///
+    /// # Panics
+    /// As [`Tracer::input`]; or if an address is given twice.
+    pub fn parameters(&mut self, name: &str, fields: &[(String, *const f64)]) -> Vec<Sym> {
+        let names: Vec<&str> = fields.iter().map(|(n, _)| n.as_str()).collect();
+        let syms = self.input(name, &names);
+        with_graph(&[], |g| {
+            for (s, (n, addr)) in syms.iter().zip(fields) {
+                let old = g.params.insert(*addr as usize, ((s.id, s.raw), false));
+                assert!(old.is_none(), "parameter `{n}` given twice");
+            }
+        });
+        syms
+    }
+
+    /// The parameters ([`Tracer::parameters`]) the model has not read so
+    /// far, by element name: a field the model copies before `Real::param`
+    /// would silently be a constant, so a complete trace has none.
+    pub fn unread_parameters(&self) -> Vec<String> {
+        with_graph(&[], |g| {
+            let mut unread: Vec<(NodeId, String)> = (g.params.values())
+                .filter(|(_, read)| !read)
+                .map(|((id, _), _)| (*id, g.names[*id as usize].clone().unwrap_or_default()))
+                .collect();
+            unread.sort();
+            unread.into_iter().map(|(_, n)| n).collect()
         })
     }
 
@@ -429,5 +480,19 @@ mod tests {
             assert_eq!(g.names[s.id as usize].as_deref(), Some("first"))
         });
         assert_eq!(s.raw + 1, t.op_calls() as u32);
+    }
+
+    #[test]
+    fn a_parameter_is_read_by_its_address_and_a_copy_is_a_constant() {
+        let (a, b) = (2.0_f64, 3.0_f64);
+        let mut t = Tracer::new();
+        let p = t.parameters("p", &[("a".into(), &a), ("b".into(), &b)]);
+        assert_eq!(t.unread_parameters(), ["a", "b"]);
+        assert_eq!(Sym::param(&a), p[0]);
+        let copy = b;
+        assert_eq!(Sym::param(&copy).as_const(), Some(3.0));
+        assert_eq!(t.unread_parameters(), ["b"]);
+        assert_eq!(Sym::param(&b), p[1]);
+        assert!(t.unread_parameters().is_empty());
     }
 }

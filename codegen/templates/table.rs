@@ -13,6 +13,15 @@ pub type OfQFn = fn(&[f64], &mut [f64]);
 /// `(q, ν, u, out)`, slice form of `forward_system`.
 pub type ForwardSystemFn = fn(&[f64], &[f64], &[f64], &mut [f64]);
 
+/// `(p, q, ν, ν̇, out)`, slice form of a parametric `inverse_dynamics`.
+pub type ParamInverseDynamicsFn = fn(&[f64], &[f64], &[f64], &[f64], &mut [f64]);
+/// `(p, q, ν, out)`, slice form of a parametric `bias`.
+pub type ParamBiasFn = fn(&[f64], &[f64], &[f64], &mut [f64]);
+/// `(p, q, out)`, slice form of a parametric function of q alone.
+pub type ParamOfQFn = fn(&[f64], &[f64], &mut [f64]);
+/// `(p, q, ν, u, out)`, slice form of a parametric `forward_system`.
+pub type ParamForwardSystemFn = fn(&[f64], &[f64], &[f64], &[f64], &mut [f64]);
+
 /// One generated model: its constants and slice-based entry points.
 ///
 /// The slice functions take the lengths of the fixed-size functions
@@ -44,6 +53,26 @@ pub struct Module {
     /// `(q, ν, u, out)`: Eq. 79 as the augmented system
     /// `[M | A u − ID(q, ν, 0)]` w.r.t. the twist, row-major (n × (n + 1)).
     pub forward_system: ForwardSystemFn,
+    /// The parametric flavour of the same topology, if generated.
+    pub parametric: Option<&'static ParametricModule>,
+}
+
+/// The parametric flavour of a generated model: the functions of
+/// [`Module`] with the model file's parameters as their first argument `p`
+/// (length `parameters.len()`), so one topology serves every geometry.
+#[derive(Clone, Copy, Debug)]
+pub struct ParametricModule {
+    /// Each parameter's dotted path in the model file (`tail.link.mass`).
+    pub parameters: &'static [&'static str],
+    pub units: &'static [&'static str],
+    /// The values of the model file it was traced from.
+    pub values: &'static [f64],
+    pub inverse_dynamics: ParamInverseDynamicsFn,
+    pub mass_matrix: ParamOfQFn,
+    pub bias: ParamBiasFn,
+    pub actuation: ParamOfQFn,
+    pub leg_angles: ParamOfQFn,
+    pub forward_system: ParamForwardSystemFn,
 }
 
 /// `x` as a fixed-size array reference.

@@ -11,14 +11,18 @@
 //! entry of [`MODULES`]. In the `Paper` base mode twist and q̇ coincide; in
 //! `Exact` mode map with `E(φ)` (the runtime's generated engine does).
 //!
+//! Each model module has a child module `parametric`: the same functions
+//! with the model file's continuous parameters (`parametric::PARAMETERS`,
+//! `UNITS`, `VALUES`) as their first argument `p`, so that one topology
+//! serves every geometry without a rebuild.
+//!
 //! `no_std`: angles through `libm` (inline for small arguments, with libm's
 //! digits); square roots through `libm`, or `f64::sqrt` with `std`. The four
 //! legs run as lanes of [`math::F4`]. On x86-64 each function runs a body
-//! compiled for AVX2 and FMA where the CPU has them, and the inverse dynamics
-//! and the bias one compiled with AVX-512F/VL as well where it has those (the
-//! same bits): chosen at compile time when the crate is built for such a CPU
-//! (`-C target-cpu=native`, with or without `std`), else at run time with the
-//! `dispatch` feature (which needs `std`), else the baseline body.
+//! compiled for AVX2 and FMA where the CPU has them: chosen at compile time
+//! when the crate is built for such a CPU (`-C target-cpu=native`, with or
+//! without `std`), else at run time with the `dispatch` feature (which needs
+//! `std`), else the baseline body.
 //! [`REPORT`] holds the operation counts before and after simplification.
 //!
 //! ```
@@ -30,6 +34,13 @@
 //! let tau = usrt::inverse_dynamics(&q, &nu, &nud); // Eq. 3, right-hand side
 //! let m = usrt::mass_matrix(&q); // [[f64; N]; N], Eq. 80–83
 //! assert!(tau[2] > 0.0 && m[2][2] > 0.0); // the legs carry the weight
+//!
+//! // the same robot with a heavier tail link, no rebuild
+//! let mut p = usrt::parametric::VALUES;
+//! let k = usrt::parametric::PARAMETERS.iter().position(|s| *s == "tail.link.mass").unwrap();
+//! p[k] *= 2.0;
+//! let heavier = usrt::parametric::inverse_dynamics(&p, &q, &nu, &nud);
+//! assert!(heavier[2] > tau[2]);
 //! ```
 
 #![no_std]

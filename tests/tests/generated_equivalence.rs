@@ -5,56 +5,18 @@
 //! singular-looking states: the USRT's straight joints (σ = 0) and the R3's
 //! straight tail.
 
-use quadtail::generated::{Generated, GeneratedError};
+use quadtail::generated::{Flavour, Generated, GeneratedError};
 use quadtail::{Engine, Reference};
-use quadtail_model::{BaseMode, Model, TailKind};
-use quadtail_tests::{random_state, rng, TAILS};
+use quadtail_model::{BaseMode, Model, TailKind, TailParams};
+use quadtail_tests::{engines_err, random_state, rng, system_err, TAILS};
 
 const STATES: usize = 10_000;
 const TOL: f64 = 1e-12;
 
-/// Largest `|g − r| / max(1, |r|)` over the entries.
-fn err(g: &[f64], r: &[f64]) -> f64 {
-    assert_eq!(g.len(), r.len());
-    g.iter()
-        .zip(r)
-        .map(|(a, b)| (a - b).abs() / b.abs().max(1.0))
-        .fold(0.0, f64::max)
-}
-
 /// Every quantity of both engines at one state; the worst error.
 fn compare(g: &Generated, r: &Reference, q: &[f64], qd: &[f64], qdd: &[f64]) -> f64 {
-    let e = [
-        err(
-            g.inverse_dynamics(q, qd, qdd).as_slice(),
-            r.inverse_dynamics(q, qd, qdd).as_slice(),
-        ),
-        err(g.bias(q, qd).as_slice(), r.bias(q, qd).as_slice()),
-        err(g.mass_matrix(q).as_slice(), r.mass_matrix(q).as_slice()),
-        err(g.actuation(q).as_slice(), r.actuation(q).as_slice()),
-        err(&g.leg_angles(q), &r.leg_angles(q)),
-        system_err(g, &r.model, q, qd),
-    ];
-    e.into_iter().fold(0.0, f64::max)
-}
-
-/// The generated `forward_system(q, ν, u)` against the reference's twist-space
-/// `[M | A u − ID(q, ν, 0)]`, ν = `qd` and inputs made from it.
-fn system_err(g: &Generated, model: &Model, q: &[f64], nu: &[f64]) -> f64 {
-    let (n, c) = (model.n(), model.n_inputs());
-    let u: Vec<f64> = (0..c).map(|j| 3.0 * nu[j % n] - 0.1 * j as f64).collect();
-    let mut got = vec![0.0; n * (n + 1)];
-    (g.module().forward_system)(q, nu, &u, &mut got);
-    let m = model.mass_matrix_twist(q);
-    let a = model.actuation_twist(q);
-    let b = model.inverse_dynamics_twist(q, nu, &vec![0.0; n]);
-    let want: Vec<f64> = (0..n)
-        .flat_map(|r| {
-            let f = (0..c).map(|j| a[r * c + j] * u[j]).sum::<f64>() - b[r];
-            m[r * n..(r + 1) * n].iter().copied().chain([f])
-        })
-        .collect();
-    err(&got, &want)
+    let sys = system_err(g.module().forward_system, &r.model, q, qd);
+    engines_err(g, r, q, qd, qdd).max(sys)
 }
 
 fn engines(kind: TailKind, mode: BaseMode) -> (Generated, Reference) {
@@ -139,11 +101,23 @@ fn generated_equals_reference_for_the_straight_r3_tail() {
     special_states_agree(TailKind::R3, 341, |k, x| if k % 3 == 0 { x } else { 0.0 });
 }
 
-#[test]
-fn a_model_without_generated_code_is_a_clear_error() {
+/// The USRT with four joints: a topology no shipped module has.
+fn usrt4(name: &str) -> Model {
     let mut model = Model::builtin(TailKind::Usrt);
-    model.file.name = "my_tail".into();
-    let e = Generated::new(model.clone(), BaseMode::Exact).unwrap_err();
+    model.file.name = name.into();
+    let TailParams::Usrt(t) = &mut model.file.tail else {
+        unreachable!()
+    };
+    t.joints = 4;
+    t.extension_springs.stiffness.truncate(4);
+    t.extension_springs.rest_length.truncate(4);
+    t.cables.end_link = vec![2, 2, 2, 4, 4, 4];
+    model
+}
+
+#[test]
+fn a_topology_without_generated_code_is_a_clear_error() {
+    let e = Generated::new(usrt4("my_tail"), BaseMode::Exact).unwrap_err();
     assert_eq!(
         e,
         GeneratedError::NoCode {
@@ -153,15 +127,37 @@ fn a_model_without_generated_code_is_a_clear_error() {
     assert!(e
         .to_string()
         .contains("add it to generated/models.toml or use --engine reference"));
-    model.file.name = "usrt".into();
-    model.file.gravity = 9.81;
-    let e = Generated::new(model, BaseMode::Exact).unwrap_err();
+    let e = Generated::new(usrt4("usrt"), BaseMode::Exact).unwrap_err();
     assert_eq!(
         e,
         GeneratedError::Stale {
             name: "usrt".into()
         }
     );
+    assert!(e.to_string().contains("another topology"), "{e}");
+}
+
+#[test]
+fn the_runtime_picks_folded_code_for_its_file_and_parametric_code_for_new_parameters() {
+    for kind in TAILS {
+        let model = Model::builtin(kind);
+        let g = Generated::new(model.clone(), BaseMode::Exact).unwrap();
+        assert_eq!((g.flavour(), g.name()), (Flavour::Folded, "generated"));
+        // the initial pose and the controller are not traced
+        let mut moved = model.clone();
+        moved.file.quadruped.initial_position[0] += 0.01;
+        moved.file.control = None;
+        assert_eq!(Generated::new(moved, BaseMode::Exact).unwrap().flavour(), Flavour::Folded);
+        let mut heavier = model.clone();
+        heavier.file.gravity = 9.0;
+        let mut renamed = model.clone();
+        renamed.file.name = "mine".into();
+        for m in [heavier, renamed] {
+            let g = Generated::new(m, BaseMode::Paper).unwrap();
+            assert_eq!((g.flavour(), g.name()), (Flavour::Parametric, "generated-parametric"));
+            assert_eq!(g.module().name, model.name());
+        }
+    }
 }
 
 #[test]

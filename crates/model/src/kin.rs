@@ -22,6 +22,11 @@ pub fn mc<S: Real>(m: &Matrix3<f64>) -> Matrix3<S> {
     m.map(S::c)
 }
 
+/// A vector of three model parameters ([`Real::param`]).
+pub fn pv<S: Real>(v: &[f64; 3]) -> Vector3<S> {
+    Vector3::new(S::param(&v[0]), S::param(&v[1]), S::param(&v[2]))
+}
+
 pub fn rot_x<S: Real>(a: S) -> Matrix3<S> {
     Axis::X.rot(a)
 }

@@ -12,6 +12,7 @@ pub mod file;
 pub mod kin;
 pub mod local;
 pub mod model;
+pub mod params;
 pub mod quadruped;
 pub mod scalar;
 pub mod tail;

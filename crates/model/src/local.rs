@@ -13,7 +13,7 @@
 //! axis is that joint's row.
 
 use crate::body::Bar;
-use crate::kin::{add_sym, vc, Axis};
+use crate::kin::{add_sym, Axis};
 use crate::Real;
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
@@ -88,15 +88,15 @@ pub struct LocalJoint<S> {
 
 /// A body fixed to a link, in the link's axes from its pivot.
 #[derive(Clone, Debug)]
-pub enum LocalBody {
+pub enum LocalBody<S> {
     /// Mass, COM and principal inertia about the COM (link axes).
     Rigid {
-        mass: f64,
-        com: Vector3<f64>,
-        inertia: Vector3<f64>,
+        mass: S,
+        com: Vector3<S>,
+        inertia: Vector3<S>,
     },
     /// An ideal bar between two points (Eq. 56–58).
-    Bar { mass: f64, ends: [Vector3<f64>; 2] },
+    Bar { mass: S, ends: [Vector3<S>; 2] },
 }
 
 /// A link of a chain in link coordinates: the rotations of the joint it
@@ -107,14 +107,14 @@ pub enum LocalBody {
 #[derive(Clone, Debug)]
 pub struct LocalLink<S> {
     pub joints: Vec<LocalJoint<S>>,
-    pub bodies: Vec<LocalBody>,
-    pub end: Vector3<f64>,
+    pub bodies: Vec<LocalBody<S>>,
+    pub end: Vector3<S>,
 }
 
 /// Link `l`'s pivot from its parent's pivot in the parent's axes: `base`
 /// (the chain's base from P, in P's axes) for the first link, the parent's
 /// `end` for the others.
-fn offset<'a, S>(links: &'a [LocalLink<S>], base: &'a Vector3<f64>, l: usize) -> &'a Vector3<f64> {
+fn offset<'a, S>(links: &'a [LocalLink<S>], base: &'a Vector3<S>, l: usize) -> &'a Vector3<S> {
     l.checked_sub(1).map_or(base, |p| &links[p].end)
 }
 
@@ -160,7 +160,7 @@ pub fn accel_field<S: Real>(w: &Vector3<S>, dw: &Vector3<S>) -> Matrix3<S> {
 /// moment about P, in P's axes, that the chain's loads need from the torso.
 pub fn rnea<S: Real>(
     links: &[LocalLink<S>],
-    base: &Vector3<f64>,
+    base: &Vector3<S>,
     w0: &Vector3<S>,
     dw0: &Vector3<S>,
     a0: &Vector3<S>,
@@ -173,7 +173,7 @@ pub fn rnea<S: Real>(
     let mut k = accel_field(&w, &dw);
     let mut loads = Vec::with_capacity(links.len());
     for (l, link) in links.iter().enumerate() {
-        a += k * vc::<S>(offset(links, base, l));
+        a += k * offset(links, base, l);
         for j in &link.joints {
             // ω_c = Rᵀω + e q̇, ω̇_c = Rᵀω̇ + e q̈ + (Rᵀω) × e q̇ (Eq. 33, 36, 40, 45–47)
             let e: Vector3<S> = j.rot.axis.unit::<S>() * S::c(j.coef);
@@ -205,7 +205,7 @@ pub fn rnea<S: Real>(
             (f, n) = (j.rot.apply(&f), j.rot.apply(&n)); // not as lanes, as outward
         }
         // about the parent's pivot
-        n += vc::<S>(offset(links, base, l)).cross(&f);
+        n += offset(links, base, l).cross(&f);
     }
     (f, n)
 }
@@ -214,7 +214,7 @@ pub fn rnea<S: Real>(
 /// pivot, in the link's axes (`a` already holds `+g e_z`; `k` is
 /// [`accel_field`] of `w`, `dw`).
 pub fn body_load<S: Real>(
-    body: &LocalBody,
+    body: &LocalBody<S>,
     w: &Vector3<S>,
     dw: &Vector3<S>,
     a: &Vector3<S>,
@@ -222,14 +222,14 @@ pub fn body_load<S: Real>(
 ) -> (Vector3<S>, Vector3<S>) {
     match body {
         LocalBody::Rigid { mass, com, inertia } => {
-            let c = vc::<S>(com);
-            let f = (a + k * c) * S::c(*mass);
-            let i = vc::<S>(inertia);
+            let c = *com;
+            let f = (a + k * c) * *mass;
+            let i = *inertia;
             let iw = w.component_mul(&i);
             (f, dw.component_mul(&i) + w.cross(&iw) + c.cross(&f))
         }
         LocalBody::Bar { mass, ends } => {
-            let x = ends.map(|e| vc::<S>(&e));
+            let x = *ends;
             let acc = x.map(|xi| a + k * xi);
             let fe = Bar::end_forces(*mass, &acc[0], &acc[1], &Vector3::zeros());
             (fe[0] + fe[1], x[0].cross(&fe[0]) + x[1].cross(&fe[1]))
@@ -275,35 +275,29 @@ impl<S: Real> SpatialInertia<S> {
     /// Two points `x₁, x₂` (from O) with the mass tensor `m₁₁, m₂₂, m₁₂`
     /// (`T = ½ Σ_ij m_ij v_i·v_j`): `m = Σ m_ij`, `h = Σ m_ij x_j`,
     /// `I = Σ_ij m_ij pair(x_i, x_j)`.
-    pub fn of_pair(x1: &Vector3<S>, x2: &Vector3<S>, m11: f64, m22: f64, m12: f64) -> Self {
+    pub fn of_pair(x1: &Vector3<S>, x2: &Vector3<S>, m11: S, m22: S, m12: S) -> Self {
         let cross = pair(x1, x2);
         SpatialInertia {
-            m: S::c(m11 + m22 + 2.0 * m12),
-            h: x1 * S::c(m11 + m12) + x2 * S::c(m22 + m12),
-            i: pair(x1, x1) * S::c(m11)
-                + pair(x2, x2) * S::c(m22)
-                + (cross + cross.transpose()) * S::c(m12),
+            m: m11 + m22 + S::c(2.0) * m12,
+            h: x1 * (m11 + m12) + x2 * (m22 + m12),
+            i: pair(x1, x1) * m11 + pair(x2, x2) * m22 + (cross + cross.transpose()) * m12,
         }
     }
 
-    /// A body of a link about the link's pivot, in its axes (constants):
-    /// rigid `m`, `m c`, `I_c + m pair(c, c)`; a bar's ends with the mass
-    /// tensor `m/3, m/6` (Eq. 56–57).
-    pub fn of_body(body: &LocalBody) -> Self {
-        let f = match body {
+    /// A body of a link about the link's pivot, in its axes (parameters
+    /// only): rigid `m`, `m c`, `I_c + m pair(c, c)`; a bar's ends with the
+    /// mass tensor `m/3, m/6` (Eq. 56–57).
+    pub fn of_body(body: &LocalBody<S>) -> Self {
+        match body {
             LocalBody::Rigid { mass, com, inertia } => SpatialInertia {
                 m: *mass,
                 h: com * *mass,
                 i: Matrix3::from_diagonal(inertia) + pair(com, com) * *mass,
             },
             LocalBody::Bar { mass, ends } => {
-                SpatialInertia::of_pair(&ends[0], &ends[1], mass / 3.0, mass / 3.0, mass / 6.0)
+                let (m3, m6) = (*mass / S::c(3.0), *mass / S::c(6.0));
+                SpatialInertia::of_pair(&ends[0], &ends[1], m3, m3, m6)
             }
-        };
-        SpatialInertia {
-            m: S::c(f.m),
-            h: vc(&f.h),
-            i: f.i.map(S::c),
         }
     }
 
@@ -321,8 +315,8 @@ impl<S: Real> SpatialInertia<S> {
 
     /// The same bodies about O' = O − d (d from O' to O, constant):
     /// `h + m d`, `I + pair(h, d) + pair(d, h) + m pair(d, d)`.
-    pub fn shifted(&self, d: &Vector3<f64>) -> Self {
-        let ds = vc::<S>(d);
+    pub fn shifted(&self, d: &Vector3<S>) -> Self {
+        let ds = *d;
         let hd = pair(&self.h, &ds);
         SpatialInertia {
             m: self.m,
@@ -377,7 +371,7 @@ pub struct ColumnForce<S> {
 /// of its own joints count in both orders.
 pub fn crba<S: Real>(
     links: &[LocalLink<S>],
-    base: &Vector3<f64>,
+    base: &Vector3<S>,
     m: &mut [S],
     n: usize,
 ) -> (SpatialInertia<S>, Vec<ColumnForce<S>>) {
@@ -421,7 +415,7 @@ pub fn crba<S: Real>(
         // about the parent's pivot
         let d = offset(links, base, l);
         ic = ic.shifted(d);
-        let d = vc::<S>(d);
+        let d = *d;
         S::lanes_for(cols.len(), |i| {
             let c = &mut cols[i];
             c.n += d.cross(&c.f);

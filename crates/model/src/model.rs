@@ -4,7 +4,7 @@
 use crate::body::Body;
 use crate::chain::Wrench;
 use crate::file::ModelFile;
-use crate::kin::{add_sym, rot_x, rot_y, rot_z, v3, FrameKin, Jac, PointKin};
+use crate::kin::{add_sym, pv, rot_x, rot_y, rot_z, FrameKin, Jac, PointKin};
 use crate::local::LocalBody;
 use crate::quadruped::LegKin;
 use crate::tail::{TailKin, TailParams, TailState, TailTopology};
@@ -111,7 +111,7 @@ impl Model {
         let quad = &self.file.quadruped;
         let (torso, p) = self.torso_kinematics(q, nu, nud);
         let legs = Vec::from(S::lanes::<_, 4>(|i| quad.leg(i, &torso, &p)));
-        let tail_base = p.offset_local(&torso, &Vector3::from(quad.tail_base).map(S::c));
+        let tail_base = p.offset_local(&torso, &pv(&quad.tail_base));
         let x = TailState {
             q: &q[6..],
             qd: &nu[6..],
@@ -183,15 +183,15 @@ impl Model {
         let rt = r.transpose();
         // P's rates in its own axes; gravity joins p̈ (loads are m(a + g e_z))
         let (wp, dwp) = (rt * torso.w, rt * torso.dw);
-        let g_p = rt * v3::<S>(0.0, 0.0, self.file.gravity);
+        let g_p = rt * Vector3::new(S::zero(), S::zero(), S::param(&self.file.gravity));
         let a0 = rt * p.a + g_p;
         let mut out = vec![S::zero(); self.n()];
         // the wrench on the torso about P in P's axes, rotated once at the end:
         // the torso's own (COM at P, Eq. 51–52), the legs', the tail's
         let torso_body = LocalBody::Rigid {
-            mass: quad.torso_mass,
+            mass: S::param(&quad.torso_mass),
             com: Vector3::zeros(),
-            inertia: quad.torso_inertia().diagonal(),
+            inertia: quad.torso_inertia::<S>().diagonal(),
         };
         let k = crate::local::accel_field(&wp, &dwp);
         let (f, n) = crate::local::body_load(&torso_body, &wp, &dwp, &a0, &k);
@@ -216,7 +216,7 @@ impl Model {
             qdd: &nud[6..],
         };
         let links = with_tail!(&self.file.tail, t => t.chain(x));
-        let (ft, nt) = crate::local::rnea(&links, &quad.tail_base.into(), &wp, &dwp, &a0, &mut out);
+        let (ft, nt) = crate::local::rnea(&links, &pv(&quad.tail_base), &wp, &dwp, &a0, &mut out);
         w.f += ft;
         w.n += nt;
         Wrench {
@@ -245,7 +245,7 @@ impl Model {
             qdd: &z[6..],
         };
         let links = with_tail!(&self.file.tail, t => t.chain(x));
-        let (tail, mut cols) = crate::local::crba(&links, &quad.tail_base.into(), &mut m, n);
+        let (tail, mut cols) = crate::local::crba(&links, &pv(&quad.tail_base), &mut m, n);
         // the tail columns' torso rows in world axes, B·(f; n), while the
         // forces are at hand
         let r = &torso.r;
@@ -256,10 +256,10 @@ impl Model {
         // torso (COM at P, Eq. 81–82), legs and tail in P's axes
         let mut mp = Matrix6::<S>::zeros();
         for k in 0..3 {
-            mp[(k, k)] = S::c(quad.torso_mass);
+            mp[(k, k)] = S::param(&quad.torso_mass);
         }
         mp.fixed_view_mut::<3, 3>(3, 3)
-            .copy_from(&crate::kin::mc(&quad.torso_inertia()));
+            .copy_from(&quad.torso_inertia::<S>());
         let legs: [Matrix6<S>; 4] = S::lanes(|i| {
             let mut ml = Matrix6::zeros();
             quad.add_leg_mass(&quad.leg(i, &torso, &p), &mut ml);
@@ -506,7 +506,7 @@ impl Model {
         let z = vec![0.0; q.len()];
         let k = self.kinematics(q, &z, &z);
         let quad = &self.file.quadruped;
-        let corner = |i: usize| k.p.p + k.torso.r * quad.hip(i);
+        let corner = |i: usize| k.p.p + k.torso.r * quad.hip::<f64>(i);
         let (mut m, mut c) = (0.0, Vector3::zeros());
         for b in &k.tail.bodies {
             let (mb, p) = match b {

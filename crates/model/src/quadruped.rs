@@ -39,27 +39,29 @@ pub struct QuadrupedParams {
 
 impl QuadrupedParams {
     /// `ε_i = 90°·i − 45°`, i = 1..4.
-    fn corner(&self, i: usize) -> Vector3<f64> {
+    fn corner<S: Real>(&self, i: usize) -> Vector3<S> {
         let e = (90.0 * (i as f64 + 1.0) - 45.0).to_radians();
-        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let h = S::c(std::f64::consts::FRAC_1_SQRT_2);
         Vector3::new(
-            h * self.torso_width * e.cos(),
-            h * self.torso_length * e.sin(),
-            0.0,
+            h * S::param(&self.torso_width) * S::c(e.cos()),
+            h * S::param(&self.torso_length) * S::c(e.sin()),
+            S::zero(),
         )
     }
     /// Hip point `a_i` in P (the torso corners).
-    pub fn hip(&self, i: usize) -> Vector3<f64> {
+    pub fn hip<S: Real>(&self, i: usize) -> Vector3<S> {
         self.corner(i)
     }
     /// Foot point `d_i` in S (Table 1).
-    pub fn foot(&self, i: usize) -> Vector3<f64> {
+    pub fn foot<S: Real>(&self, i: usize) -> Vector3<S> {
         self.corner(i)
     }
     /// `P_I_b = diag(D_l², D_w², D_l²+D_w²)·m_b/12` (Table 1).
-    pub fn torso_inertia(&self) -> Matrix3<f64> {
-        let (w2, l2) = (self.torso_width.powi(2), self.torso_length.powi(2));
-        Matrix3::from_diagonal(&Vector3::new(l2, w2, l2 + w2)) * (self.torso_mass / 12.0)
+    pub fn torso_inertia<S: Real>(&self) -> Matrix3<S> {
+        let (w, l) = (S::param(&self.torso_width), S::param(&self.torso_length));
+        let (w2, l2) = (w * w, l * l);
+        Matrix3::from_diagonal(&Vector3::new(l2, w2, l2 + w2))
+            * (S::param(&self.torso_mass) / S::c(12.0))
     }
 }
 
@@ -100,7 +102,7 @@ impl QuadrupedParams {
     /// The torso (Eq. 51–52) as a rigid body.
     pub fn torso<S: Real>(&self, frame: &FrameKin<S>, p: &PointKin<S>) -> Body<S> {
         Body::Rigid(RigidBody {
-            mass: self.torso_mass,
+            mass: S::param(&self.torso_mass),
             inertia: self.torso_inertia(),
             frame: frame.clone(),
             com: p.clone(),
@@ -109,11 +111,11 @@ impl QuadrupedParams {
 
     /// Leg `i` (0-based) at the torso state `frame`, `p`.
     pub fn leg<S: Real>(&self, i: usize, frame: &FrameKin<S>, p: &PointKin<S>) -> LegKin<S> {
-        let (lth, lsh) = (self.thigh_length, self.shank_length);
+        let (lth, lsh) = (S::param(&self.thigh_length), S::param(&self.shank_length));
         let n = p.j.ncols();
         let rt = frame.r.transpose();
-        let d: Vector3<S> = crate::kin::vc(&self.foot(i));
-        let a: Vector3<S> = crate::kin::vc(&self.hip(i));
+        let d: Vector3<S> = self.foot(i);
+        let a: Vector3<S> = self.hip(i);
         let (w, dw, v, dv) = (frame.w, frame.dw, p.v, p.a);
         // s_i in P (Eq. 7) and its rates (Eq. 15)
         // in P's axes: ω_P = Rᵀω, ω̇_P = Rᵀω̇ (d/dt Rᵀω = Rᵀω̇), v_P = Rᵀṗ,
@@ -128,10 +130,10 @@ impl QuadrupedParams {
         let (sx, sy, sz) = (s.x, s.y, s.z);
         let s2 = s.dot(&s);
         let sn = s2.sqrt();
-        let lthlsh = S::c(lth * lsh);
+        let lthlsh = lth * lsh;
         // Eq. 8–10, the branch θ_ha, θ_hb ∈ (−π/2, π/2), θ_k ∈ (−π, 0)
         let th_ha = (-sx).atan2(-sz).named(LEG_ANGLE_NAMES[i][0]);
-        let ck = (S::c(lth * lth + lsh * lsh) - s2) / (lthlsh * S::c(2.0));
+        let ck = (lth * lth + lsh * lsh - s2) / (lthlsh * S::c(2.0));
         let th_k = (ck.acos() - S::c(std::f64::consts::PI)).named(LEG_ANGLE_NAMES[i][2]);
         // ρ = √(s_x² + s_z²), the foot's distance from the hip's y axis;
         // reachable poses (check_reach) keep ‖s‖, ρ and sin θ_k nonzero
@@ -140,7 +142,7 @@ impl QuadrupedParams {
         let inv_sn = S::one() / sn;
         let rho = rho2.sqrt();
         let (inv_rho, inv_rho2) = (S::one() / rho, S::one() / rho2);
-        let chb = (S::c(lth * lth - lsh * lsh) + s2) * inv_sn * S::c(1.0 / (2.0 * lth));
+        let chb = (lth * lth - lsh * lsh + s2) * inv_sn * (S::one() / (S::c(2.0) * lth));
         let sb = sy * inv_sn;
         let th_hb = (chb.acos() + sb.asin()).named(LEG_ANGLE_NAMES[i][1]);
         // Their sines and cosines algebraically (no trig in the generated code):
@@ -148,19 +150,19 @@ impl QuadrupedParams {
         // sin b = s_y/‖s‖. The law of sines in the hip–knee–foot triangle
         // gives sin a = L_sh |sin θ_k|/‖s‖ without a square root of its own.
         let (s_k, c_k) = (-k2.sqrt(), -ck);
-        let (ca, sa) = (chb, -(S::c(lsh) * s_k) * inv_sn);
+        let (ca, sa) = (chb, -(lsh * s_k) * inv_sn);
         let cb = rho * inv_sn; // √(1 − sb²) = ρ/‖s‖, ρ = √(s_x² + s_z²)
         let (s_hb, c_hb) = (sa * cb + ca * sb, ca * cb - sa * sb);
         let (s_khb, c_khb) = (s_k * c_hb + c_k * s_hb, c_k * c_hb - s_k * s_hb);
         // G = ∂θ/∂s: rows of Eq. 11, 12 and 14 before the factor j_s
-        let inv_k = S::one() / (S::c(lth * lsh) * s_k); // 1/(L_th L_sh sin θ_k)
+        let inv_k = S::one() / (lthlsh * s_k); // 1/(L_th L_sh sin θ_k)
         let g_ha = RowVector3::new(sz, S::zero(), -sx) * inv_rho2;
         let g_k = s.transpose() * -inv_k;
         // θ_hb's denominator L_th cos θ_hb + L_sh cos(θ_hb + θ_k) is the foot's
         // distance from the hip's y axis in the leg's plane, ρ (Eq. 8–10
         // solve s = b + shank)
         let g_hb =
-            (RowVector3::new(S::zero(), S::one(), S::zero()) - g_k * (S::c(lsh) * c_khb)) * inv_rho;
+            (RowVector3::new(S::zero(), S::one(), S::zero()) - g_k * (lsh * c_khb)) * inv_rho;
         let th_d = Vector3::new(
             g_ha.dot(&sd.transpose()),
             g_hb.dot(&sd.transpose()),
@@ -171,9 +173,9 @@ impl QuadrupedParams {
             (sz * sdd.x - sx * sdd.z - S::c(2.0) * th_d.x * (sx * sd.x + sz * sd.z)) * inv_rho2;
         let dd_k = -(sd.dot(&sd) + s.dot(&sdd) + lthlsh * c_k * th_d.z * th_d.z) * inv_k;
         let dd_hb = (sdd.y
-            + S::c(lth) * s_hb * th_d.y * th_d.y
-            + S::c(lsh) * s_khb * (th_d.y + th_d.z) * (th_d.y + th_d.z)
-            - S::c(lsh) * c_khb * dd_k)
+            + lth * s_hb * th_d.y * th_d.y
+            + lsh * s_khb * (th_d.y + th_d.z) * (th_d.y + th_d.z)
+            - lsh * c_khb * dd_k)
             * inv_rho;
         let th_dd = Vector3::new(dd_ha, dd_hb, dd_k);
         // j_θ = G j_s (Eq. 16), row by row: (j_sᵀ g_rowᵀ)ᵀ
@@ -194,7 +196,7 @@ impl QuadrupedParams {
         let ey: Vector3<S> = v3(0.0, 1.0, 0.0);
         let (s_ha, c_ha) = (-sx * inv_rho, -sz * inv_rho);
         let xp = Vector3::new(c_ha, S::zero(), -s_ha); // Ry(θ_ha)·e_x, the hb and knee axis
-        let b = Vector3::new(-s_ha * c_hb, s_hb, -c_ha * c_hb) * S::c(lth);
+        let b = Vector3::new(-s_ha * c_hb, s_hb, -c_ha * c_hb) * lth;
         let w1 = ey * th_d.x + xp * th_d.y;
         let dw1 = ey * th_dd.x + xp * th_dd.y + ey.cross(&xp) * (th_d.x * th_d.y);
         let bd = w1.cross(&b);
@@ -237,11 +239,11 @@ impl QuadrupedParams {
     pub fn leg_bodies<S: Real>(&self, leg: &LegKin<S>) -> [Body<S>; 2] {
         [
             Body::Bar(Bar {
-                mass: self.thigh_mass,
+                mass: S::param(&self.thigh_mass),
                 ends: [leg.hip.clone(), leg.knee.clone()],
             }),
             Body::Bar(Bar {
-                mass: self.shank_mass,
+                mass: S::param(&self.shank_mass),
                 ends: [leg.knee.clone(), leg.foot.clone()],
             }),
         ]
@@ -258,8 +260,8 @@ impl QuadrupedParams {
     pub fn add_leg_loads<S: Real>(&self, leg: &LegKin<S>, g_p: &Vector3<S>, w: &mut Wrench<S>) {
         let [a_h, a_k] = &leg.acc_p;
         let zero = Vector3::zeros();
-        let ft = Bar::end_forces(self.thigh_mass, a_h, a_k, g_p);
-        let fs = Bar::end_forces(self.shank_mass, a_k, &zero, g_p);
+        let ft = Bar::end_forces(S::param(&self.thigh_mass), a_h, a_k, g_p);
+        let fs = Bar::end_forces(S::param(&self.shank_mass), a_k, &zero, g_p);
         let f_k = ft[1] + fs[0];
         let [hip, knee, foot] = &leg.at_p;
         w.add_force(hip, &ft[0]);
@@ -284,11 +286,12 @@ impl QuadrupedParams {
     pub fn add_leg_mass<S: Real>(&self, leg: &LegKin<S>, m: &mut Matrix6<S>) {
         use crate::kin::skew;
         let [a, ab, r] = &leg.at_p;
-        let (mt, ms) = (self.thigh_mass, self.shank_mass);
-        let (alpha, beta, delta) = (mt / 3.0, (mt + ms) / 3.0, mt / 6.0);
-        let (sb, db) = (beta.sqrt(), delta / beta.sqrt());
+        let (mt, ms) = (S::param(&self.thigh_mass), S::param(&self.shank_mass));
+        let (alpha, beta, delta) = (mt / S::c(3.0), (mt + ms) / S::c(3.0), mt / S::c(6.0));
+        let sb = beta.sqrt();
+        let db = delta / sb;
         // √β C, the factor on the ∂b/∂θ side
-        let c = leg.db_p[0] * S::c(sb) * leg.g.row(0) + leg.db_p[1] * S::c(sb) * leg.g.row(1);
+        let c = leg.db_p[0] * sb * leg.g.row(0) + leg.db_p[1] * sb * leg.g.row(1);
         let hcat = |left: Matrix3<S>, right: Matrix3<S>| {
             let mut j = Matrix3x6::zeros();
             j.fixed_view_mut::<3, 3>(0, 0).copy_from(&left);
@@ -299,10 +302,10 @@ impl QuadrupedParams {
         let jh = hcat(id, -skew(a));
         // √β [I − C, C r̃ − (a + b)~] + (δ/√β) [I, −ã]
         let w = hcat(
-            id * S::c(sb + db) - c,
-            c * skew(r) - skew(&(ab * S::c(sb) + a * S::c(db))),
+            id * (sb + db) - c,
+            c * skew(r) - skew(&(ab * sb + a * db)),
         );
-        *m += w.transpose() * w + jh.transpose() * jh * S::c(alpha - delta * delta / beta);
+        *m += w.transpose() * w + jh.transpose() * jh * (alpha - delta * delta / beta);
     }
 
     /// Leg actuation columns `j_{·,i,aug}ᵀ` (Eq. 68–69) into the n×12 matrix `a`
@@ -321,7 +324,7 @@ impl QuadrupedParams {
     pub fn check_reach(&self, p: &Vector3<f64>, r: &Matrix3<f64>) -> Result<(), ModelError> {
         let (lth, lsh) = (self.thigh_length, self.shank_length);
         for i in 0..4 {
-            let s = r.transpose() * (self.foot(i) - p) - self.hip(i);
+            let s = r.transpose() * (self.foot::<f64>(i) - p) - self.hip::<f64>(i);
             let sn = s.norm();
             let reason = if !sn.is_finite() {
                 Some("the pose is not finite".to_string())

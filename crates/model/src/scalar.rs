@@ -26,8 +26,16 @@ pub trait Real:
     + num_traits::Zero
     + num_traits::One
 {
-    /// A constant (model parameter or literal).
+    /// A constant (a literal, or a number derived from the topology).
     fn c(x: f64) -> Self;
+    /// A model parameter, read from its field of the model file: its value
+    /// for numeric scalars. The generator makes the fields it is told of
+    /// inputs of the generated code (by address), the rest constants, so the
+    /// model reads every length, mass and stiffness through this.
+    #[inline]
+    fn param(x: &f64) -> Self {
+        Self::c(*x)
+    }
     fn sin(self) -> Self;
     fn cos(self) -> Self;
     fn sqrt(self) -> Self;

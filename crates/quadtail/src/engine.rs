@@ -1,6 +1,5 @@
 //! Engines: who evaluates the model's dynamics. The reference runs the generic
-//! model code on `f64`; the generated engine (next to come) runs the traced,
-//! flat code. Everything above (statics, simulation) sees only this trait.
+//! model code on `f64`; the generated engine runs the traced, flat code. Everything above (statics, simulation) sees only this trait.
 
 use nalgebra::{DMatrix, DVector};
 use quadtail_model::{BaseMode, Model, ModelError};
@@ -9,6 +8,11 @@ use quadtail_model::{BaseMode, Model, ModelError};
 pub trait Engine {
     fn model(&self) -> &Model;
     fn mode(&self) -> BaseMode;
+    /// Which engine this is, as runs report it: `reference`, `generated`
+    /// (folded code) or `generated-parametric`.
+    fn name(&self) -> &'static str {
+        "reference"
+    }
     /// Right-hand side of Eq. 3, `ID(q, q̇, q̈)`.
     fn inverse_dynamics(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64>;
     /// `M(q)` (Eq. 80–83).

@@ -1,13 +1,16 @@
 //! The generated engine: the model's traced, flat functions from
 //! `quadtail-generated` (twist coordinates), mapped to q by the base mode
 //! with the model crate's own maps (`to_twist`, `base_map`, `force_to_q`).
+//! The folded flavour when the model file is one the code was made from,
+//! the parametric one (its parameters passed in) when only its parameters
+//! differ.
 
 use std::cell::RefCell;
 use std::path::Path;
 use std::sync::OnceLock;
 
 use nalgebra::{DMatrix, DVector};
-use quadtail_generated::{Module, MODULES};
+use quadtail_generated::{Module, ParametricModule, MODULES};
 use quadtail_model::{BaseMode, Model, ModelError, ModelFile};
 
 use crate::engine::{diagnose_legs, solve_spd_augmented, Engine, Reference};
@@ -18,9 +21,9 @@ pub enum GeneratedError {
     #[error("no generated code for model `{name}`; add it to generated/models.toml or use --engine reference")]
     NoCode { name: String },
     #[error(
-        "the generated code for model `{name}` was made from another version of its model file \
-         (geometry or parameters differ); list this file in generated/models.toml and rebuild, \
-         or use --engine reference"
+        "the generated code for model `{name}` has another topology than its model file \
+         (the tail kind, a count, a cable's end link or the damping law differ); list this \
+         file in generated/models.toml and rebuild, or use --engine reference"
     )]
     Stale { name: String },
 }
@@ -36,18 +39,35 @@ fn generated_files() -> &'static [Option<ModelFile>] {
     })
 }
 
-/// Whether two model files give the same dynamics: the parts that are
-/// traced (not, e.g., controller gains).
-fn same_dynamics(a: &ModelFile, b: &ModelFile) -> bool {
-    a.name == b.name && a.gravity == b.gravity && a.quadruped == b.quadruped && a.tail == b.tail
+/// Which generated code an engine runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Flavour {
+    /// Every constant of the model file folded in.
+    Folded,
+    /// The model file's parameters a runtime input.
+    Parametric,
 }
 
-/// The generated module whose model file gives `model`'s dynamics.
-pub fn find_module(model: &Model) -> Result<&'static Module, GeneratedError> {
+/// The generated code for `model`: its module, and the parametric flavour
+/// with `model`'s parameter values when the folded one is not `model`'s.
+fn find_code(model: &Model) -> Result<(&'static Module, Option<Code>), GeneratedError> {
     let files = generated_files();
-    let same = |f: &Option<ModelFile>| f.as_ref().is_some_and(|f| same_dynamics(f, &model.file));
-    if let Some(i) = files.iter().position(same) {
-        return Ok(&MODULES[i]);
+    let folded = |f: &Option<ModelFile>| f.as_ref().is_some_and(|f| f.same_dynamics(&model.file));
+    if let Some(i) = files.iter().position(folded) {
+        return Ok((&MODULES[i], None));
+    }
+    let topology = model.file.topology();
+    let same = |(f, m): (&Option<ModelFile>, &Module)| {
+        m.parametric.is_some() && f.as_ref().is_some_and(|f| f.topology() == topology)
+    };
+    // a module of the same name first, so its name says whose code it is
+    let by_name = files.iter().zip(MODULES).position(|(f, m)| m.name == model.name() && same((f, m)));
+    if let Some(i) = by_name.or_else(|| files.iter().zip(MODULES).position(same)) {
+        let m = &MODULES[i];
+        let pm = m.parametric.expect("checked above");
+        let p: Box<[f64]> = model.file.parameter_values().into();
+        assert_eq!(p.len(), pm.parameters.len(), "one topology, one parameter list");
+        return Ok((m, Some(Code { module: pm, p })));
     }
     let name = model.name().to_owned();
     if MODULES.iter().any(|m| m.name == name) {
@@ -55,6 +75,13 @@ pub fn find_module(model: &Model) -> Result<&'static Module, GeneratedError> {
     } else {
         Err(GeneratedError::NoCode { name })
     }
+}
+
+/// The generated module whose code gives `model`'s dynamics: folded, or
+/// parametric ([`Flavour`]).
+pub fn find_module(model: &Model) -> Result<(&'static Module, Flavour), GeneratedError> {
+    let (m, p) = find_code(model)?;
+    Ok((m, if p.is_some() { Flavour::Parametric } else { Flavour::Folded }))
 }
 
 /// Names of the models that have generated code.
@@ -80,28 +107,84 @@ fn with_scratch<T>(len: usize, f: impl FnOnce(&mut [f64]) -> T) -> T {
     })
 }
 
+/// The parametric flavour and the parameter values it is called with.
+#[derive(Clone, Debug)]
+struct Code {
+    module: &'static ParametricModule,
+    p: Box<[f64]>,
+}
+
 /// The generated functions of one model in one base mode.
 #[derive(Clone, Debug)]
 pub struct Generated {
     model: Model,
     mode: BaseMode,
     module: &'static Module,
+    /// `None`: the folded functions of `module`.
+    parametric: Option<Code>,
 }
 
 impl Generated {
-    /// The engine for `model`, if its model file was generated.
+    /// The engine for `model`: the folded code if its model file was
+    /// generated, the parametric code if a file of its topology was.
     pub fn new(model: Model, mode: BaseMode) -> Result<Generated, GeneratedError> {
-        let module = find_module(&model)?;
+        let (module, parametric) = find_code(&model)?;
         Ok(Generated {
             model,
             mode,
             module,
+            parametric,
         })
     }
 
     /// The generated module (fixed-size functions through its `name`).
     pub fn module(&self) -> &'static Module {
         self.module
+    }
+
+    pub fn flavour(&self) -> Flavour {
+        match self.parametric {
+            Some(_) => Flavour::Parametric,
+            None => Flavour::Folded,
+        }
+    }
+
+    // the six functions of the flavour in use
+    fn id(&self, q: &[f64], nu: &[f64], nud: &[f64], out: &mut [f64]) {
+        match &self.parametric {
+            None => (self.module.inverse_dynamics)(q, nu, nud, out),
+            Some(c) => (c.module.inverse_dynamics)(&c.p, q, nu, nud, out),
+        }
+    }
+    fn bias_nu(&self, q: &[f64], nu: &[f64], out: &mut [f64]) {
+        match &self.parametric {
+            None => (self.module.bias)(q, nu, out),
+            Some(c) => (c.module.bias)(&c.p, q, nu, out),
+        }
+    }
+    fn mass(&self, q: &[f64], out: &mut [f64]) {
+        match &self.parametric {
+            None => (self.module.mass_matrix)(q, out),
+            Some(c) => (c.module.mass_matrix)(&c.p, q, out),
+        }
+    }
+    fn act(&self, q: &[f64], out: &mut [f64]) {
+        match &self.parametric {
+            None => (self.module.actuation)(q, out),
+            Some(c) => (c.module.actuation)(&c.p, q, out),
+        }
+    }
+    fn legs(&self, q: &[f64], out: &mut [f64]) {
+        match &self.parametric {
+            None => (self.module.leg_angles)(q, out),
+            Some(c) => (c.module.leg_angles)(&c.p, q, out),
+        }
+    }
+    fn system(&self, q: &[f64], nu: &[f64], u: &[f64], out: &mut [f64]) {
+        match &self.parametric {
+            None => (self.module.forward_system)(q, nu, u, out),
+            Some(c) => (c.module.forward_system)(&c.p, q, nu, u, out),
+        }
     }
 
     /// `E(φ)` of the mode (`q̇` only enters `Ė q̇`, unused here).
@@ -126,7 +209,7 @@ impl Generated {
             let w = e * nalgebra::Vector3::new(qd[3], qd[4], qd[5]);
             nu[3..6].copy_from_slice(w.as_slice());
         }
-        (self.module.forward_system)(q, nu, u, sys);
+        self.system(q, nu, u, sys);
         if self.mode == BaseMode::Paper {
             return;
         }
@@ -153,6 +236,13 @@ impl Engine for Generated {
         self.mode
     }
 
+    fn name(&self) -> &'static str {
+        match self.flavour() {
+            Flavour::Folded => "generated",
+            Flavour::Parametric => "generated-parametric",
+        }
+    }
+
     fn inverse_dynamics(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
         let mut f = DVector::zeros(self.module.n);
         self.inverse_dynamics_into(q, qd, Some(qdd), f.as_mut_slice());
@@ -165,7 +255,7 @@ impl Engine for Generated {
             // ν̇ = 0 exactly: the traced bias, and B = I
             BaseMode::Paper => {
                 let mut f = DVector::zeros(n);
-                (self.module.bias)(q, qd, f.as_mut_slice());
+                self.bias_nu(q, qd, f.as_mut_slice());
                 f
             }
             // ν̇ = Ė q̇ ≠ 0: the full inverse dynamics at q̈ = 0
@@ -181,7 +271,7 @@ impl Engine for Generated {
         let n = self.module.n;
         let e = self.e(q);
         let mut m = vec![0.0; n * n];
-        (self.module.mass_matrix)(q, &mut m);
+        self.mass(q, &mut m);
         // Bᵀ M B = (Bᵀ (Bᵀ M)ᵀ)ᵀ, each Bᵀ applied to rows by force_to_q
         Model::force_to_q(&e, &mut m, n);
         // column-major storage of X is row-major Xᵀ
@@ -193,14 +283,14 @@ impl Engine for Generated {
     fn actuation(&self, q: &[f64]) -> DMatrix<f64> {
         let (n, c) = (self.module.n, self.module.n_inputs);
         let mut a = vec![0.0; n * c];
-        (self.module.actuation)(q, &mut a);
+        self.act(q, &mut a);
         Model::force_to_q(&self.e(q), &mut a, c);
         DMatrix::from_row_slice(n, c, &a)
     }
 
     fn leg_angles(&self, q: &[f64]) -> Vec<f64> {
         let mut a = vec![0.0; 12];
-        (self.module.leg_angles)(q, &mut a);
+        self.legs(q, &mut a);
         a
     }
 
@@ -247,7 +337,7 @@ impl Generated {
                 zero
             });
             let e = Model::to_twist_into(self.mode, q, qd, qdd, nu, nud);
-            (self.module.inverse_dynamics)(q, nu, nud, f);
+            self.id(q, nu, nud, f);
             Model::force_to_q(&e, f, 1);
         });
     }

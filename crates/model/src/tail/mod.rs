@@ -15,7 +15,7 @@ pub mod usrt;
 
 use crate::body::{Bar, Body, RigidBody};
 use crate::chain::ChainLink;
-use crate::kin::{vc, FrameKin, PointKin};
+use crate::kin::{pv, FrameKin, PointKin};
 use crate::local::{LocalBody, LocalJoint, LocalLink, Rot};
 use crate::Real;
 use nalgebra::{Matrix3, Vector3};
@@ -91,6 +91,9 @@ pub trait TailTopology {
     fn add_actuation<S: Real>(&self, kin: &TailKin<S>, a: &mut [S], ncols: usize, col0: usize);
     /// Checks the parameters read from a model file (`tail.*` fields).
     fn validate(&self, c: &crate::file::Check) -> Result<(), crate::ModelError>;
+    /// Its continuous parameters under `tail.` ([`crate::params`]), each
+    /// read by the model through [`Real::param`].
+    fn parameters<'a>(&'a mut self, p: &mut crate::params::Parameters<'a>);
     /// Checks the tail coordinates `q_t` of a state before the
     /// branch-free model code sees them (a pose where its laws are singular).
     fn check_state(&self, _q_t: &[f64]) -> Result<(), crate::ModelError> {
@@ -205,11 +208,11 @@ pub struct LinkInertia {
 
 impl LinkInertia {
     /// The link as a rigid body of a [`LocalLink`], its COM at `com`.
-    pub fn local_body(&self, com: Vector3<f64>) -> LocalBody {
+    pub fn local_body<S: Real>(&self, com: Vector3<S>) -> LocalBody<S> {
         LocalBody::Rigid {
-            mass: self.mass,
+            mass: S::param(&self.mass),
             com,
-            inertia: self.inertia.into(),
+            inertia: pv(&self.inertia),
         }
     }
 
@@ -217,16 +220,17 @@ impl LinkInertia {
     /// axis: its COM `com_offset` and its distal joint point `joint_spacing`
     /// from its pivot (Eq. 31–32: `C_i = J_i − L_J2C·y_i`,
     /// `J_{i+1} = J_i − L_J2J·y_i`).
-    pub fn link<S>(
+    pub fn link<S: Real>(
         &self,
         joints: Vec<LocalJoint<S>>,
-        com_offset: f64,
-        joint_spacing: f64,
+        com_offset: &f64,
+        joint_spacing: &f64,
     ) -> LocalLink<S> {
+        let down = |x: &f64| Vector3::new(S::zero(), -S::param(x), S::zero());
         LocalLink {
             joints,
-            bodies: vec![self.local_body(Vector3::new(0.0, -com_offset, 0.0))],
-            end: Vector3::new(0.0, -joint_spacing, 0.0),
+            bodies: vec![self.local_body(down(com_offset))],
+            end: down(joint_spacing),
         }
     }
 
@@ -264,11 +268,11 @@ impl<S: Real> TailKin<S> {
             }
             // a point of the link from its pivot; the pivot itself as it is
             // (the R3's roll link: its COM and its end)
-            let at = |r: &Vector3<f64>| {
+            let at = |r: &Vector3<S>| {
                 if *r == Vector3::zeros() {
                     pivot.clone()
                 } else {
-                    pivot.offset_local(&frame, &vc(r))
+                    pivot.offset_local(&frame, r)
                 }
             };
             kin.bodies.extend(link.bodies.iter().map(|b| match b {

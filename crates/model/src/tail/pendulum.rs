@@ -3,6 +3,7 @@
 
 use super::{local_joint, TailKin, TailState, TailTopology};
 use crate::file::{limits, Check};
+use crate::params::Parameters;
 use crate::kin::Axis;
 use crate::local::{LocalBody, LocalLink};
 use crate::{ModelError, Real};
@@ -19,6 +20,11 @@ pub struct Pendulum {
 }
 
 impl TailTopology for Pendulum {
+    fn parameters<'a>(&'a mut self, p: &mut Parameters<'a>) {
+        p.scalar("tail.length", "m", &mut self.length);
+        p.scalar("tail.mass", "kg", &mut self.mass);
+    }
+
     fn dof(&self) -> usize {
         2
     }
@@ -32,11 +38,11 @@ impl TailTopology for Pendulum {
     fn chain<S: Real>(&self, x: TailState<S>) -> Vec<LocalLink<S>> {
         // pitch joint about x_P, then yaw joint about the rotated z (Eq. 25);
         // the bar from T to the tip N = T + t (Eq. 24, 26–29)
-        let tip = Vector3::new(0.0, -self.length, 0.0);
+        let tip = Vector3::new(S::zero(), -S::param(&self.length), S::zero());
         vec![LocalLink {
             joints: vec![local_joint(Axis::X, &x, 0), local_joint(Axis::Z, &x, 1)],
             bodies: vec![LocalBody::Bar {
-                mass: self.mass,
+                mass: S::param(&self.mass),
                 ends: [Vector3::zeros(), tip],
             }],
             end: tip,

@@ -4,6 +4,7 @@
 
 use super::{local_joint, LinkInertia, TailKin, TailState, TailTopology};
 use crate::file::{limits, Check};
+use crate::params::Parameters;
 use crate::kin::Axis;
 use crate::local::LocalLink;
 use crate::{ModelError, Real};
@@ -30,6 +31,14 @@ pub struct R3 {
 }
 
 impl TailTopology for R3 {
+    fn parameters<'a>(&'a mut self, p: &mut Parameters<'a>) {
+        p.scalar("tail.joint_spacing", "m", &mut self.joint_spacing);
+        p.scalar("tail.com_offset", "m", &mut self.com_offset);
+        p.scalar("tail.cable_radius", "m", &mut self.cable_radius);
+        p.link("tail.base_link", &mut self.base_link);
+        p.link("tail.link", &mut self.link);
+    }
+
     fn dof(&self) -> usize {
         1 + self.segments
     }
@@ -56,7 +65,7 @@ impl TailTopology for R3 {
             // every joint of segment j turns by β_j about x_0 (Eq. 30)
             links.extend((0..self.links_per_segment).map(|_| {
                 let joint = vec![local_joint(Axis::X, &x, 1 + seg)];
-                self.link.link(joint, self.com_offset, self.joint_spacing)
+                self.link.link(joint, &self.com_offset, &self.joint_spacing)
             }));
         }
         links
@@ -65,7 +74,7 @@ impl TailTopology for R3 {
     /// Eq. 71–73: `u τ_α + Σ_j (links·R_cbl) u_βj T_βj`.
     fn add_actuation<S: Real>(&self, _kin: &TailKin<S>, a: &mut [S], ncols: usize, col0: usize) {
         a[6 * ncols + col0] = S::one();
-        let k = S::c(self.links_per_segment as f64 * self.cable_radius);
+        let k = S::c(self.links_per_segment as f64) * S::param(&self.cable_radius);
         for seg in 0..self.segments {
             a[(7 + seg) * ncols + col0 + 1 + seg] = k;
         }

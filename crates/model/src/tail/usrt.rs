@@ -7,7 +7,8 @@
 
 use super::{local_joint, LinkInertia, TailKin, TailState, TailTopology};
 use crate::file::{limits, Check};
-use crate::kin::{norm, vc, Axis, PointKin};
+use crate::params::Parameters;
+use crate::kin::{norm, pv, Axis, PointKin};
 use crate::local::LocalLink;
 use crate::{ModelError, Real};
 use nalgebra::Vector3;
@@ -73,13 +74,11 @@ pub struct Cables {
 
 impl Cables {
     /// `p_JD,j = [R_hl cos γ_j, offset, R_hl sin γ_j]`
-    pub fn hole(&self, j: usize) -> Vector3<f64> {
-        let g = self.angles_deg[j].to_radians();
-        Vector3::new(
-            self.hole_radius * g.cos(),
-            self.hole_offset,
-            self.hole_radius * g.sin(),
-        )
+    pub fn hole<S: Real>(&self, j: usize) -> Vector3<S> {
+        // f64::to_radians's constant
+        let (s, c) = (S::param(&self.angles_deg[j]) * S::c(std::f64::consts::PI / 180.0)).sin_cos();
+        let r = S::param(&self.hole_radius);
+        Vector3::new(r * c, S::param(&self.hole_offset), r * s)
     }
 }
 
@@ -87,8 +86,8 @@ impl Usrt {
     /// `(A_i, B_i)` of every extension spring (Eq. 49).
     pub fn spring_anchors<S: Real>(&self, kin: &TailKin<S>) -> Vec<(PointKin<S>, PointKin<S>)> {
         let (pa, pb) = (
-            vc(&self.extension_springs.anchor_a.into()),
-            vc(&self.extension_springs.anchor_b.into()),
+            pv(&self.extension_springs.anchor_a),
+            pv(&self.extension_springs.anchor_b),
         );
         (1..=self.joints)
             .map(|i| (kin.point(i - 1, &pa), kin.point(i, &pb)))
@@ -97,7 +96,7 @@ impl Usrt {
 
     /// The holes of cable j: on the torso, then on links 1..=end (Eq. 50).
     pub fn cable_holes<S: Real>(&self, kin: &TailKin<S>, j: usize) -> Vec<PointKin<S>> {
-        let d = vc(&self.cables.hole(j));
+        let d = self.cables.hole(j);
         (0..=self.cables.end_link[j])
             .map(|i| kin.point(i, &d))
             .collect()
@@ -181,6 +180,22 @@ impl Usrt {
 }
 
 impl TailTopology for Usrt {
+    fn parameters<'a>(&'a mut self, p: &mut Parameters<'a>) {
+        p.scalar("tail.joint_spacing", "m", &mut self.joint_spacing);
+        p.scalar("tail.com_offset", "m", &mut self.com_offset);
+        p.link("tail.link", &mut self.link);
+        p.scalar("tail.compression_stiffness", "N·m/rad", &mut self.compression_stiffness);
+        p.scalar("tail.damping", "N·m·s/rad", &mut self.damping);
+        let (s, c) = (&mut self.extension_springs, &mut self.cables);
+        p.array("tail.extension_springs.anchor_a", "m", &mut s.anchor_a);
+        p.array("tail.extension_springs.anchor_b", "m", &mut s.anchor_b);
+        p.array("tail.extension_springs.stiffness", "N/m", &mut s.stiffness);
+        p.array("tail.extension_springs.rest_length", "m", &mut s.rest_length);
+        p.scalar("tail.cables.hole_radius", "m", &mut c.hole_radius);
+        p.scalar("tail.cables.hole_offset", "m", &mut c.hole_offset);
+        p.array("tail.cables.angles_deg", "°", &mut c.angles_deg);
+    }
+
     fn dof(&self) -> usize {
         2 * self.joints
     }
@@ -203,13 +218,13 @@ impl TailTopology for Usrt {
                     local_joint(Axis::X, &x, 2 * i + 1),
                     local_joint(Axis::Z, &x, 2 * i),
                 ];
-                self.link.link(joint, self.com_offset, self.joint_spacing)
+                self.link.link(joint, &self.com_offset, &self.joint_spacing)
             })
             .collect()
     }
 
     fn add_passive_loads<S: Real>(&self, links: &[LocalLink<S>], x: TailState<S>, out: &mut [S]) {
-        let (k, c) = (S::c(self.compression_stiffness), S::c(self.damping));
+        let (k, c) = (S::param(&self.compression_stiffness), S::param(&self.damping));
         // Eq. 65: extension springs, exact: the force along AB at both anchors,
         // a central pair between links i−1 and i, so only joint i's θ_i, φ_i
         // rows get it (LocalLink::add_central_pair). In frame i−1 from J_i:
@@ -217,11 +232,8 @@ impl TailTopology for Usrt {
         // link i's end). The pair's moment is the same about any point of the
         // line AB: taken at A, whose coordinates are constants.
         let es = &self.extension_springs;
-        let pa = vc::<S>(&es.anchor_a.into());
-        let pb: Vec<Vector3<S>> = links
-            .iter()
-            .map(|l| vc(&(Vector3::from(es.anchor_b) + l.end)))
-            .collect();
+        let pa = pv::<S>(&es.anchor_a);
+        let pb: Vec<Vector3<S>> = links.iter().map(|l| pv(&es.anchor_b) + l.end).collect();
         // every joint's springs by the same law: side by side as lanes
         S::lanes_for(self.joints, |i| {
             let (ct, cp) = (2 * i, 2 * i + 1);
@@ -235,7 +247,7 @@ impl TailTopology for Usrt {
             let link = &links[i];
             let d = link.to_parent(&pb[i]) - pa;
             let len = norm(&d);
-            let f = d * (S::c(es.stiffness[i]) * (len - S::c(es.rest_length[i])) / len);
+            let f = d * (S::param(&es.stiffness[i]) * (len - S::param(&es.rest_length[i])) / len);
             link.add_central_pair(&pa, &f, out);
             // Eq. 63: k σ ∂σ/∂q = k (σ/sin σ)·g
             let ks = k * Self::sigma_over_sin(cos_sigma);
