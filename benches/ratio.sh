@@ -6,7 +6,8 @@
 # reference ÷ generated per round, for two references in turn: the reference
 # engine (exact base mode, criterion's `reference_exact`) and the model's
 # twist-space function on `f64` (the generated one's own function, without
-# the base map). Criterion runs its rows minutes apart, and the machine's
+# the base map); then the parametric flavour's ID (the model file's
+# parameters a runtime input) ÷ the folded one. Criterion runs its rows minutes apart, and the machine's
 # phases move them differently (BENCHMARKS.md, "Method").
 #
 # usage: benches/ratio.sh [pendulum|r3|usrt] [ROUNDS]
@@ -24,15 +25,20 @@ build_loop_calls "$root" "$root/target"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 cp "$root/target/release/loop_calls" "$work/bin"
-refs="ref_id ref_twist"
+refs="ref_id ref_twist param_id"
 for r in $refs; do : > "$work/$r"; done
 for i in $(seq "$rounds"); do
     for r in $refs; do
-        side_by_side "$work/$r" "$i" "$tail" "$work/bin" id "$calls" "$work/bin" "$r" $((calls / 10))
+        n=$([ "$r" = param_id ] && echo "$calls" || echo $((calls / 10)))
+        side_by_side "$work/$r" "$i" "$tail" "$work/bin" id "$calls" "$work/bin" "$r" "$n"
     done
 done
 for r in $refs; do
-    what=$([ "$r" = ref_id ] && echo "the reference engine" || echo "the twist-space reference")
+    case "$r" in
+        ref_id) what="the reference engine" ;;
+        ref_twist) what="the twist-space reference" ;;
+        *) what="the parametric flavour" ;;
+    esac
     read -r med lo hi n gen ref < <(median_round "$work/$r")
     printf '%s ID, %s ÷ generated: median %.2f× (quartiles %.2f–%.2f, %d rounds); in the median round %.0f ns against %.0f ns\n' \
         "$tail" "$what" "$med" "$lo" "$hi" "$n" "$gen" "$ref"

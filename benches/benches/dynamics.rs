@@ -13,6 +13,9 @@ use quadtail_model::{BaseMode, Model, TailKind};
 use std::hint::black_box;
 
 type IdFn<const N: usize> = fn(&[f64; N], &[f64; N], &[f64; N]) -> [f64; N];
+/// A parametric flavour's ID: the parameters first.
+type ParamIdFn<const N: usize, const P: usize> =
+    fn(&[f64; P], &[f64; N], &[f64; N], &[f64; N]) -> [f64; N];
 
 /// The raw generated functions of one topology (fixed-size, twist coordinates).
 struct Raw<const N: usize> {
@@ -179,5 +182,36 @@ fn dynamics(c: &mut Criterion) {
     );
 }
 
-criterion_group!(benches, dynamics);
+/// The USRT's inverse dynamics, parametric (its parameters a runtime input,
+/// at the shipped values) against folded, in one group.
+fn parametric(c: &mut Criterion) {
+    const N: usize = g::usrt::N;
+    const P: usize = g::usrt::parametric::P;
+    let (folded, param): (IdFn<N>, ParamIdFn<N, P>) = (
+        g::usrt::inverse_dynamics,
+        g::usrt::parametric::inverse_dynamics,
+    );
+    let fixed: Vec<([f64; N], [f64; N], [f64; N])> = states(TailKind::Usrt, 64, 7)
+        .iter()
+        .map(|(q, qd, qdd)| (arr(q), arr(qd), arr(qdd)))
+        .collect();
+    let p = g::usrt::parametric::VALUES;
+    let mut grp = c.benchmark_group("parametric/usrt_inverse_dynamics");
+    for (name, flavour) in [("folded", None), ("parametric", Some(param))] {
+        let mut i = 0;
+        grp.bench_function(name, |b| {
+            b.iter(|| {
+                i = (i + 1) % 64;
+                let (q, v, a) = &fixed[i];
+                match flavour {
+                    None => folded(black_box(q), black_box(v), black_box(a)),
+                    Some(f) => f(black_box(&p), black_box(q), black_box(v), black_box(a)),
+                }
+            })
+        });
+    }
+    grp.finish();
+}
+
+criterion_group!(benches, dynamics, parametric);
 criterion_main!(benches);

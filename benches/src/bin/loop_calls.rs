@@ -9,8 +9,9 @@
 //! `forward_dynamics/<tail>/generated_fixed`: the generated `mass_matrix` and
 //! `bias` over fixed-size arrays, nalgebra's fixed-size Cholesky, and
 //! `M ν̇ = τ − bias` with τ = 0.5 (`benches/pinocchio.sh` runs it against
-//! Pinocchio's ABA).
-//! `loop_calls TAIL id|m|bias|fs|fd|ref_id|ref_twist [CALLS]`.
+//! Pinocchio's ABA). `param_id` is the parametric flavour's ID at the
+//! shipped parameter values (`benches/ratio.sh` sets it against `id`).
+//! `loop_calls TAIL id|m|bias|fs|fd|ref_id|ref_twist|param_id [CALLS]`.
 
 use std::hint::black_box;
 use std::process::ExitCode;
@@ -56,7 +57,8 @@ fn time_fd<const N: usize>(
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|fd|ref_id|ref_twist [CALLS]";
+    let usage =
+        "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|fd|ref_id|ref_twist|param_id [CALLS]";
     let (Some(tail), Some(which)) = (args.get(1), args.get(2)) else {
         eprintln!("{usage}");
         return ExitCode::from(2);
@@ -76,7 +78,8 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    if !["id", "m", "bias", "fs", "fd", "ref_id", "ref_twist"].contains(&which.as_str()) {
+    let known = ["id", "m", "bias", "fs", "fd", "ref_id", "ref_twist", "param_id"];
+    if !known.contains(&which.as_str()) {
         eprintln!("unknown function `{which}`\n{usage}");
         return ExitCode::from(2);
     }
@@ -119,6 +122,11 @@ fn main() -> ExitCode {
         .map(|k| 0.1 * (k + 1) as f64)
         .collect();
     let mut out = vec![0.0; n * (n + 1)];
+    let param = g::MODULES
+        .iter()
+        .find(|m| m.name == tail.name())
+        .and_then(|m| m.parametric)
+        .expect("every shipped model has its parametric flavour");
     let start = std::time::Instant::now();
     for i in 0..calls {
         let (q, v, a) = &xs[i % 64];
@@ -126,6 +134,13 @@ fn main() -> ExitCode {
             "id" => id(black_box(q), black_box(v), black_box(a), &mut out[..n]),
             "m" => m(black_box(q), &mut out[..n * n]),
             "fs" => fs(black_box(q), black_box(v), black_box(&u), &mut out),
+            "param_id" => (param.inverse_dynamics)(
+                black_box(param.values),
+                black_box(q),
+                black_box(v),
+                black_box(a),
+                &mut out[..n],
+            ),
             "ref_twist" => {
                 black_box(model.inverse_dynamics_twist(black_box(q), black_box(v), black_box(a)));
             }
