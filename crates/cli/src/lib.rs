@@ -154,11 +154,23 @@ struct EngineArg {
     /// Who evaluates the dynamics: generated (flat traced code) or reference (the generic model code on f64).
     #[arg(long = "engine", default_value = "generated")]
     kind: EngineKind,
+    /// Say on stderr which engine runs: for the generated one, folded or parametric code, and whose.
+    #[arg(long)]
+    verbose: bool,
 }
 
 impl EngineArg {
     fn build(&self, model: Model, mode: BaseMode) -> Result<Box<dyn Engine + Send + Sync>, String> {
-        self.kind.build(model, mode).map_err(|e| e.to_string())
+        let what = match self.kind {
+            _ if !self.verbose => None,
+            EngineKind::Generated => Some(quadtail::generated::explain(&model)),
+            EngineKind::Reference => Some("reference: the generic model code on f64".to_owned()),
+        };
+        let e = self.kind.build(model, mode).map_err(|e| e.to_string())?;
+        if let Some(w) = what {
+            eprintln!("engine: {w}");
+        }
+        Ok(e)
     }
 }
 
@@ -588,9 +600,10 @@ fn simulate_cmd(path: &Path, dir: &Path, engine: EngineArg, out: &mut dyn Write)
             let last = tr.q.last().expect("a run has its first sample");
             writeln!(
                 out,
-                "{} ({}): {} samples to t = {} s in {} steps ({} rejected, {} evaluations) → {}",
+                "{} ({}, {} engine): {} samples to t = {} s in {} steps ({} rejected, {} evaluations) → {}",
                 sc.model.name(),
                 sc.mode,
+                e.name(),
                 tr.t.len(),
                 sc.duration,
                 tr.stats.accepted_steps,

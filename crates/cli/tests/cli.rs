@@ -184,3 +184,44 @@ fn codegen_writes_a_standalone_crate_and_rejects_a_bad_model() {
     ]);
     assert!(!ok && err.contains("bad.toml"), "{err}");
 }
+
+/// An edited model file keeps the generated engine: its parametric code,
+/// which `--verbose` names and which gives the reference engine's values.
+#[test]
+fn an_edited_model_file_runs_on_the_parametric_code() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/usrt.toml");
+    let (ok, _, err) = quadtail(&["dynamics", "--model", root, "--verbose"]);
+    assert!(ok && err.contains("engine: generated: the folded code of model `usrt`"), "{err}");
+    let dir = tmp("parametric");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(root).unwrap();
+    let edited = text
+        .replace("joint_spacing = 0.08 ", "joint_spacing = 0.09 ")
+        .replace("mass = 0.17", "mass = 0.25");
+    assert_ne!(edited, text);
+    let file = dir.join("heavier.toml");
+    std::fs::write(&file, edited).unwrap();
+    let f = file.to_str().unwrap();
+    let run = |engine: &str| {
+        let (ok, out, err) =
+            quadtail(&["dynamics", "--model", f, "--json", "--verbose", "--engine", engine]);
+        assert!(ok, "{err}");
+        (serde_json::from_str::<serde_json::Value>(&out).unwrap(), err)
+    };
+    let ((g, gerr), (r, rerr)) = (run("generated"), run("reference"));
+    assert!(gerr.contains("engine: generated-parametric: the parametric code of model `usrt`"), "{gerr}");
+    assert!(rerr.contains("engine: reference"), "{rerr}");
+    let flat = |v: &serde_json::Value| -> Vec<f64> {
+        let id = v["inverse_dynamics"].as_array().unwrap();
+        id.iter().map(|x| x.as_f64().unwrap()).collect()
+    };
+    let (a, b) = (flat(&g), flat(&r));
+    assert_eq!(a.len(), 18);
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x - y).abs() <= 1e-12 * y.abs().max(1.0), "{x} vs {y}");
+    }
+    let (ok, out, err) = quadtail(&["dynamics", "--tail", "usrt", "--json"]);
+    assert!(ok, "{err}");
+    let shipped = flat(&serde_json::from_str(&out).unwrap());
+    assert!(a[2] > shipped[2], "the heavier tail loads the legs more: {} vs {}", a[2], shipped[2]);
+}

@@ -84,6 +84,23 @@ pub fn find_module(model: &Model) -> Result<(&'static Module, Flavour), Generate
     Ok((m, if p.is_some() { Flavour::Parametric } else { Flavour::Folded }))
 }
 
+/// What the generated engine runs for `model`, in words (`--verbose`).
+pub fn explain(model: &Model) -> String {
+    match find_module(model) {
+        Ok((m, Flavour::Folded)) => format!(
+            "generated: the folded code of model `{}` (the file's numbers compiled in)",
+            m.name
+        ),
+        Ok((m, Flavour::Parametric)) => format!(
+            "generated-parametric: the parametric code of model `{}`'s topology, with the {} parameters of the file of `{}`",
+            m.name,
+            m.parametric.map_or(0, |p| p.parameters.len()),
+            model.name()
+        ),
+        Err(e) => e.to_string(),
+    }
+}
+
 /// Names of the models that have generated code.
 pub fn available() -> impl Iterator<Item = &'static str> {
     MODULES.iter().map(|m| m.name)
