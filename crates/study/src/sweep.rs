@@ -1,8 +1,9 @@
 //! Design sweeps (issue 19): one experiment run on every point of a grid of
-//! model-file parameters, one CSV row per point, resumable and shardable.
+//! model-file parameters, or of a Latin-hypercube or Sobol sample of their
+//! ranges, one CSV row per point, resumable and shardable.
 //!
 //! A space file names the base model file, the parameters to vary (dotted
-//! paths into it) and the experiment. Each point's model file is the base
+//! paths into it), optionally a `[sample]` and the experiment. Each point's model file is the base
 //! with those fields set, loaded through the model's own validation, so a
 //! design out of limits is an `infeasible` row and never stops the sweep.
 //!
@@ -34,8 +35,49 @@ struct SpaceToml {
     model: String,
     #[serde(default)]
     parameter: Vec<ParameterToml>,
+    sample: Option<SampleToml>,
     experiment: ExperimentToml,
 }
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SampleToml {
+    method: String,
+    count: usize,
+    #[serde(default)]
+    seed: u64,
+}
+
+/// How the ranges without a count are drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Latin hypercube: each range cut into `count` equal strata, one point
+    /// in each, the strata of the parameters paired by seeded permutations.
+    Lhs,
+    /// Owen-scrambled Sobol points (`sobol_burley`), the seed picks the scramble.
+    Sobol,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Lhs => "lhs",
+            Method::Sobol => "sobol",
+        }
+    }
+}
+
+/// A `[sample]` table: `count` joint draws of the sampled parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Sample {
+    pub method: Method,
+    pub count: usize,
+    pub seed: u64,
+}
+
+/// Sobol points of `sobol_burley`: at most 2^16 per sequence, 256 dimensions.
+pub const MAX_SOBOL: usize = 1 << 16;
+const MAX_SOBOL_DIMS: usize = 256;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -61,13 +103,16 @@ fn default_duration() -> f64 {
     0.3
 }
 
-/// One varied model-file field and its values, in the order they are swept.
+/// One varied model-file field and its values, in the order they are swept
+/// (a sampled one: its value in each draw, in draw order).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Parameter {
     pub path: String,
     pub values: Vec<f64>,
     /// The base file has an integer there (a link count): values stay integers.
     integer: bool,
+    /// `Some([lo, hi])` when drawn by the `[sample]`, `None` on a grid.
+    pub sampled: Option<[f64; 2]>,
 }
 
 /// A parsed, checked design space.
@@ -78,6 +123,12 @@ pub struct Space {
     base: toml::Table,
     base_hash: String,
     pub parameters: Vec<Parameter>,
+    pub sample: Option<Sample>,
+    /// The factors of the Cartesian product, slowest first: each grid
+    /// parameter is one, the sampled parameters together are one.
+    factors: Vec<usize>,
+    /// Each parameter's factor.
+    factor_of: Vec<usize>,
     pub spec: RunSpec,
 }
 
@@ -240,6 +291,47 @@ impl Space {
                 "give at least one [[parameter]] (path = \"tail.length\", values = [..] or range = [lo, hi] with count = n)",
             ));
         }
+        let sample = match &raw.sample {
+            None => None,
+            Some(s) => {
+                let method = match s.method.as_str() {
+                    "lhs" => Method::Lhs,
+                    "sobol" => Method::Sobol,
+                    m => {
+                        return Err(bad(
+                            "sample.method",
+                            format!("\"{m}\""),
+                            "expected \"lhs\" (Latin hypercube) or \"sobol\"",
+                        ))
+                    }
+                };
+                let most = if method == Method::Sobol {
+                    MAX_SOBOL
+                } else {
+                    MAX_POINTS
+                };
+                if s.count == 0 || s.count > most {
+                    return Err(bad(
+                        "sample.count",
+                        s.count.to_string(),
+                        &format!("must be 1 to {most} draws ({})", method.name()),
+                    ));
+                }
+                // sobol_burley takes a 32-bit seed; a larger one would be cut silently
+                if method == Method::Sobol && s.seed > u64::from(u32::MAX) {
+                    return Err(bad(
+                        "sample.seed",
+                        s.seed.to_string(),
+                        &format!("must be 0 to {} for sobol", u32::MAX),
+                    ));
+                }
+                Some(Sample {
+                    method,
+                    count: s.count,
+                    seed: s.seed,
+                })
+            }
+        };
         let mut parameters: Vec<Parameter> = Vec::new();
         for (i, p) in raw.parameter.iter().enumerate() {
             let field = |f: &str| format!("parameter[{i}].{f}");
@@ -271,6 +363,24 @@ impl Space {
                     ))
                 }
             };
+            let range = |r: &[f64]| -> Result<(f64, f64), String> {
+                let &[lo, hi] = r else {
+                    return Err(bad(
+                        &field("range"),
+                        quadtail_model::file::num_list(r),
+                        "must be [lo, hi]",
+                    ));
+                };
+                if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                    return Err(bad(
+                        &field("range"),
+                        quadtail_model::file::num_list(r),
+                        "must be two finite numbers, lo ≤ hi",
+                    ));
+                }
+                Ok((lo, hi))
+            };
+            let mut sampled = None;
             let values = match (&p.values, &p.range, p.count) {
                 (Some(v), None, None) => {
                     if v.is_empty() {
@@ -283,20 +393,7 @@ impl Space {
                     v.clone()
                 }
                 (None, Some(r), Some(n)) => {
-                    let &[lo, hi] = r.as_slice() else {
-                        return Err(bad(
-                            &field("range"),
-                            quadtail_model::file::num_list(r),
-                            "must be [lo, hi]",
-                        ));
-                    };
-                    if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-                        return Err(bad(
-                            &field("range"),
-                            quadtail_model::file::num_list(r),
-                            "must be two finite numbers, lo ≤ hi",
-                        ));
-                    }
+                    let (lo, hi) = range(r)?;
                     if n == 0 || n > MAX_POINTS || (n == 1 && lo != hi) || (n > 1 && lo == hi) {
                         return Err(bad(
                             &field("count"),
@@ -306,12 +403,40 @@ impl Space {
                     }
                     grid(lo, hi, n)
                 }
+                (None, Some(r), None) if sample.is_some() => {
+                    let (lo, hi) = range(r)?;
+                    if lo == hi {
+                        return Err(bad(
+                            &field("range"),
+                            quadtail_model::file::num_list(r),
+                            "a sampled range needs lo < hi (or give values = [x])",
+                        ));
+                    }
+                    if integer {
+                        return Err(bad(
+                            &field("range"),
+                            quadtail_model::file::num_list(r),
+                            &format!("{} is an integer (a count) and cannot be sampled; give values = [..]", p.path),
+                        ));
+                    }
+                    sampled = Some([lo, hi]);
+                    Vec::new() // drawn below, with the other sampled parameters
+                }
+                (None, None, None) if sample.is_some() => {
+                    return Err(c
+                        .invalid(
+                            &field("range"),
+                            "(missing)",
+                            "give range = [lo, hi] to sample it, or values = [..] (a grid)",
+                        )
+                        .to_string())
+                }
                 _ => {
                     return Err(c
                         .invalid(
                             &field("path"),
                             format!("\"{}\"", p.path),
-                            "give either values = [..] or range = [lo, hi] with count = n",
+                            "give either values = [..] or range = [lo, hi] with count = n (or, with a [sample] table, range = [lo, hi] alone)",
                         )
                         .to_string())
                 }
@@ -339,16 +464,51 @@ impl Space {
                 path: p.path.clone(),
                 values,
                 integer,
+                sampled,
             });
         }
-        let total = parameters.iter().try_fold(1usize, |n, p| {
-            n.checked_mul(p.values.len()).filter(|&n| n <= MAX_POINTS)
+        // the factors: each grid parameter, and the draws at the first sampled one
+        let mut factors = Vec::new();
+        let mut factor_of = Vec::new();
+        let mut sample_factor = None;
+        for p in &parameters {
+            match (p.sampled, sample_factor) {
+                (None, _) => {
+                    factor_of.push(factors.len());
+                    factors.push(p.values.len());
+                }
+                (Some(_), Some(f)) => factor_of.push(f),
+                (Some(_), None) => {
+                    sample_factor = Some(factors.len());
+                    factor_of.push(factors.len());
+                    factors.push(sample.map_or(0, |s| s.count));
+                }
+            }
+        }
+        if let Some(s) = sample {
+            if sample_factor.is_none() {
+                return Err(bad(
+                    "sample",
+                    format!("method = \"{}\", count = {}", s.method.name(), s.count),
+                    "no parameter to sample: give at least one [[parameter]] a range = [lo, hi] without count",
+                ));
+            }
+            let dims = parameters.iter().filter(|p| p.sampled.is_some()).count();
+            if s.method == Method::Sobol && dims > MAX_SOBOL_DIMS {
+                return Err(bad(
+                    "sample.method",
+                    "\"sobol\"".into(),
+                    &format!("{dims} sampled parameters; sobol draws at most {MAX_SOBOL_DIMS}"),
+                ));
+            }
+            draw(&mut parameters, s)
+                .map_err(|why| bad("sample.count", s.count.to_string(), &why))?;
+        }
+        let total = factors.iter().try_fold(1usize, |n, &f| {
+            n.checked_mul(f).filter(|&n| n <= MAX_POINTS)
         });
         if total.is_none() {
-            let sizes: Vec<String> = parameters
-                .iter()
-                .map(|p| p.values.len().to_string())
-                .collect();
+            let sizes: Vec<String> = factors.iter().map(|f| f.to_string()).collect();
             return Err(bad(
                 "parameter",
                 format!("{} points", sizes.join(" × ")),
@@ -361,6 +521,9 @@ impl Space {
             base,
             base_hash: hash16(&model_text),
             parameters,
+            sample,
+            factors,
+            factor_of,
             spec: RunSpec {
                 experiment: kind,
                 variant,
@@ -374,23 +537,27 @@ impl Space {
 
     /// The number of points (≤ [`MAX_POINTS`]).
     pub fn len(&self) -> usize {
-        self.parameters.iter().map(|p| p.values.len()).product()
+        self.factors.iter().product()
     }
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
 
-    /// Every point in the canonical order (the first parameter varies slowest).
+    /// Every point in the canonical order (the first factor varies slowest:
+    /// a grid parameter, or the draws of the sampled ones at the first of them).
     pub fn points(&self) -> Vec<Point> {
         (0..self.len())
             .map(|index| {
                 let mut rest = index;
-                let mut values = vec![0.0; self.parameters.len()];
-                for (k, p) in self.parameters.iter().enumerate().rev() {
-                    values[k] = p.values[rest % p.values.len()];
-                    rest /= p.values.len();
+                let mut digit = vec![0; self.factors.len()];
+                for (f, &n) in self.factors.iter().enumerate().rev() {
+                    digit[f] = rest % n;
+                    rest /= n;
                 }
+                let values: Vec<f64> = (self.parameters.iter().zip(&self.factor_of))
+                    .map(|(p, &f)| p.values[digit[f]])
+                    .collect();
                 Point {
                     index,
                     id: self.point_id(&values),
@@ -427,8 +594,34 @@ impl Space {
             self.len()
         );
         for p in &self.parameters {
-            let v: Vec<String> = p.values.iter().map(|&x| exact(x)).collect();
-            t += &format!("parameter {} = {}\n", p.path, v.join(","));
+            match p.sampled {
+                None => {
+                    let v: Vec<String> = p.values.iter().map(|&x| exact(x)).collect();
+                    t += &format!("parameter {} = {}\n", p.path, v.join(","));
+                }
+                // the draws follow from the range, the method and the seed; their
+                // hash below catches a crate that would draw other points
+                Some([lo, hi]) => {
+                    t += &format!(
+                        "parameter {} = sampled {},{}\n",
+                        p.path,
+                        exact(lo),
+                        exact(hi)
+                    )
+                }
+            }
+        }
+        if let Some(s) = &self.sample {
+            let draws: String = (self.parameters.iter().filter(|p| p.sampled.is_some()))
+                .flat_map(|p| p.values.iter().map(|&x| exact(x) + "\n"))
+                .collect();
+            t += &format!(
+                "sample = {} count={} seed={} draws_sha256={}\n",
+                s.method.name(),
+                s.count,
+                s.seed,
+                hash16(&draws)
+            );
         }
         t
     }
@@ -456,22 +649,8 @@ impl Space {
             .map(String::from)
             .collect::<Vec<_>>();
         h.extend(self.parameters.iter().map(|p| p.path.clone()));
-        h.extend(
-            [
-                "net_phi_x_deg",
-                "net_phi_y_deg",
-                "net_phi_z_deg",
-                "max_tracking_error_deg",
-                "tail_mass_kg",
-                "net_rotation_per_kg_deg",
-                "peak_tail_input",
-                "peak_tail_power_w",
-                "engine",
-                "model_sha256",
-                "version",
-            ]
-            .map(String::from),
-        );
+        h.extend(METRICS.map(String::from));
+        h.extend(["engine", "model_sha256", "version"].map(String::from));
         h.join(",")
     }
 
@@ -480,41 +659,7 @@ impl Space {
         let text = self.design_text(&point.values);
         let hash = hash16(&text);
         let label = PathBuf::from(format!("design {}", point.id));
-        // Err: the design cannot even start (out of limits, unreachable pose…)
-        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            let file = ModelFile::parse(&text, &label).map_err(|e| e.to_string())?;
-            let model = Model::new(file);
-            let tail_mass = tail_mass(&model);
-            // folded generated code when the design is a built-in model file, else the generic code
-            let (engine, kind) = match EngineKind::Generated.build(model.clone(), self.spec.mode) {
-                Ok(e) => (e, EngineKind::Generated),
-                Err(_) => (
-                    EngineKind::Reference
-                        .build(model, self.spec.mode)
-                        .map_err(|e| e.to_string())?,
-                    EngineKind::Reference,
-                ),
-            };
-            let r = run(&self.spec, engine.as_ref())?;
-            let power = peak_tail_power(&r, engine.as_ref());
-            Ok::<Row, String>(Row::from_run(&r, tail_mass, power, kind))
-        }));
-        let row = match outcome {
-            Ok(Ok(r)) => r,
-            Ok(Err(reason)) => Row::infeasible(reason),
-            Err(p) => {
-                let msg = p
-                    .downcast_ref::<String>()
-                    .cloned()
-                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                    .unwrap_or_default();
-                Row {
-                    status: "failed",
-                    reason: format!("internal error (panic): {msg}"),
-                    ..Row::default()
-                }
-            }
-        };
+        let row = evaluate_design(&text, &label, &self.spec);
         let mut f = vec![
             point.id.clone(),
             row.status.to_string(),
@@ -528,6 +673,143 @@ impl Space {
         f.push(env!("CARGO_PKG_VERSION").to_string());
         f.join(",")
     }
+}
+
+/// The experiment a sweep folder's [`MARKER`] names (its `experiment = `
+/// line, written by [`Space::signature`]), or why it names none.
+pub fn spec_of_signature(signature: &str) -> Result<RunSpec, String> {
+    let line = signature
+        .lines()
+        .find_map(|l| l.strip_prefix("experiment = "))
+        .ok_or("no `experiment = ` line")?;
+    let bad = || {
+        format!(
+            "`experiment = {line}`: not of the form `e2 pt angle_deg=40 duration=0.3 mode=exact`"
+        )
+    };
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let &[e, v, a, d, m] = words.as_slice() else {
+        return Err(bad());
+    };
+    fn value<'a>(w: &'a str, key: &str) -> Option<&'a str> {
+        w.strip_prefix(key)
+    }
+    let variant = match v {
+        "pt" => Variant::Pt,
+        "r3" => Variant::R3,
+        "r3d" => Variant::R3d,
+        "usrt" => Variant::Usrt,
+        _ => return Err(bad()),
+    };
+    Ok(RunSpec {
+        experiment: e.parse().map_err(|_| bad())?,
+        variant,
+        mode: value(m, "mode=")
+            .ok_or_else(bad)?
+            .parse()
+            .map_err(|_| bad())?,
+        angle_deg: value(a, "angle_deg=")
+            .ok_or_else(bad)?
+            .parse()
+            .map_err(|_| bad())?,
+        duration: value(d, "duration=")
+            .ok_or_else(bad)?
+            .parse()
+            .map_err(|_| bad())?,
+        fixed_torso: false,
+    })
+}
+
+/// Runs `spec` on the model-file text of one design, as the sweep does:
+/// the folded generated code when the text is a built-in model file, else
+/// the generic code. Never panics; a design that cannot start is
+/// `infeasible`, a run that stops is `failed`.
+pub fn evaluate_design(text: &str, label: &Path, spec: &RunSpec) -> Row {
+    // Err: the design cannot even start (out of limits, unreachable pose…)
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let file = ModelFile::parse(text, label).map_err(|e| e.to_string())?;
+        let model = Model::new(file);
+        let tail_mass = tail_mass(&model);
+        let (engine, kind) = match EngineKind::Generated.build(model.clone(), spec.mode) {
+            Ok(e) => (e, EngineKind::Generated),
+            Err(_) => (
+                EngineKind::Reference
+                    .build(model, spec.mode)
+                    .map_err(|e| e.to_string())?,
+                EngineKind::Reference,
+            ),
+        };
+        let r = run(spec, engine.as_ref())?;
+        let power = peak_tail_power(&r, engine.as_ref());
+        Ok::<Row, String>(Row::from_run(&r, tail_mass, power, kind))
+    }));
+    match outcome {
+        Ok(Ok(r)) => r,
+        Ok(Err(reason)) => Row::infeasible(reason),
+        Err(p) => {
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            Row {
+                status: "failed",
+                reason: format!("internal error (panic): {msg}"),
+                ..Row::default()
+            }
+        }
+    }
+}
+
+/// The significant digits a drawn value keeps: short in the CSV and in a
+/// model file, and far below any tolerance a design could have.
+const DRAW_DIGITS: usize = 6;
+
+/// Fills the values of the sampled parameters with `s.count` joint draws
+/// in their ranges; Err when two draws round to one design.
+fn draw(parameters: &mut [Parameter], s: Sample) -> Result<(), String> {
+    use rand::seq::SliceRandom;
+    use rand::{RngExt, SeedableRng};
+    let n = s.count;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(s.seed);
+    let mut dim = 0u32;
+    for p in parameters.iter_mut() {
+        let Some([lo, hi]) = p.sampled else { continue };
+        let unit: Vec<f64> = match s.method {
+            Method::Lhs => {
+                let mut strata: Vec<usize> = (0..n).collect();
+                strata.shuffle(&mut rng);
+                strata
+                    .iter()
+                    .map(|&k| (k as f64 + rng.random::<f64>()) / n as f64)
+                    .collect()
+            }
+            Method::Sobol => (0..n as u32)
+                .map(|i| f64::from(sobol_burley::sample(i, dim, s.seed as u32)))
+                .collect(),
+        };
+        dim += 1;
+        p.values = unit
+            .iter()
+            .map(|&u| {
+                let x = lo + (hi - lo) * u;
+                let x: f64 = format!("{:.*e}", DRAW_DIGITS - 1, x).parse().unwrap_or(x);
+                x.clamp(lo, hi)
+            })
+            .collect();
+    }
+    let mut seen = std::collections::HashSet::new();
+    for i in 0..n {
+        let key: Vec<u64> = (parameters.iter().filter(|p| p.sampled.is_some()))
+            .map(|p| p.values[i].to_bits())
+            .collect();
+        if !seen.insert(key) {
+            return Err(format!(
+                "draw {i} repeats an earlier design once rounded to {DRAW_DIGITS} significant digits; draw fewer points or widen the ranges"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The linspace of a range, both ends exact.
@@ -620,14 +902,29 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-#[derive(Default)]
-struct Row {
-    status: &'static str,
-    reason: String,
-    flags: Vec<String>,
-    metrics: [Option<f64>; 8],
-    engine: String,
+/// One design's outcome: the columns after its parameters.
+#[derive(Clone, Debug, Default)]
+pub struct Row {
+    /// `ok`, `infeasible` or `failed`
+    pub status: &'static str,
+    pub reason: String,
+    pub flags: Vec<String>,
+    /// In the order of [`METRICS`]; `None` unless `ok`.
+    pub metrics: [Option<f64>; 8],
+    pub engine: String,
 }
+
+/// The metric columns of a row, in order.
+pub const METRICS: [&str; 8] = [
+    "net_phi_x_deg",
+    "net_phi_y_deg",
+    "net_phi_z_deg",
+    "max_tracking_error_deg",
+    "tail_mass_kg",
+    "net_rotation_per_kg_deg",
+    "peak_tail_input",
+    "peak_tail_power_w",
+];
 
 impl Row {
     fn infeasible(reason: String) -> Row {

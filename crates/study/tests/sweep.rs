@@ -366,3 +366,160 @@ fn the_inputs_start_static_and_the_pt_power_is_torque_times_rate() {
     let peak = sweep::peak_tail_input(&r);
     assert!(peak >= u0[12].abs().max(u0[13].abs()) && peak.is_finite());
 }
+
+/// A PT space sampling `tail.length` in [0.3, 0.6] and `tail.mass` in [0.5, 1.5].
+fn sampled(d: &Path, name: &str, method: &str, count: usize, seed: u64) -> Space {
+    let params = format!(
+        "[[parameter]]\npath = \"tail.length\"\nrange = [0.3, 0.6]\n\
+         [[parameter]]\npath = \"tail.mass\"\nrange = [0.5, 1.5]\n\
+         [sample]\nmethod = \"{method}\"\ncount = {count}\nseed = {seed}\n"
+    );
+    Space::read(&space_file(d, name, &params, E2_SHORT)).unwrap()
+}
+
+fn values(s: &Space) -> Vec<Vec<f64>> {
+    s.points().into_iter().map(|p| p.values).collect()
+}
+
+#[test]
+fn a_latin_hypercube_puts_one_draw_in_each_stratum_and_a_seed_fixes_it() {
+    let d = dir("lhs");
+    let n = 8;
+    let a = sampled(&d, "a.toml", "lhs", n, 7);
+    let b = sampled(&d, "b.toml", "lhs", n, 7);
+    let c = sampled(&d, "c.toml", "lhs", n, 8);
+    assert_eq!(a.len(), n);
+    assert_eq!(values(&a), values(&b));
+    assert_ne!(values(&a), values(&c));
+    for (k, (lo, hi)) in [(0.3, 0.6), (0.5, 1.5)].into_iter().enumerate() {
+        let mut strata: Vec<usize> = values(&a)
+            .iter()
+            .map(|v| {
+                assert!(v[k] >= lo && v[k] <= hi, "{v:?}");
+                (((v[k] - lo) / (hi - lo) * n as f64) as usize).min(n - 1)
+            })
+            .collect();
+        strata.sort();
+        assert_eq!(strata, (0..n).collect::<Vec<_>>(), "parameter {k}");
+    }
+    // drawn values are short: 6 significant digits
+    for v in values(&a).concat() {
+        assert!(format!("{v}").trim_start_matches("0.").len() <= 7, "{v}");
+    }
+    // the signature names the draws, so another seed is another sweep
+    assert_ne!(a.signature(), c.signature());
+    assert_eq!(a.signature(), b.signature());
+}
+
+#[test]
+fn sobol_draws_are_seeded_spread_and_in_range() {
+    let d = dir("sobol");
+    let a = sampled(&d, "a.toml", "sobol", 16, 1);
+    let b = sampled(&d, "b.toml", "sobol", 16, 1);
+    let c = sampled(&d, "c.toml", "sobol", 16, 2);
+    assert_eq!(values(&a), values(&b));
+    assert_ne!(values(&a), values(&c));
+    // 16 (0,2)-sequence points: each half of each range holds 8
+    for (k, (lo, hi)) in [(0.3, 0.6), (0.5, 1.5)].into_iter().enumerate() {
+        let low = values(&a)
+            .iter()
+            .inspect(|v| assert!(v[k] >= lo && v[k] <= hi, "{v:?}"))
+            .filter(|v| v[k] < (lo + hi) / 2.0)
+            .count();
+        assert_eq!(low, 8, "parameter {k}");
+    }
+}
+
+#[test]
+fn shards_of_a_sampled_sweep_together_are_the_unsharded_rows() {
+    let d = dir("sampled-shards");
+    let space = sampled(&d, "s.toml", "lhs", 5, 3);
+    let all = d.join("all");
+    let s = sweep::sweep(&space, &all, Shard::default(), Some(2), &|_| {}).unwrap();
+    assert_eq!((s.rows, s.ok), (5, 5), "{}", read(&all.join("results.csv")));
+    let whole = read(&all.join("results.csv"));
+    let mut union = Vec::new();
+    let mut dirs = Vec::new();
+    for k in 1..=3 {
+        let out = d.join(format!("s{k}"));
+        // the space read anew per shard, as each task of an array job does
+        let again = sampled(&d, &format!("s{k}.toml"), "lhs", 5, 3);
+        sweep::sweep(
+            &again,
+            &out,
+            format!("{k}/3").parse().unwrap(),
+            Some(1),
+            &|_| {},
+        )
+        .unwrap();
+        union.extend(data_rows(&read(&out.join("results.csv"))));
+        dirs.push(out);
+    }
+    union.sort();
+    assert_eq!(union, data_rows(&whole));
+    let m = sweep::merge(&dirs, &d.join("merged")).unwrap();
+    assert_eq!(m.rows, 5);
+    assert_eq!(read(&d.join("merged/results.csv")), whole);
+    // a resume computes nothing
+    let r = sweep::sweep(&space, &all, Shard::default(), Some(1), &|_| {}).unwrap();
+    assert_eq!((r.computed, r.skipped), (0, 5));
+}
+
+#[test]
+fn a_grid_parameter_crosses_the_draws() {
+    let d = dir("cross");
+    let params = "[[parameter]]\npath = \"tail.length\"\nvalues = [0.4, 0.48]\n\
+                  [[parameter]]\npath = \"tail.mass\"\nrange = [0.5, 1.5]\n\
+                  [[parameter]]\npath = \"quadruped.tail_base.1\"\nrange = [-0.3, -0.2]\n\
+                  [sample]\nmethod = \"lhs\"\ncount = 3\nseed = 1\n";
+    let s = Space::read(&space_file(&d, "x.toml", params, E2_SHORT)).unwrap();
+    let v = values(&s);
+    assert_eq!(v.len(), 6);
+    // the length varies slowest; each length gets the same three draws
+    assert!(v[..3].iter().all(|p| p[0] == 0.4) && v[3..].iter().all(|p| p[0] == 0.48));
+    for i in 0..3 {
+        assert_eq!(v[i][1..], v[i + 3][1..]);
+    }
+}
+
+#[test]
+fn bad_samples_name_the_file_the_field_and_the_value() {
+    let ranges = "[[parameter]]\npath = \"tail.length\"\nrange = [0.3, 0.6]\n";
+    let sample = |body: &str| format!("{ranges}[sample]\n{body}\n");
+    let cases: &[(&str, String, &[&str])] = &[
+        ("method", sample("method = \"grid\"\ncount = 4"), &["sample.method = \"grid\"", "lhs", "sobol"]),
+        ("count0", sample("method = \"lhs\"\ncount = 0"), &["sample.count = 0"]),
+        ("sobolmany", sample("method = \"sobol\"\ncount = 70000"), &["sample.count = 70000", "65536"]),
+        ("seed", sample("method = \"sobol\"\ncount = 4\nseed = 5000000000"), &["sample.seed = 5000000000"]),
+        ("nocount", sample("method = \"lhs\""), &["sample", "count"]),
+        ("extra", sample("method = \"lhs\"\ncount = 4\nsteps = 2"), &["sample", "steps"]),
+        ("norange", "[[parameter]]\npath = \"tail.length\"\n[sample]\nmethod = \"lhs\"\ncount = 4\n".into(), &["parameter[0].range", "missing"]),
+        ("nothing", "[[parameter]]\npath = \"tail.length\"\nvalues = [0.4]\n[sample]\nmethod = \"lhs\"\ncount = 4\n".into(), &["sample", "method = \"lhs\", count = 4", "no parameter to sample"]),
+        ("flat", "[[parameter]]\npath = \"tail.length\"\nrange = [0.4, 0.4]\n[sample]\nmethod = \"lhs\"\ncount = 4\n".into(), &["parameter[0].range = [0.4, 0.4]", "lo < hi"]),
+        ("unsampled", ranges.into(), &["parameter[0].path", "[sample]"]),
+        ("repeats", sample("method = \"lhs\"\ncount = 100000").replace("[0.3, 0.6]", "[0.3, 0.30001]"), &["sample.count = 100000", "repeats"]),
+    ];
+    for (name, params, wants) in cases {
+        let e = bad(name, params, E2_SHORT);
+        for w in *wants {
+            assert!(e.contains(w), "{name}: `{w}` not in: {e}");
+        }
+    }
+    // a count cannot be sampled
+    let d = dir("bad-integer");
+    let p = d.join("r3.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "model = \"{}\"\n[[parameter]]\npath = \"tail.links_per_segment\"\nrange = [4.0, 8.0]\n\
+             [sample]\nmethod = \"lhs\"\ncount = 3\n[experiment]\nkind = \"e3\"\n",
+            models().join("r3.toml").display()
+        ),
+    )
+    .unwrap();
+    let e = Space::read(&p).unwrap_err();
+    assert!(
+        e.contains("r3.toml") && e.contains("parameter[0].range = [4, 8]") && e.contains("integer"),
+        "{e}"
+    );
+}
