@@ -132,6 +132,15 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Pareto fronts of sweep results (net rotation vs tail mass and peak tail input, per tail): summary.md, pareto.svg, pareto.png.
+    Pareto {
+        /// Sweep folders (`sweep --out` or `sweep-merge --out`) of one experiment, with their results.csv.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output folder: new, empty, or written by pareto before (default: the first DIR's `pareto`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 #[derive(Args)]
@@ -334,6 +343,30 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
             shard,
             jobs,
         } => sweep_cmd(&space, &dir, shard, jobs.map(usize::from), out),
+        Command::Pareto { dirs, out: dir } => {
+            let dir = dir.unwrap_or_else(|| dirs[0].join("pareto"));
+            let r = quadtail_study::pareto::write(&dirs, &dir)?;
+            for g in &r.groups {
+                let fronts: Vec<String> = quadtail_study::pareto::Cost::ALL
+                    .iter()
+                    .map(|&c| {
+                        quadtail_study::pareto::front(&g.points(c))
+                            .len()
+                            .to_string()
+                    })
+                    .collect();
+                writeln!(
+                    out,
+                    "{}: {} ok designs ({} skipped), {} on the fronts (vs tail mass, vs peak input)",
+                    g.label(),
+                    g.designs.len(),
+                    g.infeasible + g.failed,
+                    fronts.join(", ")
+                )?;
+            }
+            writeln!(out, "summary: {}", dir.join("summary.md").display())?;
+            Ok(())
+        }
         Command::SweepMerge { dirs, out: dir } => {
             let s = sweep::merge(&dirs, &dir)?;
             writeln!(

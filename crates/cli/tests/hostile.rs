@@ -783,3 +783,85 @@ fn sweep_arguments_and_space_files() {
     let e = error(&["sweep", &good, "--out", d.to_str().unwrap()]);
     assert!(e.contains("neither empty nor a sweep folder"), "{e}");
 }
+
+#[test]
+fn pareto_of_a_tiny_sweep() {
+    let d = dir("pareto");
+    // a sampled length × mass, with the shipped length and mass as an extra grid point
+    let sampled = space(
+        &d,
+        "sampled.toml",
+        "[[parameter]]\npath = \"tail.length\"\nrange = [0.3, 0.6]\n\
+         [[parameter]]\npath = \"tail.mass\"\nrange = [0.5, 1.5]\n\
+         [sample]\nmethod = \"sobol\"\ncount = 4\nseed = 2\n",
+    );
+    let sweep_dir = d.join("sweep");
+    let s = sweep_dir.to_str().unwrap();
+    let (code, o, err) = run(&["sweep", &sampled, "--out", s, "--jobs", "2"]);
+    assert_eq!(code, 0, "{o}{err}");
+    assert!(o.contains("4 of 4 points"), "{o}");
+    // one infeasible design among them, by hand: pareto counts and skips it
+    let rows = sweep_dir.join("results.csv");
+    let text = std::fs::read_to_string(&rows).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut bad: Vec<String> = lines[1].split(',').map(String::from).collect();
+    bad[0] = "ffffffffffffffff".into();
+    bad[1] = "infeasible".into();
+    lines.push(bad.join(","));
+    std::fs::write(&rows, lines.join("\n") + "\n").unwrap();
+
+    let (code, o, err) = run(&["pareto", s]);
+    assert_eq!(code, 0, "{o}{err}");
+    assert!(o.contains("PT: 4 ok designs (1 skipped)"), "{o}");
+    let out = sweep_dir.join("pareto");
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        summary.contains("| 4 | 1 (1 infeasible, 0 failed) |"),
+        "{summary}"
+    );
+    assert!(summary.contains("## The shipped tails"), "{summary}");
+    // the shipped PT (0.48 m, 1 kg) is not a draw: evaluated and ranked
+    assert!(
+        summary.contains("models/pendulum.toml (evaluated"),
+        "{summary}"
+    );
+    // and stands on each front: on it, or dominated with a rank
+    let shipped = summary
+        .lines()
+        .find(|l| l.starts_with("| PT | models/pendulum.toml"))
+        .unwrap();
+    assert_eq!(
+        shipped.matches(" of the 4 designs (rank ").count(),
+        2,
+        "{shipped}"
+    );
+    let png = std::fs::read(out.join("pareto.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(std::fs::read_to_string(out.join("pareto.svg"))
+        .unwrap()
+        .contains("<svg"));
+    // again into its own folder: allowed; into a folder of the user's files: refused, untouched
+    assert_eq!(run(&["pareto", s]).0, 0);
+    let mine = d.join("mine");
+    std::fs::create_dir_all(&mine).unwrap();
+    std::fs::write(mine.join("summary.md"), "my notes").unwrap();
+    let e = error(&["pareto", s, "--out", mine.to_str().unwrap()]);
+    assert!(e.contains("neither empty nor a pareto folder"), "{e}");
+    assert_eq!(
+        std::fs::read_to_string(mine.join("summary.md")).unwrap(),
+        "my notes"
+    );
+    // not a sweep folder, no results.csv, no folder at all: usage or one-line errors
+    let e = error(&[
+        "pareto",
+        mine.to_str().unwrap(),
+        "--out",
+        d.join("p2").to_str().unwrap(),
+    ]);
+    assert!(e.contains("not a sweep folder"), "{e}");
+    assert!(!d.join("p2").exists(), "an error left an output folder");
+    std::fs::remove_file(&rows).unwrap();
+    let e = error(&["pareto", s, "--out", d.join("p3").to_str().unwrap()]);
+    assert!(e.contains("results.csv: cannot read"), "{e}");
+    assert_eq!(run(&["pareto"]).0, 2);
+}

@@ -325,6 +325,8 @@ enum Dash {
     Solid,
     Dashed,
     Dotted,
+    /// markers only (a scatter)
+    None,
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -332,6 +334,10 @@ enum Marker {
     Circle,
     Triangle,
     Cross,
+    /// a small dot (a cloud of designs)
+    Dot,
+    /// a large open circle around a point (a design singled out)
+    Ring,
 }
 
 /// Okabe–Ito colours (distinct also for colour-blind readers).
@@ -1125,6 +1131,7 @@ where
         Dash::Solid => area.draw(&PathElement::new(pts, style))?,
         Dash::Dashed => area.draw(&DashedPathElement::new(pts, 12, 7, style))?,
         Dash::Dotted => area.draw(&DashedPathElement::new(pts, 3, 6, style))?,
+        Dash::None => {}
     }
     if let Some(m) = marker {
         draw_marker(area, (x + len / 2, y), color, m)?;
@@ -1146,6 +1153,8 @@ where
         Marker::Circle => area.draw(&Circle::new(at, 7, color.filled()))?,
         Marker::Triangle => area.draw(&TriangleMarker::new(at, 9, color.filled()))?,
         Marker::Cross => area.draw(&Cross::new(at, 7, color.stroke_width(LINE_W)))?,
+        Marker::Dot => area.draw(&Circle::new(at, 4, color.filled()))?,
+        Marker::Ring => area.draw(&Circle::new(at, 11, color.stroke_width(LINE_W)))?,
     }
     Ok(())
 }
@@ -1305,6 +1314,7 @@ where
             Dash::Solid => c.draw_series(LineSeries::new(pts.clone(), style))?,
             Dash::Dashed => c.draw_series(DashedLineSeries::new(pts.clone(), 12, 7, style))?,
             Dash::Dotted => c.draw_series(DashedLineSeries::new(pts.clone(), 3, 6, style))?,
+            Dash::None => c.draw_series(std::iter::empty::<PathElement<(f64, f64)>>())?,
         };
         if let Some(m) = l.marker {
             for q in pts {
@@ -1411,4 +1421,131 @@ where
         }
     }
     Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// Pareto fronts of a sweep (`quadtail pareto`)
+
+/// The pixel size of `pareto.{svg,png}`.
+pub const PARETO_SIZE: (u32, u32) = (1500, 660);
+
+fn tail_color(t: quadtail_model::TailKind) -> RGBColor {
+    use quadtail_model::TailKind;
+    match t {
+        TailKind::Pendulum => C_BLUE,
+        TailKind::R3 => C_VERMILLION,
+        TailKind::Usrt => C_GREEN,
+    }
+}
+
+/// `c` mixed with white: a fainter colour that stays opaque in both backends.
+fn light(c: RGBColor, keep: f64) -> RGBColor {
+    let f = |x: u8| (255.0 - (255.0 - x as f64) * keep).round() as u8;
+    RGBColor(f(c.0), f(c.1), f(c.2))
+}
+
+/// `out/pareto.svg` and `out/pareto.png`: one panel per cost (tail mass,
+/// peak tail input), net rotation up; per tail its designs as light dots,
+/// its front as a staircase with markers, its shipped tail ringed in black.
+pub fn write_pareto(
+    groups: &[crate::pareto::Group],
+    experiment: &str,
+    out: &Path,
+) -> Result<Vec<PathBuf>, PlotError> {
+    use crate::pareto::{front, Cost};
+    register_font()?;
+    let mut panels = Vec::new();
+    for c in Cost::ALL {
+        let mut lines = Vec::new();
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for g in groups {
+            let color = tail_color(g.tail);
+            let pts = g.points(c);
+            for p in &pts {
+                (lo, hi) = (lo.min(p.0), hi.max(p.0));
+            }
+            lines.push(Line {
+                pts: pts.clone(),
+                color: light(color, 0.35),
+                dash: Dash::None,
+                marker: Some(Marker::Dot),
+            });
+            let on: Curve = front(&pts).into_iter().map(|i| pts[i]).collect();
+            let mut stairs = Curve::new();
+            for (k, p) in on.iter().enumerate() {
+                if k > 0 {
+                    stairs.push((p.0, on[k - 1].1));
+                }
+                stairs.push(*p);
+            }
+            lines.push(Line {
+                pts: stairs,
+                color,
+                dash: Dash::Solid,
+                marker: None,
+            });
+            lines.push(Line {
+                pts: on,
+                color,
+                dash: Dash::None,
+                marker: Some(Marker::Circle),
+            });
+            if let Some(d) = g.shipped_design() {
+                let p = (c.of(d), d.net_rotation);
+                (lo, hi) = (lo.min(p.0), hi.max(p.0));
+                lines.push(Line {
+                    pts: vec![p],
+                    color: C_BLACK,
+                    dash: Dash::None,
+                    marker: Some(Marker::Ring),
+                });
+            }
+        }
+        panels.push(Panel {
+            title: c.title().to_string(),
+            x_desc: c.axis().to_string(),
+            y_desc: "net torso rotation (°)".into(),
+            lines,
+            include_zero: false,
+            x_range: Some(padded(lo, hi, 0.04)),
+        });
+    }
+    let mut legend = Vec::new();
+    for g in groups {
+        let color = tail_color(g.tail);
+        legend.push(LegendItem {
+            label: format!("{} designs", g.label()),
+            color: light(color, 0.35),
+            dash: Dash::None,
+            marker: Some(Marker::Dot),
+            alpha: 1.0,
+        });
+        legend.push(LegendItem {
+            label: format!("{} front", g.label()),
+            color,
+            dash: Dash::Solid,
+            marker: Some(Marker::Circle),
+            alpha: 1.0,
+        });
+    }
+    if groups.iter().any(|g| g.shipped_design().is_some()) {
+        legend.push(LegendItem {
+            label: "shipped tail (models/*.toml)".into(),
+            color: C_BLACK,
+            dash: Dash::None,
+            marker: Some(Marker::Ring),
+            alpha: 1.0,
+        });
+    }
+    let plot = Plot {
+        title: format!("Pareto fronts — {experiment}"),
+        legend,
+        body: Body::Curves { cols: 2, panels },
+        footnotes: Vec::new(),
+    };
+    std::fs::create_dir_all(out).map_err(|source| PlotError::CreateDir {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    write_plot(&plot, PARETO_SIZE, out, "pareto")
 }
