@@ -807,6 +807,8 @@ fn pareto_of_a_tiny_sweep() {
     let mut bad: Vec<String> = lines[1].split(',').map(String::from).collect();
     bad[0] = "ffffffffffffffff".into();
     bad[1] = "infeasible".into();
+    let n = bad.len();
+    bad[n - 2] = "0000000000000000".into(); // model_sha256: another design
     lines.push(bad.join(","));
     std::fs::write(&rows, lines.join("\n") + "\n").unwrap();
 

@@ -157,8 +157,8 @@ struct Folder {
     tail: TailKind,
     spec: RunSpec,
     designs: Vec<Design>,
-    infeasible: usize,
-    failed: usize,
+    /// the rows not ok: (model_sha256, infeasible rather than failed)
+    skipped: Vec<(String, bool)>,
 }
 
 fn read_folder(dir: &Path) -> Result<Folder, String> {
@@ -208,8 +208,7 @@ fn read_folder(dir: &Path) -> Result<Folder, String> {
         tail: spec.variant.tail(),
         spec,
         designs: Vec::new(),
-        infeasible: 0,
-        failed: 0,
+        skipped: Vec::new(),
     };
     for (n, line) in lines.enumerate() {
         let at = format!("{}: line {}", path.display(), n + 2);
@@ -221,16 +220,10 @@ fn read_folder(dir: &Path) -> Result<Folder, String> {
                 header.len()
             ));
         }
-        match row[status].as_str() {
-            "ok" => {}
-            "infeasible" => {
-                f.infeasible += 1;
-                continue;
-            }
-            _ => {
-                f.failed += 1;
-                continue;
-            }
+        if row[status] != "ok" {
+            f.skipped
+                .push((row[hash].clone(), row[status] == "infeasible"));
+            continue;
         }
         let number = |c: usize| -> Result<f64, String> {
             row[c]
@@ -283,6 +276,7 @@ pub fn read(dirs: &[PathBuf]) -> Result<(RunSpec, Vec<Group>), String> {
     let first = dirs.first().ok_or("give at least one sweep folder")?;
     let mut spec: Option<RunSpec> = None;
     let mut groups: Vec<Group> = Vec::new();
+    let mut seen = std::collections::HashSet::new();
     for d in dirs {
         let f = read_folder(d)?;
         let same = |a: &RunSpec, b: &RunSpec| {
@@ -318,12 +312,19 @@ pub fn read(dirs: &[PathBuf]) -> Result<(RunSpec, Vec<Group>), String> {
             }
         };
         g.sources.push(d.clone());
-        g.infeasible += f.infeasible;
-        g.failed += f.failed;
         // a folder given twice, or a design in two sweeps, counts once
         for x in f.designs {
-            if !g.designs.iter().any(|y| y.model_sha256 == x.model_sha256) {
+            if seen.insert((g.tail, x.model_sha256.clone())) {
                 g.designs.push(x);
+            }
+        }
+        for (h, infeasible) in f.skipped {
+            if seen.insert((g.tail, h)) {
+                *(if infeasible {
+                    &mut g.infeasible
+                } else {
+                    &mut g.failed
+                }) += 1;
             }
         }
     }

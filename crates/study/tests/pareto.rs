@@ -66,7 +66,7 @@ fn a_folder_s_rows_are_read_skipped_and_checked() {
     assert_eq!(groups.len(), 1);
     let g = &groups[0];
     // the folder given twice counts once
-    assert_eq!((g.designs.len(), g.infeasible, g.failed), (2, 2, 2));
+    assert_eq!((g.designs.len(), g.infeasible, g.failed), (2, 1, 1));
     assert_eq!(g.designs[0].net_rotation, 5.0);
     assert_eq!(g.designs[1].net_rotation, 10.0);
     assert_eq!(g.designs[0].params, vec![("tail.mass".to_string(), 0.5)]);
@@ -77,7 +77,7 @@ fn a_folder_s_rows_are_read_skipped_and_checked() {
     assert!(shipped.net_rotation > 0.0 && (shipped.tail_mass - 1.0).abs() < 1e-9);
     let s = pareto::summary(&spec, &groups);
     assert!(
-        s.contains("| PT | `") && s.contains("| 2 | 4 (2 infeasible, 2 failed) |"),
+        s.contains("| PT | `") && s.contains("| 2 | 2 (1 infeasible, 1 failed) |"),
         "{s}"
     );
     assert!(
