@@ -38,7 +38,7 @@ impl Cost {
     pub fn axis(self) -> &'static str {
         match self {
             Cost::TailMass => "tail mass (kg)",
-            Cost::PeakInput => "peak tail input (N·m or N)",
+            Cost::PeakInput => "peak tail input",
         }
     }
     pub fn of(self, d: &Design) -> f64 {
@@ -251,6 +251,15 @@ fn read_folder(dir: &Path) -> Result<Folder, String> {
         });
     }
     Ok(f)
+}
+
+/// The units of a tail's inputs, for the peak-input axis.
+pub fn input_units(kind: TailKind) -> &'static str {
+    match kind {
+        TailKind::Pendulum => "τ_ta, τ_tb: N·m",
+        TailKind::R3 => "τ_α N·m, T_β N",
+        TailKind::Usrt => "cable tensions: N",
+    }
 }
 
 fn builtin_text(kind: TailKind) -> (&'static str, &'static str) {
@@ -498,12 +507,15 @@ pub fn summary(spec: &RunSpec, groups: &[Group]) -> String {
         for g in groups {
             let pts = g.points(c);
             let on = front(&pts);
+            let axis = match c {
+                Cost::PeakInput => format!("{} ({})", c.axis(), input_units(g.tail)),
+                Cost::TailMass => c.axis().to_string(),
+            };
             s += &format!(
-                "\n### {} ({} of {} designs on the front)\n\n| id | parameters | {} | net rotation (°) |\n|---|---|---|---|\n",
+                "\n### {} ({} of {} designs on the front)\n\n| id | parameters | {axis} | net rotation (°) |\n|---|---|---|---|\n",
                 g.label(),
                 on.len(),
                 pts.len(),
-                c.axis()
             );
             for i in on {
                 let d = &g.designs[i];

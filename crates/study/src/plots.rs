@@ -1426,8 +1426,10 @@ where
 // ---------------------------------------------------------------------------
 // Pareto fronts of a sweep (`quadtail pareto`)
 
-/// The pixel size of `pareto.{svg,png}`.
-pub const PARETO_SIZE: (u32, u32) = (1500, 660);
+/// The pixel size of `pareto.{svg,png}` with `panels` panels in a row.
+pub fn pareto_size(panels: usize) -> (u32, u32) {
+    (520 * panels.max(2) as u32, 660)
+}
 
 fn tail_color(t: quadtail_model::TailKind) -> RGBColor {
     use quadtail_model::TailKind;
@@ -1444,9 +1446,11 @@ fn light(c: RGBColor, keep: f64) -> RGBColor {
     RGBColor(f(c.0), f(c.1), f(c.2))
 }
 
-/// `out/pareto.svg` and `out/pareto.png`: one panel per cost (tail mass,
-/// peak tail input), net rotation up; per tail its designs as light dots,
-/// its front as a staircase with markers, its shipped tail ringed in black.
+/// `out/pareto.svg` and `out/pareto.png`, net rotation up: the tail-mass
+/// fronts of every tail in one panel, then the peak-input front of each
+/// tail in a panel of its own (their inputs are not in one unit); per tail
+/// its designs as light dots, its front as a staircase with markers, its
+/// shipped tail ringed in black.
 pub fn write_pareto(
     groups: &[crate::pareto::Group],
     experiment: &str,
@@ -1455,10 +1459,13 @@ pub fn write_pareto(
     use crate::pareto::{front, Cost};
     register_font()?;
     let mut panels = Vec::new();
-    for c in Cost::ALL {
+    let mut sets: Vec<(Cost, Vec<&crate::pareto::Group>)> =
+        vec![(Cost::TailMass, groups.iter().collect())];
+    sets.extend(groups.iter().map(|g| (Cost::PeakInput, vec![g])));
+    for (c, set) in sets {
         let mut lines = Vec::new();
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for g in groups {
+        for &g in &set {
             let color = tail_color(g.tail);
             let pts = g.points(c);
             for p in &pts {
@@ -1501,9 +1508,16 @@ pub fn write_pareto(
                 });
             }
         }
+        let (title, x_desc) = match (c, set.as_slice()) {
+            (Cost::PeakInput, [g]) => (
+                format!("{}: {}", g.label(), c.title()),
+                format!("peak tail input ({})", crate::pareto::input_units(g.tail)),
+            ),
+            _ => (c.title().to_string(), c.axis().to_string()),
+        };
         panels.push(Panel {
-            title: c.title().to_string(),
-            x_desc: c.axis().to_string(),
+            title,
+            x_desc,
             y_desc: "net torso rotation (°)".into(),
             lines,
             include_zero: false,
@@ -1537,15 +1551,19 @@ pub fn write_pareto(
             alpha: 1.0,
         });
     }
+    let size = pareto_size(panels.len());
     let plot = Plot {
         title: format!("Pareto fronts — {experiment}"),
         legend,
-        body: Body::Curves { cols: 2, panels },
+        body: Body::Curves {
+            cols: panels.len(),
+            panels,
+        },
         footnotes: Vec::new(),
     };
     std::fs::create_dir_all(out).map_err(|source| PlotError::CreateDir {
         path: out.to_path_buf(),
         source,
     })?;
-    write_plot(&plot, PARETO_SIZE, out, "pareto")
+    write_plot(&plot, size, out, "pareto")
 }
