@@ -140,6 +140,9 @@ enum Command {
         /// Output folder: new, empty, or written by pareto before (default: the first DIR's `pareto`).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// The experiment (its name, e.g. e2_40) of sweeps that ran several per design.
+        #[arg(long)]
+        experiment: Option<String>,
     },
 }
 
@@ -343,9 +346,13 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
             shard,
             jobs,
         } => sweep_cmd(&space, &dir, shard, jobs.map(usize::from), out),
-        Command::Pareto { dirs, out: dir } => {
+        Command::Pareto {
+            dirs,
+            out: dir,
+            experiment,
+        } => {
             let dir = dir.unwrap_or_else(|| dirs[0].join("pareto"));
-            let r = quadtail_study::pareto::write(&dirs, &dir)?;
+            let r = quadtail_study::pareto::write(&dirs, experiment.as_deref(), &dir)?;
             for g in &r.groups {
                 let fronts: Vec<String> = quadtail_study::pareto::Cost::ALL
                     .iter()

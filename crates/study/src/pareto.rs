@@ -12,7 +12,7 @@
 //! `.quadtail-pareto`; a folder with other files is refused.
 
 use crate::experiments::{RunSpec, Variant};
-use crate::sweep::{self, hash16, spec_of_signature};
+use crate::sweep::{self, hash16, specs_of_signature};
 use quadtail_model::file::{folder_problem, write_atomic};
 use quadtail_model::TailKind;
 use std::path::{Path, PathBuf};
@@ -161,7 +161,7 @@ struct Folder {
     skipped: Vec<(String, bool)>,
 }
 
-fn read_folder(dir: &Path) -> Result<Folder, String> {
+fn read_folder(dir: &Path, experiment: Option<&str>) -> Result<Folder, String> {
     let marker = dir.join(sweep::MARKER);
     let signature = std::fs::read_to_string(&marker).map_err(|e| {
         format!(
@@ -170,7 +170,28 @@ fn read_folder(dir: &Path) -> Result<Folder, String> {
             sweep::MARKER
         )
     })?;
-    let spec = spec_of_signature(&signature).map_err(|e| format!("{}: {e}", marker.display()))?;
+    let specs = specs_of_signature(&signature).map_err(|e| format!("{}: {e}", marker.display()))?;
+    // a sweep of several experiments: the columns of the one asked for
+    let (prefix, spec) = match (specs.as_slice(), experiment) {
+        ([(None, s)], _) => (String::new(), *s),
+        (_, Some(want)) => match specs.iter().find(|(n, _)| n.as_deref() == Some(want)) {
+            Some((_, s)) => (format!("{want}_"), *s),
+            None => {
+                return Err(format!(
+                    "--experiment {want}: {} has no such experiment (it has {})",
+                    dir.display(),
+                    names(&specs)
+                ))
+            }
+        },
+        (_, None) => {
+            return Err(format!(
+                "{}: holds several experiments ({}); choose one with --experiment NAME",
+                dir.display(),
+                names(&specs)
+            ))
+        }
+    };
     let path = dir.join("results.csv");
     let text = std::fs::read_to_string(&path).map_err(|e| {
         format!(
@@ -189,21 +210,29 @@ fn read_folder(dir: &Path) -> Result<Folder, String> {
             )
         })
     };
-    let (id, status, flags) = (col("id")?, col("status")?, col("flags")?);
-    let nets = [
-        col("net_phi_x_deg")?,
-        col("net_phi_y_deg")?,
-        col("net_phi_z_deg")?,
-    ];
-    let (mass, per_kg, input, power, hash) = (
-        col("tail_mass_kg")?,
-        col("net_rotation_per_kg_deg")?,
-        col("peak_tail_input")?,
-        col("peak_tail_power_w")?,
+    let (id, status, flags, hash) = (
+        col("id")?,
+        col("status")?,
+        col("flags")?,
         col("model_sha256")?,
     );
+    let metric = |m: &str| col(&format!("{prefix}{m}"));
+    let nets = [
+        metric("net_phi_x_deg")?,
+        metric("net_phi_y_deg")?,
+        metric("net_phi_z_deg")?,
+    ];
+    let (mass, per_kg, input, power) = (
+        metric("tail_mass_kg")?,
+        metric("net_rotation_per_kg_deg")?,
+        metric("peak_tail_input")?,
+        metric("peak_tail_power_w")?,
+    );
     // the parameters are the columns between `flags` and the first metric
-    let params: Vec<usize> = (flags + 1..nets[0]).collect();
+    let first = (header.iter())
+        .position(|h| h.ends_with("net_phi_x_deg"))
+        .unwrap_or(nets[0]);
+    let params: Vec<usize> = (flags + 1..first).collect();
     let mut f = Folder {
         tail: spec.variant.tail(),
         spec,
@@ -262,6 +291,11 @@ pub fn input_units(kind: TailKind) -> &'static str {
     }
 }
 
+fn names(specs: &[(Option<String>, RunSpec)]) -> String {
+    let n: Vec<&str> = specs.iter().filter_map(|(n, _)| n.as_deref()).collect();
+    n.join(", ")
+}
+
 fn builtin_text(kind: TailKind) -> (&'static str, &'static str) {
     use quadtail_model::file::builtin;
     match kind {
@@ -281,13 +315,13 @@ pub fn shipped_hash(kind: TailKind) -> Option<String> {
 /// Reads the folders and groups their `ok` designs by tail kind; the
 /// shipped tail of each kind is its row if there is one, else it is
 /// evaluated as the sweep evaluates a design.
-pub fn read(dirs: &[PathBuf]) -> Result<(RunSpec, Vec<Group>), String> {
+pub fn read(dirs: &[PathBuf], experiment: Option<&str>) -> Result<(RunSpec, Vec<Group>), String> {
     let first = dirs.first().ok_or("give at least one sweep folder")?;
     let mut spec: Option<RunSpec> = None;
     let mut groups: Vec<Group> = Vec::new();
     let mut seen = std::collections::HashSet::new();
     for d in dirs {
-        let f = read_folder(d)?;
+        let f = read_folder(d, experiment)?;
         let same = |a: &RunSpec, b: &RunSpec| {
             (a.experiment, a.mode, a.angle_deg, a.duration)
                 == (b.experiment, b.mode, b.angle_deg, b.duration)
@@ -460,9 +494,9 @@ fn claim(out: &Path) -> Result<(), String> {
 }
 
 /// Reads `dirs`, writes `out/summary.md` and `out/pareto.{svg,png}`.
-pub fn write(dirs: &[PathBuf], out: &Path) -> Result<Report, String> {
+pub fn write(dirs: &[PathBuf], experiment: Option<&str>, out: &Path) -> Result<Report, String> {
     // read (and evaluate) before claiming, so bad input leaves no folder
-    let (spec, groups) = read(dirs)?;
+    let (spec, groups) = read(dirs, experiment)?;
     claim(out)?;
     let mut written =
         crate::plots::write_pareto(&groups, &describe(&spec), out).map_err(|e| e.to_string())?;

@@ -29,14 +29,15 @@ pub const MAX_POINTS: usize = 100_000;
 /// The marker and signature file of a sweep's output folder.
 pub const MARKER: &str = ".quadtail-sweep";
 
+/// `E`: one `[experiment]` table, or a `[[experiment]]` array of them.
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-struct SpaceToml {
+struct SpaceToml<E> {
     model: String,
     #[serde(default)]
     parameter: Vec<ParameterToml>,
     sample: Option<SampleToml>,
-    experiment: ExperimentToml,
+    experiment: E,
 }
 
 #[derive(Deserialize)]
@@ -91,6 +92,8 @@ struct ParameterToml {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ExperimentToml {
+    /// the column prefix when there are several (default `e2_40`, `e3`)
+    name: Option<String>,
     kind: String,
     angle_deg: Option<f64>,
     #[serde(default = "default_duration")]
@@ -129,7 +132,11 @@ pub struct Space {
     factors: Vec<usize>,
     /// Each parameter's factor.
     factor_of: Vec<usize>,
+    /// The experiment (the first, when there are several).
     pub spec: RunSpec,
+    /// Several experiments per design (`[[experiment]]`), each with the
+    /// prefix of its columns; empty for one.
+    pub experiments: Vec<(String, RunSpec)>,
 }
 
 /// One design: its index in the canonical order (the first parameter
@@ -202,7 +209,47 @@ impl Space {
     /// Reads and checks a space file; errors name the file, the field and the value.
     pub fn read(path: &Path) -> Result<Space, String> {
         let text = read_text(path).map_err(|e| e.to_string())?;
-        let raw: SpaceToml = from_toml(&text, path).map_err(|e| e.to_string())?;
+        // `[[experiment]]` (an array) or `[experiment]`: each parsed with its field paths in errors
+        let array = toml::from_str::<toml::Table>(&text)
+            .ok()
+            .and_then(|t| t.get("experiment").map(toml::Value::is_array))
+            .unwrap_or(false);
+        let (raw, experiments) = if array {
+            let r: SpaceToml<Vec<ExperimentToml>> =
+                from_toml(&text, path).map_err(|e| e.to_string())?;
+            let SpaceToml {
+                model,
+                parameter,
+                sample,
+                experiment,
+            } = r;
+            (
+                SpaceToml {
+                    model,
+                    parameter,
+                    sample,
+                    experiment: (),
+                },
+                experiment,
+            )
+        } else {
+            let r: SpaceToml<ExperimentToml> = from_toml(&text, path).map_err(|e| e.to_string())?;
+            let SpaceToml {
+                model,
+                parameter,
+                sample,
+                experiment,
+            } = r;
+            (
+                SpaceToml {
+                    model,
+                    parameter,
+                    sample,
+                    experiment: (),
+                },
+                vec![experiment],
+            )
+        };
         let c = Check {
             path: path.to_owned(),
         };
@@ -214,32 +261,6 @@ impl Space {
         let base_file = ModelFile::parse(&model_text, &model_path).map_err(|e| e.to_string())?;
         let base: toml::Table = toml::from_str(&model_text).map_err(|e| e.to_string())?;
 
-        let kind = match raw.experiment.kind.parse::<Experiment>() {
-            Ok(k) => k,
-            Err(e) => {
-                return Err(bad(
-                    "experiment.kind",
-                    format!("\"{}\"", raw.experiment.kind),
-                    &e,
-                ))
-            }
-        };
-        let tail = base_file.tail.kind();
-        let variant = match (kind, tail) {
-            (Experiment::E1 | Experiment::E2 | Experiment::E3, TailKind::Pendulum) => Variant::Pt,
-            (_, TailKind::R3) => Variant::R3,
-            (Experiment::E4, TailKind::Usrt) => Variant::Usrt,
-            _ => {
-                return Err(bad(
-                    "experiment.kind",
-                    format!("\"{}\"", raw.experiment.kind),
-                    &format!(
-                    "not defined for the {tail} tail of {} (E1–E3: pendulum or r3; E4: r3 or usrt)",
-                    model_path.display()
-                ),
-                ))
-            }
-        };
         if base_file.control.is_none() {
             return Err(bad(
                 "model",
@@ -247,41 +268,48 @@ impl Space {
                 "the model file has no [control] gains, which the experiments need",
             ));
         }
-        let angle_deg = match (kind, raw.experiment.angle_deg) {
-            (Experiment::E3, None) => 0.0,
-            (Experiment::E3, Some(a)) => {
-                return Err(bad(
-                    "experiment.angle_deg",
-                    num(a),
-                    "e3 has no angle to choose",
-                ))
-            }
-            (_, None) => {
-                return Err(c
-                    .invalid(
-                        "experiment.angle_deg",
-                        "(missing)",
-                        "e1, e2 and e4 need an angle (degrees)",
-                    )
-                    .to_string())
-            }
-            (_, Some(a)) => {
-                c.within(
-                    "experiment.angle_deg",
-                    a,
-                    quadtail_model::file::limits::ANGLE_DEG,
-                )
-                .map_err(|e| e.to_string())?;
-                a
-            }
-        };
-        let d = raw.experiment.duration;
-        if !(d.is_finite() && d > 0.0 && d <= 60.0) {
+        if experiments.is_empty() {
             return Err(bad(
-                "experiment.duration",
-                num(d),
-                "must be within (0, 60] s",
+                "experiment",
+                "[]".into(),
+                "give at least one [[experiment]]",
             ));
+        }
+        let many = experiments.len() > 1;
+        let mut named: Vec<(String, RunSpec)> = Vec::new();
+        for (i, e) in experiments.iter().enumerate() {
+            let f = |x: &str| {
+                if array {
+                    format!("experiment[{i}].{x}")
+                } else {
+                    format!("experiment.{x}")
+                }
+            };
+            let spec = experiment_spec(e, &c, &f, base_file.tail.kind(), &model_path)?;
+            let name = match &e.name {
+                Some(n) => n.clone(),
+                None if spec.experiment == Experiment::E3 => "e3".to_string(),
+                None => format!(
+                    "{}_{}",
+                    spec.experiment.name(),
+                    exact(spec.angle_deg).replace(['.', '-'], "_")
+                ),
+            };
+            if !(1..=32).contains(&name.len())
+                || !name
+                    .chars()
+                    .all(|ch| ch.is_ascii_lowercase() || ch.is_ascii_digit() || ch == '_')
+            {
+                return Err(bad(
+                    &f("name"),
+                    format!("\"{name}\""),
+                    "1 to 32 of a–z, 0–9 and _ (a column prefix)",
+                ));
+            }
+            if many && named.iter().any(|(n, _)| *n == name) {
+                return Err(bad(&f("name"), format!("\"{name}\""), "two experiments have this name (their columns would clash); give each a name = \"…\""));
+            }
+            named.push((name, spec));
         }
 
         if raw.parameter.is_empty() {
@@ -524,14 +552,8 @@ impl Space {
             sample,
             factors,
             factor_of,
-            spec: RunSpec {
-                experiment: kind,
-                variant,
-                mode: raw.experiment.mode,
-                angle_deg,
-                duration: d,
-                fixed_torso: false,
-            },
+            spec: named[0].1,
+            experiments: if many { named } else { Vec::new() },
         })
     }
 
@@ -582,15 +604,26 @@ impl Space {
     /// What makes two runs the same sweep: the base model, the experiment and
     /// every parameter's values. Shards of one sweep share it.
     pub fn signature(&self) -> String {
-        let s = &self.spec;
+        let line = |s: &RunSpec| {
+            format!(
+                "{} {} angle_deg={} duration={} mode={}",
+                s.experiment.name(),
+                s.variant.name(),
+                exact(s.angle_deg),
+                exact(s.duration),
+                s.mode
+            )
+        };
+        let experiments: String = if self.experiments.is_empty() {
+            format!("experiment = {}\n", line(&self.spec))
+        } else {
+            (self.experiments.iter())
+                .map(|(n, s)| format!("experiment {n} = {}\n", line(s)))
+                .collect()
+        };
         let mut t = format!(
-            "# quadtail sweep (written by `quadtail sweep`; do not edit)\nbase_model_sha256 = {}\nexperiment = {} {} angle_deg={} duration={} mode={}\npoints = {}\n",
+            "# quadtail sweep (written by `quadtail sweep`; do not edit)\nbase_model_sha256 = {}\n{experiments}points = {}\n",
             self.base_hash,
-            s.experiment.name(),
-            s.variant.name(),
-            exact(s.angle_deg),
-            exact(s.duration),
-            s.mode,
             self.len()
         );
         for p in &self.parameters {
@@ -649,7 +682,13 @@ impl Space {
             .map(String::from)
             .collect::<Vec<_>>();
         h.extend(self.parameters.iter().map(|p| p.path.clone()));
-        h.extend(METRICS.map(String::from));
+        if self.experiments.is_empty() {
+            h.extend(METRICS.map(String::from));
+        } else {
+            for (n, _) in &self.experiments {
+                h.extend(METRICS.map(|m| format!("{n}_{m}")));
+            }
+        }
         h.extend(["engine", "model_sha256", "version"].map(String::from));
         h.join(",")
     }
@@ -659,7 +698,16 @@ impl Space {
         let text = self.design_text(&point.values);
         let hash = hash16(&text);
         let label = PathBuf::from(format!("design {}", point.id));
-        let row = evaluate_design(&text, &label, &self.spec);
+        let (row, metrics) = if self.experiments.is_empty() {
+            let r = evaluate_design(&text, &label, &self.spec);
+            let m = r.metrics.to_vec();
+            (r, m)
+        } else {
+            let rows: Vec<(&str, Row)> = (self.experiments.iter())
+                .map(|(n, s)| (n.as_str(), evaluate_design(&text, &label, s)))
+                .collect();
+            combine(&rows)
+        };
         let mut f = vec![
             point.id.clone(),
             row.status.to_string(),
@@ -667,7 +715,7 @@ impl Space {
             csv_field(&row.flags.join("; ")),
         ];
         f.extend(point.values.iter().map(|&v| exact(v)));
-        f.extend(row.metrics.iter().map(|m| m.map(exact).unwrap_or_default()));
+        f.extend(metrics.iter().map(|m| m.map(exact).unwrap_or_default()));
         f.push(row.engine.clone());
         f.push(hash);
         f.push(env!("CARGO_PKG_VERSION").to_string());
@@ -675,18 +723,34 @@ impl Space {
     }
 }
 
-/// The experiment a sweep folder's [`MARKER`] names (its `experiment = `
-/// line, written by [`Space::signature`]), or why it names none.
+/// The experiments a sweep folder's [`MARKER`] names (written by
+/// [`Space::signature`]): `(None, spec)` for a sweep of one experiment,
+/// `(Some(name), spec)` for each of several.
+pub fn specs_of_signature(signature: &str) -> Result<Vec<(Option<String>, RunSpec)>, String> {
+    let mut out = Vec::new();
+    for l in signature.lines() {
+        if let Some(line) = l.strip_prefix("experiment = ") {
+            out.push((None, parse_spec(line)?));
+        } else if let Some((name, line)) = l
+            .strip_prefix("experiment ")
+            .and_then(|r| r.split_once(" = "))
+        {
+            out.push((Some(name.to_string()), parse_spec(line)?));
+        }
+    }
+    if out.is_empty() {
+        return Err("no `experiment = ` line".into());
+    }
+    Ok(out)
+}
+
+/// The experiment of a sweep of one experiment (see [`specs_of_signature`]).
 pub fn spec_of_signature(signature: &str) -> Result<RunSpec, String> {
-    let line = signature
-        .lines()
-        .find_map(|l| l.strip_prefix("experiment = "))
-        .ok_or("no `experiment = ` line")?;
-    let bad = || {
-        format!(
-            "`experiment = {line}`: not of the form `e2 pt angle_deg=40 duration=0.3 mode=exact`"
-        )
-    };
+    Ok(specs_of_signature(signature)?.remove(0).1)
+}
+
+fn parse_spec(line: &str) -> Result<RunSpec, String> {
+    let bad = || format!("`{line}`: not of the form `e2 pt angle_deg=40 duration=0.3 mode=exact`");
     let words: Vec<&str> = line.split_whitespace().collect();
     let &[e, v, a, d, m] = words.as_slice() else {
         return Err(bad());
@@ -718,6 +782,42 @@ pub fn spec_of_signature(signature: &str) -> Result<RunSpec, String> {
             .map_err(|_| bad())?,
         fixed_torso: false,
     })
+}
+
+/// The row of a design under several experiments: `ok` when every run is;
+/// else `infeasible` when one cannot start, else `failed`; each reason and
+/// flag named by its experiment, the metrics of the finished runs kept.
+fn combine(rows: &[(&str, Row)]) -> (Row, Vec<Option<f64>>) {
+    let status = if rows.iter().all(|(_, r)| r.status == "ok") {
+        "ok"
+    } else if rows.iter().any(|(_, r)| r.status == "infeasible") {
+        "infeasible"
+    } else {
+        "failed"
+    };
+    let reasons: Vec<String> = (rows.iter())
+        .filter(|(_, r)| !r.reason.is_empty())
+        .map(|(n, r)| format!("{n}: {}", r.reason))
+        .collect();
+    let flags = (rows.iter())
+        .flat_map(|(n, r)| r.flags.iter().map(move |f| format!("{n}: {f}")))
+        .collect();
+    let engine = rows
+        .iter()
+        .map(|(_, r)| r.engine.clone())
+        .find(|e| !e.is_empty())
+        .unwrap_or_default();
+    let metrics = rows.iter().flat_map(|(_, r)| r.metrics).collect();
+    (
+        Row {
+            status,
+            reason: reasons.join("; "),
+            flags,
+            metrics: [None; 8],
+            engine,
+        },
+        metrics,
+    )
 }
 
 /// Runs `spec` on the model-file text of one design, as the sweep does:
@@ -759,6 +859,68 @@ pub fn evaluate_design(text: &str, label: &Path, spec: &RunSpec) -> Row {
             }
         }
     }
+}
+
+/// One experiment table checked against the base model's tail; `f` names
+/// its fields (`experiment.kind` or `experiment[1].kind`).
+fn experiment_spec(
+    e: &ExperimentToml,
+    c: &Check,
+    f: &dyn Fn(&str) -> String,
+    tail: TailKind,
+    model_path: &Path,
+) -> Result<RunSpec, String> {
+    let bad =
+        |field: &str, value: String, reason: &str| c.invalid(field, value, reason).to_string();
+    let kind = e
+        .kind
+        .parse::<Experiment>()
+        .map_err(|why| bad(&f("kind"), format!("\"{}\"", e.kind), &why))?;
+    let variant = match (kind, tail) {
+        (Experiment::E1 | Experiment::E2 | Experiment::E3, TailKind::Pendulum) => Variant::Pt,
+        (_, TailKind::R3) => Variant::R3,
+        (Experiment::E4, TailKind::Usrt) => Variant::Usrt,
+        _ => {
+            return Err(bad(
+                &f("kind"),
+                format!("\"{}\"", e.kind),
+                &format!(
+                    "not defined for the {tail} tail of {} (E1–E3: pendulum or r3; E4: r3 or usrt)",
+                    model_path.display()
+                ),
+            ))
+        }
+    };
+    let angle_deg = match (kind, e.angle_deg) {
+        (Experiment::E3, None) => 0.0,
+        (Experiment::E3, Some(a)) => {
+            return Err(bad(&f("angle_deg"), num(a), "e3 has no angle to choose"))
+        }
+        (_, None) => {
+            return Err(bad(
+                &f("angle_deg"),
+                "(missing)".into(),
+                "e1, e2 and e4 need an angle (degrees)",
+            ))
+        }
+        (_, Some(a)) => {
+            c.within(&f("angle_deg"), a, quadtail_model::file::limits::ANGLE_DEG)
+                .map_err(|e| e.to_string())?;
+            a
+        }
+    };
+    let d = e.duration;
+    if !(d.is_finite() && d > 0.0 && d <= 60.0) {
+        return Err(bad(&f("duration"), num(d), "must be within (0, 60] s"));
+    }
+    Ok(RunSpec {
+        experiment: kind,
+        variant,
+        mode: e.mode,
+        angle_deg,
+        duration: d,
+        fixed_torso: false,
+    })
 }
 
 /// The significant digits a drawn value keeps: short in the CSV and in a

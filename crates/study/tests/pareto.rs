@@ -61,7 +61,7 @@ fn a_folder_s_rows_are_read_skipped_and_checked() {
                 c,failed,\"the run stopped at t = 0.01 s\",,9,,,,,,,,,reference,h3,0.1.0\n\
                 d,ok,,,2,0,6,8,0.1,2,5,3.0,4.0,reference,h4,0.1.0\n";
     let f = folder(&d.join("s"), rows);
-    let (spec, groups) = pareto::read(&[f.clone(), f.clone()]).unwrap();
+    let (spec, groups) = pareto::read(&[f.clone(), f.clone()], None).unwrap();
     assert_eq!(spec.angle_deg, 40.0);
     assert_eq!(groups.len(), 1);
     let g = &groups[0];
@@ -90,15 +90,15 @@ fn a_folder_s_rows_are_read_skipped_and_checked() {
         &d.join("bad"),
         "a,ok,,,0.5,3,x4,0,0.1,0.5,10,1.0,2.0,reference,h1,0.1.0\n",
     );
-    let e = pareto::read(&[bad]).unwrap_err();
+    let e = pareto::read(&[bad], None).unwrap_err();
     assert!(
         e.contains("results.csv: line 2: net_phi_y_deg = \"x4\""),
         "{e}"
     );
     let short = folder(&d.join("short"), "a,ok,,,0.5\n");
-    let e = pareto::read(&[short]).unwrap_err();
+    let e = pareto::read(&[short], None).unwrap_err();
     assert!(e.contains("line 2: 5 fields, the header has 16"), "{e}");
-    let e = pareto::read(&[d.clone()]).unwrap_err();
+    let e = pareto::read(&[d.clone()], None).unwrap_err();
     assert!(e.contains("not a sweep folder"), "{e}");
     // another experiment is not compared
     let other = folder(&d.join("other"), rows);
@@ -108,7 +108,7 @@ fn a_folder_s_rows_are_read_skipped_and_checked() {
         m.replace("angle_deg=40", "angle_deg=60"),
     )
     .unwrap();
-    let e = pareto::read(&[f, other]).unwrap_err();
+    let e = pareto::read(&[f, other], None).unwrap_err();
     assert!(
         e.contains("another experiment") && e.contains("E2 at 60°"),
         "{e}"
@@ -132,7 +132,7 @@ fn the_shipped_pt_is_its_row_and_equals_its_evaluation() {
     let space = Space::read(&space).unwrap();
     let out = d.join("out");
     sweep::sweep(&space, &out, Shard::default(), Some(2), &|_| {}).unwrap();
-    let (spec, groups) = pareto::read(std::slice::from_ref(&out)).unwrap();
+    let (spec, groups) = pareto::read(std::slice::from_ref(&out), None).unwrap();
     let g = &groups[0];
     let Shipped::Row(i) = g.shipped else {
         panic!("{:?}", g.shipped)

@@ -523,3 +523,107 @@ fn bad_samples_name_the_file_the_field_and_the_value() {
         "{e}"
     );
 }
+
+#[test]
+fn several_experiments_per_design_have_prefixed_columns_equal_to_their_own_sweeps() {
+    let d = dir("several");
+    let r3 = models().join("r3.toml");
+    let param = "[[parameter]]\npath = \"tail.link.mass\"\nvalues = [0.0759, 0.1]\n";
+    let e2 = "kind = \"e2\"\nangle_deg = 40.0\nduration = 0.05\n";
+    let e4 = "kind = \"e4\"\nangle_deg = 20.0\nduration = 0.05\n";
+    let write = |name: &str, body: String| {
+        let p = d.join(name);
+        std::fs::write(&p, format!("model = \"{}\"\n{param}{body}", r3.display())).unwrap();
+        p
+    };
+    let both = write(
+        "both.toml",
+        format!("[[experiment]]\n{e2}[[experiment]]\n{e4}"),
+    );
+    let space = Space::read(&both).unwrap();
+    let out = d.join("both");
+    let s = sweep::sweep(&space, &out, Shard::default(), Some(2), &|_| {}).unwrap();
+    assert_eq!((s.rows, s.ok), (2, 2), "{}", read(&out.join("results.csv")));
+    let text = read(&out.join("results.csv"));
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    for c in [
+        "e2_40_net_phi_y_deg",
+        "e4_20_net_phi_x_deg",
+        "e4_20_peak_tail_input",
+    ] {
+        assert!(header.contains(&c), "{header:?}");
+    }
+    // each experiment's columns are the row of a sweep of that experiment alone
+    for (name, body) in [("e2_40", e2), ("e4_20", e4)] {
+        let one = Space::read(&write(
+            &format!("{name}.toml"),
+            format!("[experiment]\n{body}"),
+        ))
+        .unwrap();
+        let o = d.join(name);
+        sweep::sweep(&one, &o, Shard::default(), Some(2), &|_| {}).unwrap();
+        let single = read(&o.join("results.csv"));
+        let h1: Vec<&str> = single.lines().next().unwrap().split(',').collect();
+        for (a, b) in text.lines().skip(1).zip(single.lines().skip(1)) {
+            let (a, b): (Vec<&str>, Vec<&str>) = (a.split(',').collect(), b.split(',').collect());
+            assert_eq!(a[0], b[0], "the same design, the same id");
+            for m in sweep::METRICS {
+                let i = header
+                    .iter()
+                    .position(|h| *h == format!("{name}_{m}"))
+                    .unwrap();
+                let j = h1.iter().position(|h| *h == m).unwrap();
+                assert_eq!(a[i], b[j], "{name}_{m}");
+            }
+        }
+    }
+    // pareto reads the experiment asked for, and asks when it is not said
+    let e = quadtail_study::pareto::read(std::slice::from_ref(&out), None).unwrap_err();
+    assert!(
+        e.contains("several experiments (e2_40, e4_20)") && e.contains("--experiment"),
+        "{e}"
+    );
+    let (spec, groups) =
+        quadtail_study::pareto::read(std::slice::from_ref(&out), Some("e4_20")).unwrap();
+    assert_eq!((spec.experiment.name(), groups[0].designs.len()), ("e4", 2));
+    let e = quadtail_study::pareto::read(&[out], Some("e1_40")).unwrap_err();
+    assert!(
+        e.contains("--experiment e1_40") && e.contains("no such experiment"),
+        "{e}"
+    );
+
+    // two experiments of one name, a bad name, a bad kind in the array
+    let twice = write(
+        "twice.toml",
+        format!("[[experiment]]\n{e2}[[experiment]]\n{e2}"),
+    );
+    let e = Space::read(&twice).unwrap_err();
+    assert!(
+        e.contains("twice.toml: experiment[1].name = \"e2_40\""),
+        "{e}"
+    );
+    let named = write(
+        "named.toml",
+        format!("[[experiment]]\nname = \"Roll!\"\n{e2}[[experiment]]\n{e4}"),
+    );
+    let e = Space::read(&named).unwrap_err();
+    assert!(e.contains("experiment[0].name = \"Roll!\""), "{e}");
+    let kind = write(
+        "kind.toml",
+        format!(
+            "[[experiment]]\n{e2}[[experiment]]\n{}",
+            e4.replace("e4", "e5")
+        ),
+    );
+    let e = Space::read(&kind).unwrap_err();
+    assert!(e.contains("experiment[1].kind = \"e5\""), "{e}");
+    let extra = write(
+        "extra.toml",
+        format!("[[experiment]]\n{e2}[[experiment]]\n{e4}speed = 2\n"),
+    );
+    let e = Space::read(&extra).unwrap_err();
+    assert!(
+        e.contains("extra.toml") && e.contains("experiment[1]") && e.contains("speed"),
+        "{e}"
+    );
+}
