@@ -627,3 +627,16 @@ fn several_experiments_per_design_have_prefixed_columns_equal_to_their_own_sweep
         "{e}"
     );
 }
+
+#[test]
+fn the_example_spaces_read_with_their_documented_sizes() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/spaces");
+    let pt = Space::read(&root.join("pt_tradeoff.toml")).unwrap();
+    let r3 = Space::read(&root.join("r3_tradeoff.toml")).unwrap();
+    assert_eq!((pt.len(), r3.len()), (400, 96));
+    // one experiment, so pareto compares them
+    assert_eq!(pt.spec.experiment, r3.spec.experiment);
+    assert_eq!(pt.spec.angle_deg, r3.spec.angle_deg);
+    // the shipped PT is not a draw: pareto evaluates it
+    assert!(!pt.points().iter().any(|p| p.values == [0.48, 1.0]));
+}
