@@ -445,7 +445,7 @@ pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
 
 /// Contacts the model ignores: the tail below the ground, or a tail point
 /// inside the torso's outline.
-fn contact_flags(model: &Model, tr: &Trajectory, skeletons: &[Skeleton]) -> Vec<String> {
+pub(crate) fn contact_flags(model: &Model, tr: &Trajectory, skeletons: &[Skeleton]) -> Vec<String> {
     let quad = &model.file.quadruped;
     let (mut ground, mut torso) = (None, None);
     for ((t, q), sk) in tr.t.iter().zip(&tr.q).zip(skeletons) {

@@ -11,8 +11,7 @@
 //! Output folder: `summary.md`, `pareto.svg`, `pareto.png` and the marker
 //! `.quadtail-pareto`; a folder with other files is refused.
 
-use crate::experiments::{RunSpec, Variant};
-use crate::sweep::{self, hash16, specs_of_signature};
+use crate::sweep::{self, hash16, specs_of_signature, Signed};
 use quadtail_model::file::{folder_problem, write_atomic};
 use quadtail_model::TailKind;
 use std::path::{Path, PathBuf};
@@ -68,8 +67,8 @@ pub struct Design {
 #[derive(Clone, Debug)]
 pub struct Group {
     pub tail: TailKind,
-    /// how its sweeps ran the tail (the R3 as R3, Eq. 86)
-    pub variant: Variant,
+    /// how its (first) sweep ran the tail (the R3 as R3, Eq. 86)
+    pub experiment: Signed,
     pub sources: Vec<PathBuf>,
     pub designs: Vec<Design>,
     pub infeasible: usize,
@@ -155,7 +154,7 @@ fn csv_fields(line: &str) -> Result<Vec<String>, String> {
 /// One folder's rows.
 struct Folder {
     tail: TailKind,
-    spec: RunSpec,
+    spec: Signed,
     designs: Vec<Design>,
     /// the rows not ok: (model_sha256, infeasible rather than failed)
     skipped: Vec<(String, bool)>,
@@ -173,9 +172,9 @@ fn read_folder(dir: &Path, experiment: Option<&str>) -> Result<Folder, String> {
     let specs = specs_of_signature(&signature).map_err(|e| format!("{}: {e}", marker.display()))?;
     // a sweep of several experiments: the columns of the one asked for
     let (prefix, spec) = match (specs.as_slice(), experiment) {
-        ([(None, s)], _) => (String::new(), *s),
+        ([(None, s)], _) => (String::new(), s.clone()),
         (_, Some(want)) => match specs.iter().find(|(n, _)| n.as_deref() == Some(want)) {
-            Some((_, s)) => (format!("{want}_"), *s),
+            Some((_, s)) => (format!("{want}_"), s.clone()),
             None => {
                 return Err(format!(
                     "--experiment {want}: {} has no such experiment (it has {})",
@@ -234,7 +233,7 @@ fn read_folder(dir: &Path, experiment: Option<&str>) -> Result<Folder, String> {
         .unwrap_or(nets[0]);
     let params: Vec<usize> = (flags + 1..first).collect();
     let mut f = Folder {
-        tail: spec.variant.tail(),
+        tail: spec.tail(),
         spec,
         designs: Vec::new(),
         skipped: Vec::new(),
@@ -291,7 +290,7 @@ pub fn input_units(kind: TailKind) -> &'static str {
     }
 }
 
-fn names(specs: &[(Option<String>, RunSpec)]) -> String {
+fn names(specs: &[(Option<String>, Signed)]) -> String {
     let n: Vec<&str> = specs.iter().filter_map(|(n, _)| n.as_deref()).collect();
     n.join(", ")
 }
@@ -315,19 +314,24 @@ pub fn shipped_hash(kind: TailKind) -> Option<String> {
 /// Reads the folders and groups their `ok` designs by tail kind; the
 /// shipped tail of each kind is its row if there is one, else it is
 /// evaluated as the sweep evaluates a design.
-pub fn read(dirs: &[PathBuf], experiment: Option<&str>) -> Result<(RunSpec, Vec<Group>), String> {
+pub fn read(dirs: &[PathBuf], experiment: Option<&str>) -> Result<(Signed, Vec<Group>), String> {
     let first = dirs.first().ok_or("give at least one sweep folder")?;
-    let mut spec: Option<RunSpec> = None;
+    let mut spec: Option<Signed> = None;
     let mut groups: Vec<Group> = Vec::new();
     let mut seen = std::collections::HashSet::new();
     for d in dirs {
         let f = read_folder(d, experiment)?;
-        let same = |a: &RunSpec, b: &RunSpec| {
-            (a.experiment, a.mode, a.angle_deg, a.duration)
-                == (b.experiment, b.mode, b.angle_deg, b.duration)
+        // the tail may differ, the experiment may not
+        let same = |a: &Signed, b: &Signed| match (a, b) {
+            (Signed::Run(a), Signed::Run(b)) => {
+                (a.experiment, a.mode, a.angle_deg, a.duration)
+                    == (b.experiment, b.mode, b.angle_deg, b.duration)
+            }
+            (Signed::Scenario { hash: a, .. }, Signed::Scenario { hash: b, .. }) => a == b,
+            _ => false,
         };
         match &spec {
-            None => spec = Some(f.spec),
+            None => spec = Some(f.spec.clone()),
             Some(s) if !same(s, &f.spec) => {
                 return Err(format!(
                     "{}: another experiment than {} ({} vs {}); fronts compare one experiment",
@@ -344,7 +348,7 @@ pub fn read(dirs: &[PathBuf], experiment: Option<&str>) -> Result<(RunSpec, Vec<
             None => {
                 groups.push(Group {
                     tail: f.tail,
-                    variant: f.spec.variant,
+                    experiment: f.spec.clone(),
                     sources: Vec::new(),
                     designs: Vec::new(),
                     infeasible: 0,
@@ -371,7 +375,7 @@ pub fn read(dirs: &[PathBuf], experiment: Option<&str>) -> Result<(RunSpec, Vec<
             }
         }
     }
-    let spec = spec.expect("at least one folder");
+    let spec = spec.ok_or("give at least one sweep folder")?;
     for g in &mut groups {
         let hash = shipped_hash(g.tail);
         g.shipped = match g
@@ -382,11 +386,13 @@ pub fn read(dirs: &[PathBuf], experiment: Option<&str>) -> Result<(RunSpec, Vec<
             Some(i) => Shipped::Row(i),
             None => {
                 let (text, name) = builtin_text(g.tail);
-                let s = RunSpec {
-                    variant: g.variant,
-                    ..spec
+                let Signed::Run(s) = &g.experiment else {
+                    g.shipped = Shipped::Unavailable(format!(
+                        "{name}: not a row of the sweep, and its scenario file is not in the sweep folder to run it"
+                    ));
+                    continue;
                 };
-                let row = sweep::evaluate_design(text, Path::new(name), &s);
+                let row = sweep::evaluate_design(text, Path::new(name), s);
                 match row.metrics {
                     [Some(x), Some(y), Some(z), _, Some(m), Some(k), Some(u), Some(p)]
                         if row.status == "ok" =>
@@ -435,7 +441,13 @@ impl Group {
     }
 }
 
-fn describe(s: &RunSpec) -> String {
+fn describe(s: &Signed) -> String {
+    let s = match s {
+        Signed::Run(s) => s,
+        Signed::Scenario { hash, mode, .. } => {
+            return format!("scenario file (sha256 {hash}), {mode} base kinematics")
+        }
+    };
     let angle = match s.experiment {
         crate::experiments::Experiment::E3 => String::new(),
         _ => format!(" at {}°", s.angle_deg),
@@ -512,7 +524,7 @@ fn fmt(x: f64) -> String {
 }
 
 /// The text of `summary.md`.
-pub fn summary(spec: &RunSpec, groups: &[Group]) -> String {
+pub fn summary(spec: &Signed, groups: &[Group]) -> String {
     let mut s = String::from("# Pareto fronts\n\n");
     s += &format!("Experiment: {}.\n\n", describe(spec));
     s += "Stabilisation: the net torso rotation |(Δφx, Δφy, Δφz)| over the run (deg), larger is better. \

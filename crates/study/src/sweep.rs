@@ -14,6 +14,7 @@
 
 use crate::experiments::{run, Experiment, RunResult, RunSpec, Variant};
 use quadtail::generated::EngineKind;
+use quadtail::scenario::Scenario;
 use quadtail_model::file::{from_toml, num, read_text, write_atomic, Check};
 use quadtail_model::{BaseMode, Model, ModelFile, TailKind};
 use rayon::prelude::*;
@@ -92,18 +93,29 @@ struct ParameterToml {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ExperimentToml {
-    /// the column prefix when there are several (default `e2_40`, `e3`)
+    /// the column prefix when there are several (default `e2_40`, `e3`,
+    /// the scenario file's stem)
     name: Option<String>,
-    kind: String,
+    kind: Option<String>,
+    /// a scenario file (relative to the space file) instead of `kind`
+    scenario: Option<String>,
     angle_deg: Option<f64>,
-    #[serde(default = "default_duration")]
-    duration: f64,
-    #[serde(default)]
-    mode: BaseMode,
+    duration: Option<f64>,
+    mode: Option<BaseMode>,
 }
 
-fn default_duration() -> f64 {
-    0.3
+/// What a design is run through.
+#[derive(Clone, Debug)]
+pub enum Exp {
+    /// one of E1–E4
+    Run(RunSpec),
+    /// a scenario file with the design's model in place of its own
+    Scenario {
+        path: PathBuf,
+        /// SHA-256 (16 hex digits) of the file's text, for the signature
+        hash: String,
+        scenario: Box<Scenario>,
+    },
 }
 
 /// One varied model-file field and its values, in the order they are swept
@@ -132,11 +144,11 @@ pub struct Space {
     factors: Vec<usize>,
     /// Each parameter's factor.
     factor_of: Vec<usize>,
-    /// The experiment (the first, when there are several).
-    pub spec: RunSpec,
-    /// Several experiments per design (`[[experiment]]`), each with the
-    /// prefix of its columns; empty for one.
-    pub experiments: Vec<(String, RunSpec)>,
+    /// What each design is run through, with the prefix of its columns
+    /// (at least one; several with `[[experiment]]`).
+    pub experiments: Vec<(String, Exp)>,
+    /// Several experiments: metric columns prefixed by their names.
+    prefixed: bool,
 }
 
 /// One design: its index in the canonical order (the first parameter
@@ -276,7 +288,7 @@ impl Space {
             ));
         }
         let many = experiments.len() > 1;
-        let mut named: Vec<(String, RunSpec)> = Vec::new();
+        let mut named: Vec<(String, Exp)> = Vec::new();
         for (i, e) in experiments.iter().enumerate() {
             let f = |x: &str| {
                 if array {
@@ -285,20 +297,38 @@ impl Space {
                     format!("experiment.{x}")
                 }
             };
-            let spec = experiment_spec(e, &c, &f, base_file.tail.kind(), &model_path)?;
-            let name = match &e.name {
-                Some(n) => n.clone(),
-                None if spec.experiment == Experiment::E3 => "e3".to_string(),
-                None => format!(
+            let exp = match &e.scenario {
+                None => Exp::Run(experiment_spec(
+                    e,
+                    &c,
+                    &f,
+                    base_file.tail.kind(),
+                    &model_path,
+                )?),
+                Some(file) => scenario_exp(e, file, path, &c, &f, base_file.tail.kind())?,
+            };
+            let name = match (&e.name, &exp) {
+                (Some(n), _) => n.clone(),
+                (None, Exp::Run(spec)) if spec.experiment == Experiment::E3 => "e3".to_string(),
+                (None, Exp::Run(spec)) => format!(
                     "{}_{}",
                     spec.experiment.name(),
                     exact(spec.angle_deg).replace(['.', '-'], "_")
                 ),
+                (None, Exp::Scenario { path, .. }) => (path.file_stem())
+                    .map(|s| {
+                        s.to_string_lossy()
+                            .to_ascii_lowercase()
+                            .replace(['-', '.', ' '], "_")
+                    })
+                    .unwrap_or_default(),
             };
-            if !(1..=32).contains(&name.len())
-                || !name
-                    .chars()
-                    .all(|ch| ch.is_ascii_lowercase() || ch.is_ascii_digit() || ch == '_')
+            // a single experiment's name prefixes nothing
+            if many
+                && (!(1..=32).contains(&name.len())
+                    || !name
+                        .chars()
+                        .all(|ch| ch.is_ascii_lowercase() || ch.is_ascii_digit() || ch == '_'))
             {
                 return Err(bad(
                     &f("name"),
@@ -309,7 +339,7 @@ impl Space {
             if many && named.iter().any(|(n, _)| *n == name) {
                 return Err(bad(&f("name"), format!("\"{name}\""), "two experiments have this name (their columns would clash); give each a name = \"…\""));
             }
-            named.push((name, spec));
+            named.push((name, exp));
         }
 
         if raw.parameter.is_empty() {
@@ -552,9 +582,17 @@ impl Space {
             sample,
             factors,
             factor_of,
-            spec: named[0].1,
-            experiments: if many { named } else { Vec::new() },
+            experiments: named,
+            prefixed: many,
         })
+    }
+
+    /// The experiment when the first is one of E1–E4.
+    pub fn spec(&self) -> Option<RunSpec> {
+        match &self.experiments[0].1 {
+            Exp::Run(s) => Some(*s),
+            Exp::Scenario { .. } => None,
+        }
     }
 
     /// The number of points (≤ [`MAX_POINTS`]).
@@ -604,22 +642,27 @@ impl Space {
     /// What makes two runs the same sweep: the base model, the experiment and
     /// every parameter's values. Shards of one sweep share it.
     pub fn signature(&self) -> String {
-        let line = |s: &RunSpec| {
-            format!(
+        let line = |e: &Exp| match e {
+            Exp::Run(s) => format!(
                 "{} {} angle_deg={} duration={} mode={}",
                 s.experiment.name(),
                 s.variant.name(),
                 exact(s.angle_deg),
                 exact(s.duration),
                 s.mode
-            )
+            ),
+            Exp::Scenario { hash, scenario, .. } => format!(
+                "scenario {} sha256={hash} mode={}",
+                scenario.model.tail().kind(),
+                scenario.mode
+            ),
         };
-        let experiments: String = if self.experiments.is_empty() {
-            format!("experiment = {}\n", line(&self.spec))
-        } else {
+        let experiments: String = if self.prefixed {
             (self.experiments.iter())
-                .map(|(n, s)| format!("experiment {n} = {}\n", line(s)))
+                .map(|(n, e)| format!("experiment {n} = {}\n", line(e)))
                 .collect()
+        } else {
+            format!("experiment = {}\n", line(&self.experiments[0].1))
         };
         let mut t = format!(
             "# quadtail sweep (written by `quadtail sweep`; do not edit)\nbase_model_sha256 = {}\n{experiments}points = {}\n",
@@ -682,7 +725,7 @@ impl Space {
             .map(String::from)
             .collect::<Vec<_>>();
         h.extend(self.parameters.iter().map(|p| p.path.clone()));
-        if self.experiments.is_empty() {
+        if !self.prefixed {
             h.extend(METRICS.map(String::from));
         } else {
             for (n, _) in &self.experiments {
@@ -698,15 +741,19 @@ impl Space {
         let text = self.design_text(&point.values);
         let hash = hash16(&text);
         let label = PathBuf::from(format!("design {}", point.id));
-        let (row, metrics) = if self.experiments.is_empty() {
-            let r = evaluate_design(&text, &label, &self.spec);
-            let m = r.metrics.to_vec();
-            (r, m)
-        } else {
+        let run = |e: &Exp| match e {
+            Exp::Run(spec) => evaluate_design(&text, &label, spec),
+            Exp::Scenario { scenario, .. } => evaluate_scenario(&text, &label, scenario),
+        };
+        let (row, metrics) = if self.prefixed {
             let rows: Vec<(&str, Row)> = (self.experiments.iter())
-                .map(|(n, s)| (n.as_str(), evaluate_design(&text, &label, s)))
+                .map(|(n, e)| (n.as_str(), run(e)))
                 .collect();
             combine(&rows)
+        } else {
+            let r = run(&self.experiments[0].1);
+            let m = r.metrics.to_vec();
+            (r, m)
         };
         let mut f = vec![
             point.id.clone(),
@@ -723,19 +770,40 @@ impl Space {
     }
 }
 
+/// An experiment as a sweep folder's [`MARKER`] records it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Signed {
+    Run(RunSpec),
+    /// a scenario file: its tail, its text's hash and its base mode
+    Scenario {
+        tail: TailKind,
+        hash: String,
+        mode: BaseMode,
+    },
+}
+
+impl Signed {
+    pub fn tail(&self) -> TailKind {
+        match self {
+            Signed::Run(s) => s.variant.tail(),
+            Signed::Scenario { tail, .. } => *tail,
+        }
+    }
+}
+
 /// The experiments a sweep folder's [`MARKER`] names (written by
-/// [`Space::signature`]): `(None, spec)` for a sweep of one experiment,
-/// `(Some(name), spec)` for each of several.
-pub fn specs_of_signature(signature: &str) -> Result<Vec<(Option<String>, RunSpec)>, String> {
+/// [`Space::signature`]): `(None, e)` for a sweep of one experiment,
+/// `(Some(name), e)` for each of several.
+pub fn specs_of_signature(signature: &str) -> Result<Vec<(Option<String>, Signed)>, String> {
     let mut out = Vec::new();
     for l in signature.lines() {
         if let Some(line) = l.strip_prefix("experiment = ") {
-            out.push((None, parse_spec(line)?));
+            out.push((None, parse_signed(line)?));
         } else if let Some((name, line)) = l
             .strip_prefix("experiment ")
             .and_then(|r| r.split_once(" = "))
         {
-            out.push((Some(name.to_string()), parse_spec(line)?));
+            out.push((Some(name.to_string()), parse_signed(line)?));
         }
     }
     if out.is_empty() {
@@ -744,9 +812,32 @@ pub fn specs_of_signature(signature: &str) -> Result<Vec<(Option<String>, RunSpe
     Ok(out)
 }
 
-/// The experiment of a sweep of one experiment (see [`specs_of_signature`]).
+/// The experiment of a sweep of one of E1–E4 (see [`specs_of_signature`]).
 pub fn spec_of_signature(signature: &str) -> Result<RunSpec, String> {
-    Ok(specs_of_signature(signature)?.remove(0).1)
+    match specs_of_signature(signature)?.remove(0).1 {
+        Signed::Run(s) => Ok(s),
+        Signed::Scenario { .. } => Err("the sweep ran a scenario file, not one of E1–E4".into()),
+    }
+}
+
+fn parse_signed(line: &str) -> Result<Signed, String> {
+    let Some(rest) = line.strip_prefix("scenario ") else {
+        return parse_spec(line).map(Signed::Run);
+    };
+    let bad = || format!("`{line}`: not of the form `scenario pendulum sha256=… mode=exact`");
+    let words: Vec<&str> = rest.split_whitespace().collect();
+    let &[t, h, m] = words.as_slice() else {
+        return Err(bad());
+    };
+    Ok(Signed::Scenario {
+        tail: t.parse().map_err(|_| bad())?,
+        hash: h.strip_prefix("sha256=").ok_or_else(bad)?.to_string(),
+        mode: m
+            .strip_prefix("mode=")
+            .ok_or_else(bad)?
+            .parse()
+            .map_err(|_| bad())?,
+    })
 }
 
 fn parse_spec(line: &str) -> Result<RunSpec, String> {
@@ -872,10 +963,16 @@ fn experiment_spec(
 ) -> Result<RunSpec, String> {
     let bad =
         |field: &str, value: String, reason: &str| c.invalid(field, value, reason).to_string();
-    let kind = e
-        .kind
+    let Some(kind_name) = &e.kind else {
+        return Err(bad(
+            &f("kind"),
+            "(missing)".into(),
+            "give kind = \"e1\" … \"e4\", or scenario = \"FILE\"",
+        ));
+    };
+    let kind = kind_name
         .parse::<Experiment>()
-        .map_err(|why| bad(&f("kind"), format!("\"{}\"", e.kind), &why))?;
+        .map_err(|why| bad(&f("kind"), format!("\"{kind_name}\""), &why))?;
     let variant = match (kind, tail) {
         (Experiment::E1 | Experiment::E2 | Experiment::E3, TailKind::Pendulum) => Variant::Pt,
         (_, TailKind::R3) => Variant::R3,
@@ -883,7 +980,7 @@ fn experiment_spec(
         _ => {
             return Err(bad(
                 &f("kind"),
-                format!("\"{}\"", e.kind),
+                format!("\"{kind_name}\""),
                 &format!(
                     "not defined for the {tail} tail of {} (E1–E3: pendulum or r3; E4: r3 or usrt)",
                     model_path.display()
@@ -909,18 +1006,169 @@ fn experiment_spec(
             a
         }
     };
-    let d = e.duration;
+    let d = e.duration.unwrap_or(0.3);
     if !(d.is_finite() && d > 0.0 && d <= 60.0) {
         return Err(bad(&f("duration"), num(d), "must be within (0, 60] s"));
     }
     Ok(RunSpec {
         experiment: kind,
         variant,
-        mode: e.mode,
+        mode: e.mode.unwrap_or_default(),
         angle_deg,
         duration: d,
         fixed_torso: false,
     })
+}
+
+/// A scenario-file experiment: the file read and checked, its tail the
+/// base model's; the other experiment fields belong to the file.
+fn scenario_exp(
+    e: &ExperimentToml,
+    file: &str,
+    space: &Path,
+    c: &Check,
+    f: &dyn Fn(&str) -> String,
+    tail: TailKind,
+) -> Result<Exp, String> {
+    let bad =
+        |field: &str, value: String, reason: &str| c.invalid(field, value, reason).to_string();
+    let value = format!("\"{file}\"");
+    for (field, given) in [
+        ("kind", e.kind.is_some()),
+        ("angle_deg", e.angle_deg.is_some()),
+        ("duration", e.duration.is_some()),
+        ("mode", e.mode.is_some()),
+    ] {
+        if given {
+            return Err(bad(
+                &f(field),
+                "(given)".into(),
+                &format!("a scenario experiment takes its {field} from the scenario file; give either scenario or kind"),
+            ));
+        }
+    }
+    let path = space.parent().unwrap_or(Path::new("")).join(file);
+    let text =
+        read_text(&path).map_err(|err| bad(&f("scenario"), value.clone(), &err.to_string()))?;
+    let sc = Scenario::parse(&text, &path)
+        .map_err(|err| bad(&f("scenario"), value.clone(), &err.to_string()))?;
+    let own = sc.model.tail().kind();
+    if own != tail {
+        return Err(bad(
+            &f("scenario"),
+            value,
+            &format!("the scenario is for the {own} tail, the space's model has the {tail} tail"),
+        ));
+    }
+    Ok(Exp::Scenario {
+        path,
+        hash: hash16(&text),
+        scenario: Box::new(sc),
+    })
+}
+
+/// Runs a scenario file with the design's model in its place, as the
+/// sweep runs an experiment (engine, rows and metrics alike); the tracking
+/// error is left empty when the scenario holds its inputs constant.
+pub fn evaluate_scenario(text: &str, label: &Path, scenario: &Scenario) -> Row {
+    use quadtail::sim::{sample_times, simulate, Constant, InputLaw};
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let file = ModelFile::parse(text, label).map_err(|e| e.to_string())?;
+        let mut sc = scenario.clone();
+        sc.model = Model::new(file);
+        let tail_mass = tail_mass(&sc.model);
+        let (engine, kind) = match EngineKind::Generated.build(sc.model.clone(), sc.mode) {
+            Ok(e) => (e, EngineKind::Generated),
+            Err(_) => (
+                EngineKind::Reference
+                    .build(sc.model.clone(), sc.mode)
+                    .map_err(|e| e.to_string())?,
+                EngineKind::Reference,
+            ),
+        };
+        let e = engine.as_ref();
+        let q0 = sc.q0();
+        let qd0 = vec![0.0; q0.len()];
+        e.check_state(&q0, &qd0).map_err(|e| e.to_string())?;
+        let u = sc.constant_inputs(e).map_err(|e| e.to_string())?;
+        let mut law: Box<dyn InputLaw + '_> = match &sc.track {
+            None => Box::new(Constant(u)),
+            Some(track) => quadtail::control::tail_law(e, u, track)?,
+        };
+        let times = sample_times(sc.duration, sc.sample);
+        let tr = match simulate(e, &q0, &qd0, law.as_mut(), &times, &sc.opts) {
+            Ok(tr) => tr,
+            Err(f) => {
+                return Ok(Row {
+                    status: "failed",
+                    reason: format!("the run stopped {f}"),
+                    engine: kind.to_string(),
+                    ..Row::default()
+                })
+            }
+        };
+        let n_in = sc.model.n_inputs();
+        let inputs: Vec<Vec<f64>> = (tr.t.iter().zip(&tr.q).zip(&tr.qd))
+            .map(|((&t, q), qd)| {
+                let mut u = vec![0.0; n_in];
+                law.inputs(t, q, qd, &mut u);
+                u
+            })
+            .collect();
+        let track = sc.track.as_ref().map(|track| {
+            use quadtail::control::Target;
+            (tr.t.iter().zip(&tr.q))
+                .flat_map(|(&t, q)| {
+                    let d = track.at(t);
+                    (0..d.len())
+                        .map(move |k| (d[k] - q[6 + k]).abs())
+                        .collect::<Vec<_>>()
+                })
+                .fold(0.0, f64::max)
+                .to_degrees()
+        });
+        let (first, last) = (&tr.q[0], &tr.q[tr.q.len() - 1]);
+        let net: Vec<f64> = (3..6).map(|k| (last[k] - first[k]).to_degrees()).collect();
+        let mag = net.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let peak = inputs
+            .iter()
+            .flat_map(|u| u[12..].iter().map(|x| x.abs()))
+            .fold(0.0, f64::max);
+        let power = peak_power(&tr.q, &tr.qd, &inputs, e);
+        let skeletons: Vec<_> = tr.q.iter().map(|q| sc.model.skeleton(q)).collect();
+        Ok::<Row, String>(Row {
+            status: "ok",
+            reason: String::new(),
+            flags: crate::experiments::contact_flags(&sc.model, &tr, &skeletons),
+            metrics: [
+                Some(net[0]),
+                Some(net[1]),
+                Some(net[2]),
+                track,
+                Some(tail_mass),
+                Some(mag / tail_mass),
+                Some(peak),
+                Some(power),
+            ],
+            engine: kind.to_string(),
+        })
+    }));
+    match outcome {
+        Ok(Ok(r)) => r,
+        Ok(Err(reason)) => Row::infeasible(reason),
+        Err(p) => Row {
+            status: "failed",
+            reason: format!("internal error (panic): {}", panic_text(&*p)),
+            ..Row::default()
+        },
+    }
+}
+
+fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+    p.downcast_ref::<String>()
+        .cloned()
+        .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_default()
 }
 
 /// The significant digits a drawn value keeps: short in the CSV and in a
@@ -1043,7 +1291,16 @@ pub fn peak_tail_input(r: &RunResult) -> f64 {
 /// The largest |power| of the tail inputs over the samples (W):
 /// `Σ_j u_j·(A_j · q̇)` over the tail's columns j of the actuation matrix.
 pub fn peak_tail_power(r: &RunResult, engine: &dyn quadtail::engine::Engine) -> f64 {
-    (r.q.iter().zip(&r.qd).zip(&r.inputs))
+    peak_power(&r.q, &r.qd, &r.inputs, engine)
+}
+
+fn peak_power(
+    q: &[Vec<f64>],
+    qd: &[Vec<f64>],
+    inputs: &[Vec<f64>],
+    engine: &dyn quadtail::engine::Engine,
+) -> f64 {
+    (q.iter().zip(qd).zip(inputs))
         .map(|((q, qd), u)| {
             let a = engine.actuation(q);
             let qd = nalgebra::DVector::from_column_slice(qd);

@@ -62,7 +62,10 @@ fn a_folder_s_rows_are_read_skipped_and_checked() {
                 d,ok,,,2,0,6,8,0.1,2,5,3.0,4.0,reference,h4,0.1.0\n";
     let f = folder(&d.join("s"), rows);
     let (spec, groups) = pareto::read(&[f.clone(), f.clone()], None).unwrap();
-    assert_eq!(spec.angle_deg, 40.0);
+    let sweep::Signed::Run(run) = &spec else {
+        panic!("{spec:?}")
+    };
+    assert_eq!(run.angle_deg, 40.0);
     assert_eq!(groups.len(), 1);
     let g = &groups[0];
     // the folder given twice counts once
@@ -132,7 +135,10 @@ fn the_shipped_pt_is_its_row_and_equals_its_evaluation() {
     let space = Space::read(&space).unwrap();
     let out = d.join("out");
     sweep::sweep(&space, &out, Shard::default(), Some(2), &|_| {}).unwrap();
-    let (spec, groups) = pareto::read(std::slice::from_ref(&out), None).unwrap();
+    let (signed, groups) = pareto::read(std::slice::from_ref(&out), None).unwrap();
+    let sweep::Signed::Run(spec) = signed else {
+        panic!("{signed:?}")
+    };
     let g = &groups[0];
     let Shipped::Row(i) = g.shipped else {
         panic!("{:?}", g.shipped)

@@ -585,6 +585,9 @@ fn several_experiments_per_design_have_prefixed_columns_equal_to_their_own_sweep
     );
     let (spec, groups) =
         quadtail_study::pareto::read(std::slice::from_ref(&out), Some("e4_20")).unwrap();
+    let sweep::Signed::Run(spec) = spec else {
+        panic!("{spec:?}")
+    };
     assert_eq!((spec.experiment.name(), groups[0].designs.len()), ("e4", 2));
     let e = quadtail_study::pareto::read(&[out], Some("e1_40")).unwrap_err();
     assert!(
@@ -635,8 +638,116 @@ fn the_example_spaces_read_with_their_documented_sizes() {
     let r3 = Space::read(&root.join("r3_tradeoff.toml")).unwrap();
     assert_eq!((pt.len(), r3.len()), (400, 96));
     // one experiment, so pareto compares them
-    assert_eq!(pt.spec.experiment, r3.spec.experiment);
-    assert_eq!(pt.spec.angle_deg, r3.spec.angle_deg);
+    let (pt_spec, r3_spec) = (pt.spec().unwrap(), r3.spec().unwrap());
+    assert_eq!(pt_spec.experiment, r3_spec.experiment);
+    assert_eq!(pt_spec.angle_deg, r3_spec.angle_deg);
     // the shipped PT is not a draw: pareto evaluates it
     assert!(!pt.points().iter().any(|p| p.values == [0.48, 1.0]));
+}
+
+#[test]
+fn a_scenario_file_is_an_experiment_with_the_design_s_model_in_place() {
+    use quadtail::sim::{sample_times, simulate, InputLaw};
+    let d = dir("scenario");
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/pendulum-track.toml");
+    let text = read(&sc).replace("duration = 0.3", "duration = 0.1");
+    std::fs::write(d.join("track.toml"), &text).unwrap();
+    let params = "[[parameter]]\npath = \"tail.mass\"\nvalues = [0.5, 1.0]\n";
+    let p = d.join("space.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "model = \"{}\"\n{params}[[experiment]]\nscenario = \"track.toml\"\n[[experiment]]\n{E2_SHORT}\n",
+            models().join("pendulum.toml").display()
+        ),
+    )
+    .unwrap();
+    let space = Space::read(&p).unwrap();
+    let out = d.join("out");
+    let s = sweep::sweep(&space, &out, Shard::default(), Some(2), &|_| {}).unwrap();
+    let results = read(&out.join("results.csv"));
+    assert_eq!(s.ok, 2, "{results}");
+    let header: Vec<&str> = results.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    // the 1 kg row is the shipped PT: its yaw is that of the scenario run as is
+    let row: Vec<&str> = results
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .find(|r| r[col("tail.mass")] == "1")
+        .unwrap();
+    let scenario = quadtail::scenario::Scenario::parse(&text, &d.join("track.toml")).unwrap();
+    let e = quadtail::generated::EngineKind::Generated
+        .build(scenario.model.clone(), scenario.mode)
+        .unwrap();
+    let u = scenario.constant_inputs(e.as_ref()).unwrap();
+    let track = scenario.track.clone().unwrap();
+    let mut law: Box<dyn InputLaw + '_> =
+        quadtail::control::tail_law(e.as_ref(), u, &track).unwrap();
+    let q0 = scenario.q0();
+    let times = sample_times(scenario.duration, scenario.sample);
+    let tr = simulate(
+        e.as_ref(),
+        &q0,
+        &vec![0.0; q0.len()],
+        law.as_mut(),
+        &times,
+        &scenario.opts,
+    )
+    .unwrap();
+    let yaw = (tr.q.last().unwrap()[5] - q0[5]).to_degrees();
+    let got: f64 = row[col("track_net_phi_z_deg")].parse().unwrap();
+    assert!(
+        yaw.abs() > 0.1 && (got - yaw).abs() < 1e-9 * yaw.abs(),
+        "{got} vs {yaw}"
+    );
+    // a tracked scenario has a tracking error; the E2 columns are there too
+    assert!(
+        row[col("track_max_tracking_error_deg")]
+            .parse::<f64>()
+            .unwrap()
+            < 0.5
+    );
+    assert!(row[col("e2_40_net_phi_y_deg")].parse::<f64>().is_ok());
+    // pareto reads it; the shipped PT is its row
+    let (signed, groups) =
+        quadtail_study::pareto::read(std::slice::from_ref(&out), Some("track")).unwrap();
+    assert!(
+        matches!(signed, sweep::Signed::Scenario { .. }),
+        "{signed:?}"
+    );
+    assert!(matches!(
+        groups[0].shipped,
+        quadtail_study::pareto::Shipped::Row(_)
+    ));
+
+    // a scenario with kind, of another tail, or missing: named errors
+    let bad = |name: &str, body: &str| {
+        let p = d.join(format!("{name}.toml"));
+        std::fs::write(
+            &p,
+            format!(
+                "model = \"{}\"\n{params}[experiment]\n{body}\n",
+                models().join("pendulum.toml").display()
+            ),
+        )
+        .unwrap();
+        Space::read(&p).unwrap_err()
+    };
+    let e = bad("both", "scenario = \"track.toml\"\nkind = \"e2\"");
+    assert!(e.contains("both.toml: experiment.kind = (given)"), "{e}");
+    let r3 = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/r3-roll.toml");
+    std::fs::write(d.join("r3.toml"), read(&r3)).unwrap();
+    let e = bad("other", "scenario = \"r3.toml\"");
+    assert!(
+        e.contains("experiment.scenario = \"r3.toml\"") && e.contains("r3 tail"),
+        "{e}"
+    );
+    let e = bad("missing", "scenario = \"nowhere.toml\"");
+    assert!(
+        e.contains("experiment.scenario = \"nowhere.toml\"") && e.contains("cannot read"),
+        "{e}"
+    );
+    let e = bad("neither", "angle_deg = 40.0");
+    assert!(e.contains("experiment.kind = (missing)"), "{e}");
 }
