@@ -325,6 +325,8 @@ enum Dash {
     Solid,
     Dashed,
     Dotted,
+    /// markers only (a scatter)
+    None,
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -332,6 +334,10 @@ enum Marker {
     Circle,
     Triangle,
     Cross,
+    /// a small dot (a cloud of designs)
+    Dot,
+    /// a large open circle around a point (a design singled out)
+    Ring,
 }
 
 /// Okabe–Ito colours (distinct also for colour-blind readers).
@@ -1125,6 +1131,7 @@ where
         Dash::Solid => area.draw(&PathElement::new(pts, style))?,
         Dash::Dashed => area.draw(&DashedPathElement::new(pts, 12, 7, style))?,
         Dash::Dotted => area.draw(&DashedPathElement::new(pts, 3, 6, style))?,
+        Dash::None => {}
     }
     if let Some(m) = marker {
         draw_marker(area, (x + len / 2, y), color, m)?;
@@ -1146,6 +1153,8 @@ where
         Marker::Circle => area.draw(&Circle::new(at, 7, color.filled()))?,
         Marker::Triangle => area.draw(&TriangleMarker::new(at, 9, color.filled()))?,
         Marker::Cross => area.draw(&Cross::new(at, 7, color.stroke_width(LINE_W)))?,
+        Marker::Dot => area.draw(&Circle::new(at, 4, color.filled()))?,
+        Marker::Ring => area.draw(&Circle::new(at, 11, color.stroke_width(LINE_W)))?,
     }
     Ok(())
 }
@@ -1305,6 +1314,7 @@ where
             Dash::Solid => c.draw_series(LineSeries::new(pts.clone(), style))?,
             Dash::Dashed => c.draw_series(DashedLineSeries::new(pts.clone(), 12, 7, style))?,
             Dash::Dotted => c.draw_series(DashedLineSeries::new(pts.clone(), 3, 6, style))?,
+            Dash::None => c.draw_series(std::iter::empty::<PathElement<(f64, f64)>>())?,
         };
         if let Some(m) = l.marker {
             for q in pts {
@@ -1411,4 +1421,149 @@ where
         }
     }
     Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// Pareto fronts of a sweep (`quadtail pareto`)
+
+/// The pixel size of `pareto.{svg,png}` with `panels` panels in a row.
+pub fn pareto_size(panels: usize) -> (u32, u32) {
+    (520 * panels.max(2) as u32, 660)
+}
+
+fn tail_color(t: quadtail_model::TailKind) -> RGBColor {
+    use quadtail_model::TailKind;
+    match t {
+        TailKind::Pendulum => C_BLUE,
+        TailKind::R3 => C_VERMILLION,
+        TailKind::Usrt => C_GREEN,
+    }
+}
+
+/// `c` mixed with white: a fainter colour that stays opaque in both backends.
+fn light(c: RGBColor, keep: f64) -> RGBColor {
+    let f = |x: u8| (255.0 - (255.0 - x as f64) * keep).round() as u8;
+    RGBColor(f(c.0), f(c.1), f(c.2))
+}
+
+/// `out/pareto.svg` and `out/pareto.png`, net rotation up: the tail-mass
+/// fronts of every tail in one panel, then the peak-input front of each
+/// tail in a panel of its own (their inputs are not in one unit); per tail
+/// its designs as light dots, its front as a staircase with markers, its
+/// shipped tail ringed in black.
+pub fn write_pareto(
+    groups: &[crate::pareto::Group],
+    experiment: &str,
+    out: &Path,
+) -> Result<Vec<PathBuf>, PlotError> {
+    use crate::pareto::{front, Cost};
+    register_font()?;
+    let mut panels = Vec::new();
+    let mut sets: Vec<(Cost, Vec<&crate::pareto::Group>)> =
+        vec![(Cost::TailMass, groups.iter().collect())];
+    sets.extend(groups.iter().map(|g| (Cost::PeakInput, vec![g])));
+    for (c, set) in sets {
+        let mut lines = Vec::new();
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for &g in &set {
+            let color = tail_color(g.tail);
+            let pts = g.points(c);
+            for p in &pts {
+                (lo, hi) = (lo.min(p.0), hi.max(p.0));
+            }
+            lines.push(Line {
+                pts: pts.clone(),
+                color: light(color, 0.35),
+                dash: Dash::None,
+                marker: Some(Marker::Dot),
+            });
+            let on: Curve = front(&pts).into_iter().map(|i| pts[i]).collect();
+            let mut stairs = Curve::new();
+            for (k, p) in on.iter().enumerate() {
+                if k > 0 {
+                    stairs.push((p.0, on[k - 1].1));
+                }
+                stairs.push(*p);
+            }
+            lines.push(Line {
+                pts: stairs,
+                color,
+                dash: Dash::Solid,
+                marker: None,
+            });
+            lines.push(Line {
+                pts: on,
+                color,
+                dash: Dash::None,
+                marker: Some(Marker::Circle),
+            });
+            if let Some(d) = g.shipped_design() {
+                let p = (c.of(d), d.net_rotation);
+                (lo, hi) = (lo.min(p.0), hi.max(p.0));
+                lines.push(Line {
+                    pts: vec![p],
+                    color: C_BLACK,
+                    dash: Dash::None,
+                    marker: Some(Marker::Ring),
+                });
+            }
+        }
+        let (title, x_desc) = match (c, set.as_slice()) {
+            (Cost::PeakInput, [g]) => (
+                format!("{}: {}", g.label(), c.title()),
+                format!("peak tail input ({})", crate::pareto::input_units(g.tail)),
+            ),
+            _ => (c.title().to_string(), c.axis().to_string()),
+        };
+        panels.push(Panel {
+            title,
+            x_desc,
+            y_desc: "net torso rotation (°)".into(),
+            lines,
+            include_zero: false,
+            x_range: Some(padded(lo, hi, 0.04)),
+        });
+    }
+    let mut legend = Vec::new();
+    for g in groups {
+        let color = tail_color(g.tail);
+        legend.push(LegendItem {
+            label: format!("{} designs", g.label()),
+            color: light(color, 0.35),
+            dash: Dash::None,
+            marker: Some(Marker::Dot),
+            alpha: 1.0,
+        });
+        legend.push(LegendItem {
+            label: format!("{} front", g.label()),
+            color,
+            dash: Dash::Solid,
+            marker: Some(Marker::Circle),
+            alpha: 1.0,
+        });
+    }
+    if groups.iter().any(|g| g.shipped_design().is_some()) {
+        legend.push(LegendItem {
+            label: "shipped tail (models/*.toml)".into(),
+            color: C_BLACK,
+            dash: Dash::None,
+            marker: Some(Marker::Ring),
+            alpha: 1.0,
+        });
+    }
+    let size = pareto_size(panels.len());
+    let plot = Plot {
+        title: format!("Pareto fronts — {experiment}"),
+        legend,
+        body: Body::Curves {
+            cols: panels.len(),
+            panels,
+        },
+        footnotes: Vec::new(),
+    };
+    std::fs::create_dir_all(out).map_err(|source| PlotError::CreateDir {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    write_plot(&plot, size, out, "pareto")
 }

@@ -1,8 +1,9 @@
 //! Design sweeps (issue 19): one experiment run on every point of a grid of
-//! model-file parameters, one CSV row per point, resumable and shardable.
+//! model-file parameters, or of a Latin-hypercube or Sobol sample of their
+//! ranges, one CSV row per point, resumable and shardable.
 //!
 //! A space file names the base model file, the parameters to vary (dotted
-//! paths into it) and the experiment. Each point's model file is the base
+//! paths into it), optionally a `[sample]` and the experiment. Each point's model file is the base
 //! with those fields set, loaded through the model's own validation, so a
 //! design out of limits is an `infeasible` row and never stops the sweep.
 //!
@@ -13,6 +14,7 @@
 
 use crate::experiments::{run, Experiment, RunResult, RunSpec, Variant};
 use quadtail::generated::EngineKind;
+use quadtail::scenario::Scenario;
 use quadtail_model::file::{from_toml, num, read_text, write_atomic, Check};
 use quadtail_model::{BaseMode, Model, ModelFile, TailKind};
 use rayon::prelude::*;
@@ -28,14 +30,56 @@ pub const MAX_POINTS: usize = 100_000;
 /// The marker and signature file of a sweep's output folder.
 pub const MARKER: &str = ".quadtail-sweep";
 
+/// `E`: one `[experiment]` table, or a `[[experiment]]` array of them.
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-struct SpaceToml {
+struct SpaceToml<E> {
     model: String,
     #[serde(default)]
     parameter: Vec<ParameterToml>,
-    experiment: ExperimentToml,
+    sample: Option<SampleToml>,
+    experiment: E,
 }
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SampleToml {
+    method: String,
+    count: usize,
+    #[serde(default)]
+    seed: u64,
+}
+
+/// How the ranges without a count are drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Latin hypercube: each range cut into `count` equal strata, one point
+    /// in each, the strata of the parameters paired by seeded permutations.
+    Lhs,
+    /// Owen-scrambled Sobol points (`sobol_burley`), the seed picks the scramble.
+    Sobol,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Lhs => "lhs",
+            Method::Sobol => "sobol",
+        }
+    }
+}
+
+/// A `[sample]` table: `count` joint draws of the sampled parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Sample {
+    pub method: Method,
+    pub count: usize,
+    pub seed: u64,
+}
+
+/// Sobol points of `sobol_burley`: at most 2^16 per sequence, 256 dimensions.
+pub const MAX_SOBOL: usize = 1 << 16;
+const MAX_SOBOL_DIMS: usize = 256;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -49,25 +93,41 @@ struct ParameterToml {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ExperimentToml {
-    kind: String,
+    /// the column prefix when there are several (default `e2_40`, `e3`,
+    /// the scenario file's stem)
+    name: Option<String>,
+    kind: Option<String>,
+    /// a scenario file (relative to the space file) instead of `kind`
+    scenario: Option<String>,
     angle_deg: Option<f64>,
-    #[serde(default = "default_duration")]
-    duration: f64,
-    #[serde(default)]
-    mode: BaseMode,
+    duration: Option<f64>,
+    mode: Option<BaseMode>,
 }
 
-fn default_duration() -> f64 {
-    0.3
+/// What a design is run through.
+#[derive(Clone, Debug)]
+pub enum Exp {
+    /// one of E1–E4
+    Run(RunSpec),
+    /// a scenario file with the design's model in place of its own
+    Scenario {
+        path: PathBuf,
+        /// SHA-256 (16 hex digits) of the file's text, for the signature
+        hash: String,
+        scenario: Box<Scenario>,
+    },
 }
 
-/// One varied model-file field and its values, in the order they are swept.
+/// One varied model-file field and its values, in the order they are swept
+/// (a sampled one: its value in each draw, in draw order).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Parameter {
     pub path: String,
     pub values: Vec<f64>,
     /// The base file has an integer there (a link count): values stay integers.
     integer: bool,
+    /// `Some([lo, hi])` when drawn by the `[sample]`, `None` on a grid.
+    pub sampled: Option<[f64; 2]>,
 }
 
 /// A parsed, checked design space.
@@ -78,7 +138,17 @@ pub struct Space {
     base: toml::Table,
     base_hash: String,
     pub parameters: Vec<Parameter>,
-    pub spec: RunSpec,
+    pub sample: Option<Sample>,
+    /// The factors of the Cartesian product, slowest first: each grid
+    /// parameter is one, the sampled parameters together are one.
+    factors: Vec<usize>,
+    /// Each parameter's factor.
+    factor_of: Vec<usize>,
+    /// What each design is run through, with the prefix of its columns
+    /// (at least one; several with `[[experiment]]`).
+    pub experiments: Vec<(String, Exp)>,
+    /// Several experiments: metric columns prefixed by their names.
+    prefixed: bool,
 }
 
 /// One design: its index in the canonical order (the first parameter
@@ -151,7 +221,47 @@ impl Space {
     /// Reads and checks a space file; errors name the file, the field and the value.
     pub fn read(path: &Path) -> Result<Space, String> {
         let text = read_text(path).map_err(|e| e.to_string())?;
-        let raw: SpaceToml = from_toml(&text, path).map_err(|e| e.to_string())?;
+        // `[[experiment]]` (an array) or `[experiment]`: each parsed with its field paths in errors
+        let array = toml::from_str::<toml::Table>(&text)
+            .ok()
+            .and_then(|t| t.get("experiment").map(toml::Value::is_array))
+            .unwrap_or(false);
+        let (raw, experiments) = if array {
+            let r: SpaceToml<Vec<ExperimentToml>> =
+                from_toml(&text, path).map_err(|e| e.to_string())?;
+            let SpaceToml {
+                model,
+                parameter,
+                sample,
+                experiment,
+            } = r;
+            (
+                SpaceToml {
+                    model,
+                    parameter,
+                    sample,
+                    experiment: (),
+                },
+                experiment,
+            )
+        } else {
+            let r: SpaceToml<ExperimentToml> = from_toml(&text, path).map_err(|e| e.to_string())?;
+            let SpaceToml {
+                model,
+                parameter,
+                sample,
+                experiment,
+            } = r;
+            (
+                SpaceToml {
+                    model,
+                    parameter,
+                    sample,
+                    experiment: (),
+                },
+                vec![experiment],
+            )
+        };
         let c = Check {
             path: path.to_owned(),
         };
@@ -163,32 +273,6 @@ impl Space {
         let base_file = ModelFile::parse(&model_text, &model_path).map_err(|e| e.to_string())?;
         let base: toml::Table = toml::from_str(&model_text).map_err(|e| e.to_string())?;
 
-        let kind = match raw.experiment.kind.parse::<Experiment>() {
-            Ok(k) => k,
-            Err(e) => {
-                return Err(bad(
-                    "experiment.kind",
-                    format!("\"{}\"", raw.experiment.kind),
-                    &e,
-                ))
-            }
-        };
-        let tail = base_file.tail.kind();
-        let variant = match (kind, tail) {
-            (Experiment::E1 | Experiment::E2 | Experiment::E3, TailKind::Pendulum) => Variant::Pt,
-            (_, TailKind::R3) => Variant::R3,
-            (Experiment::E4, TailKind::Usrt) => Variant::Usrt,
-            _ => {
-                return Err(bad(
-                    "experiment.kind",
-                    format!("\"{}\"", raw.experiment.kind),
-                    &format!(
-                    "not defined for the {tail} tail of {} (E1–E3: pendulum or r3; E4: r3 or usrt)",
-                    model_path.display()
-                ),
-                ))
-            }
-        };
         if base_file.control.is_none() {
             return Err(bad(
                 "model",
@@ -196,41 +280,66 @@ impl Space {
                 "the model file has no [control] gains, which the experiments need",
             ));
         }
-        let angle_deg = match (kind, raw.experiment.angle_deg) {
-            (Experiment::E3, None) => 0.0,
-            (Experiment::E3, Some(a)) => {
-                return Err(bad(
-                    "experiment.angle_deg",
-                    num(a),
-                    "e3 has no angle to choose",
-                ))
-            }
-            (_, None) => {
-                return Err(c
-                    .invalid(
-                        "experiment.angle_deg",
-                        "(missing)",
-                        "e1, e2 and e4 need an angle (degrees)",
-                    )
-                    .to_string())
-            }
-            (_, Some(a)) => {
-                c.within(
-                    "experiment.angle_deg",
-                    a,
-                    quadtail_model::file::limits::ANGLE_DEG,
-                )
-                .map_err(|e| e.to_string())?;
-                a
-            }
-        };
-        let d = raw.experiment.duration;
-        if !(d.is_finite() && d > 0.0 && d <= 60.0) {
+        if experiments.is_empty() {
             return Err(bad(
-                "experiment.duration",
-                num(d),
-                "must be within (0, 60] s",
+                "experiment",
+                "[]".into(),
+                "give at least one [[experiment]]",
             ));
+        }
+        let many = experiments.len() > 1;
+        let mut named: Vec<(String, Exp)> = Vec::new();
+        for (i, e) in experiments.iter().enumerate() {
+            let f = |x: &str| {
+                if array {
+                    format!("experiment[{i}].{x}")
+                } else {
+                    format!("experiment.{x}")
+                }
+            };
+            let exp = match &e.scenario {
+                None => Exp::Run(experiment_spec(
+                    e,
+                    &c,
+                    &f,
+                    base_file.tail.kind(),
+                    &model_path,
+                )?),
+                Some(file) => scenario_exp(e, file, path, &c, &f, base_file.tail.kind())?,
+            };
+            let name = match (&e.name, &exp) {
+                (Some(n), _) => n.clone(),
+                (None, Exp::Run(spec)) if spec.experiment == Experiment::E3 => "e3".to_string(),
+                (None, Exp::Run(spec)) => format!(
+                    "{}_{}",
+                    spec.experiment.name(),
+                    exact(spec.angle_deg).replace(['.', '-'], "_")
+                ),
+                (None, Exp::Scenario { path, .. }) => (path.file_stem())
+                    .map(|s| {
+                        s.to_string_lossy()
+                            .to_ascii_lowercase()
+                            .replace(['-', '.', ' '], "_")
+                    })
+                    .unwrap_or_default(),
+            };
+            // a single experiment's name prefixes nothing
+            if many
+                && (!(1..=32).contains(&name.len())
+                    || !name
+                        .chars()
+                        .all(|ch| ch.is_ascii_lowercase() || ch.is_ascii_digit() || ch == '_'))
+            {
+                return Err(bad(
+                    &f("name"),
+                    format!("\"{name}\""),
+                    "1 to 32 of a–z, 0–9 and _ (a column prefix)",
+                ));
+            }
+            if many && named.iter().any(|(n, _)| *n == name) {
+                return Err(bad(&f("name"), format!("\"{name}\""), "two experiments have this name (their columns would clash); give each a name = \"…\""));
+            }
+            named.push((name, exp));
         }
 
         if raw.parameter.is_empty() {
@@ -240,6 +349,47 @@ impl Space {
                 "give at least one [[parameter]] (path = \"tail.length\", values = [..] or range = [lo, hi] with count = n)",
             ));
         }
+        let sample = match &raw.sample {
+            None => None,
+            Some(s) => {
+                let method = match s.method.as_str() {
+                    "lhs" => Method::Lhs,
+                    "sobol" => Method::Sobol,
+                    m => {
+                        return Err(bad(
+                            "sample.method",
+                            format!("\"{m}\""),
+                            "expected \"lhs\" (Latin hypercube) or \"sobol\"",
+                        ))
+                    }
+                };
+                let most = if method == Method::Sobol {
+                    MAX_SOBOL
+                } else {
+                    MAX_POINTS
+                };
+                if s.count == 0 || s.count > most {
+                    return Err(bad(
+                        "sample.count",
+                        s.count.to_string(),
+                        &format!("must be 1 to {most} draws ({})", method.name()),
+                    ));
+                }
+                // sobol_burley takes a 32-bit seed; a larger one would be cut silently
+                if method == Method::Sobol && s.seed > u64::from(u32::MAX) {
+                    return Err(bad(
+                        "sample.seed",
+                        s.seed.to_string(),
+                        &format!("must be 0 to {} for sobol", u32::MAX),
+                    ));
+                }
+                Some(Sample {
+                    method,
+                    count: s.count,
+                    seed: s.seed,
+                })
+            }
+        };
         let mut parameters: Vec<Parameter> = Vec::new();
         for (i, p) in raw.parameter.iter().enumerate() {
             let field = |f: &str| format!("parameter[{i}].{f}");
@@ -271,6 +421,24 @@ impl Space {
                     ))
                 }
             };
+            let range = |r: &[f64]| -> Result<(f64, f64), String> {
+                let &[lo, hi] = r else {
+                    return Err(bad(
+                        &field("range"),
+                        quadtail_model::file::num_list(r),
+                        "must be [lo, hi]",
+                    ));
+                };
+                if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                    return Err(bad(
+                        &field("range"),
+                        quadtail_model::file::num_list(r),
+                        "must be two finite numbers, lo ≤ hi",
+                    ));
+                }
+                Ok((lo, hi))
+            };
+            let mut sampled = None;
             let values = match (&p.values, &p.range, p.count) {
                 (Some(v), None, None) => {
                     if v.is_empty() {
@@ -283,20 +451,7 @@ impl Space {
                     v.clone()
                 }
                 (None, Some(r), Some(n)) => {
-                    let &[lo, hi] = r.as_slice() else {
-                        return Err(bad(
-                            &field("range"),
-                            quadtail_model::file::num_list(r),
-                            "must be [lo, hi]",
-                        ));
-                    };
-                    if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-                        return Err(bad(
-                            &field("range"),
-                            quadtail_model::file::num_list(r),
-                            "must be two finite numbers, lo ≤ hi",
-                        ));
-                    }
+                    let (lo, hi) = range(r)?;
                     if n == 0 || n > MAX_POINTS || (n == 1 && lo != hi) || (n > 1 && lo == hi) {
                         return Err(bad(
                             &field("count"),
@@ -306,12 +461,40 @@ impl Space {
                     }
                     grid(lo, hi, n)
                 }
+                (None, Some(r), None) if sample.is_some() => {
+                    let (lo, hi) = range(r)?;
+                    if lo == hi {
+                        return Err(bad(
+                            &field("range"),
+                            quadtail_model::file::num_list(r),
+                            "a sampled range needs lo < hi (or give values = [x])",
+                        ));
+                    }
+                    if integer {
+                        return Err(bad(
+                            &field("range"),
+                            quadtail_model::file::num_list(r),
+                            &format!("{} is an integer (a count) and cannot be sampled; give values = [..]", p.path),
+                        ));
+                    }
+                    sampled = Some([lo, hi]);
+                    Vec::new() // drawn below, with the other sampled parameters
+                }
+                (None, None, None) if sample.is_some() => {
+                    return Err(c
+                        .invalid(
+                            &field("range"),
+                            "(missing)",
+                            "give range = [lo, hi] to sample it, or values = [..] (a grid)",
+                        )
+                        .to_string())
+                }
                 _ => {
                     return Err(c
                         .invalid(
                             &field("path"),
                             format!("\"{}\"", p.path),
-                            "give either values = [..] or range = [lo, hi] with count = n",
+                            "give either values = [..] or range = [lo, hi] with count = n (or, with a [sample] table, range = [lo, hi] alone)",
                         )
                         .to_string())
                 }
@@ -339,16 +522,51 @@ impl Space {
                 path: p.path.clone(),
                 values,
                 integer,
+                sampled,
             });
         }
-        let total = parameters.iter().try_fold(1usize, |n, p| {
-            n.checked_mul(p.values.len()).filter(|&n| n <= MAX_POINTS)
+        // the factors: each grid parameter, and the draws at the first sampled one
+        let mut factors = Vec::new();
+        let mut factor_of = Vec::new();
+        let mut sample_factor = None;
+        for p in &parameters {
+            match (p.sampled, sample_factor) {
+                (None, _) => {
+                    factor_of.push(factors.len());
+                    factors.push(p.values.len());
+                }
+                (Some(_), Some(f)) => factor_of.push(f),
+                (Some(_), None) => {
+                    sample_factor = Some(factors.len());
+                    factor_of.push(factors.len());
+                    factors.push(sample.map_or(0, |s| s.count));
+                }
+            }
+        }
+        if let Some(s) = sample {
+            if sample_factor.is_none() {
+                return Err(bad(
+                    "sample",
+                    format!("method = \"{}\", count = {}", s.method.name(), s.count),
+                    "no parameter to sample: give at least one [[parameter]] a range = [lo, hi] without count",
+                ));
+            }
+            let dims = parameters.iter().filter(|p| p.sampled.is_some()).count();
+            if s.method == Method::Sobol && dims > MAX_SOBOL_DIMS {
+                return Err(bad(
+                    "sample.method",
+                    "\"sobol\"".into(),
+                    &format!("{dims} sampled parameters; sobol draws at most {MAX_SOBOL_DIMS}"),
+                ));
+            }
+            draw(&mut parameters, s)
+                .map_err(|why| bad("sample.count", s.count.to_string(), &why))?;
+        }
+        let total = factors.iter().try_fold(1usize, |n, &f| {
+            n.checked_mul(f).filter(|&n| n <= MAX_POINTS)
         });
         if total.is_none() {
-            let sizes: Vec<String> = parameters
-                .iter()
-                .map(|p| p.values.len().to_string())
-                .collect();
+            let sizes: Vec<String> = factors.iter().map(|f| f.to_string()).collect();
             return Err(bad(
                 "parameter",
                 format!("{} points", sizes.join(" × ")),
@@ -361,36 +579,45 @@ impl Space {
             base,
             base_hash: hash16(&model_text),
             parameters,
-            spec: RunSpec {
-                experiment: kind,
-                variant,
-                mode: raw.experiment.mode,
-                angle_deg,
-                duration: d,
-                fixed_torso: false,
-            },
+            sample,
+            factors,
+            factor_of,
+            experiments: named,
+            prefixed: many,
         })
+    }
+
+    /// The experiment when the first is one of E1–E4.
+    pub fn spec(&self) -> Option<RunSpec> {
+        match &self.experiments[0].1 {
+            Exp::Run(s) => Some(*s),
+            Exp::Scenario { .. } => None,
+        }
     }
 
     /// The number of points (≤ [`MAX_POINTS`]).
     pub fn len(&self) -> usize {
-        self.parameters.iter().map(|p| p.values.len()).product()
+        self.factors.iter().product()
     }
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
 
-    /// Every point in the canonical order (the first parameter varies slowest).
+    /// Every point in the canonical order (the first factor varies slowest:
+    /// a grid parameter, or the draws of the sampled ones at the first of them).
     pub fn points(&self) -> Vec<Point> {
         (0..self.len())
             .map(|index| {
                 let mut rest = index;
-                let mut values = vec![0.0; self.parameters.len()];
-                for (k, p) in self.parameters.iter().enumerate().rev() {
-                    values[k] = p.values[rest % p.values.len()];
-                    rest /= p.values.len();
+                let mut digit = vec![0; self.factors.len()];
+                for (f, &n) in self.factors.iter().enumerate().rev() {
+                    digit[f] = rest % n;
+                    rest /= n;
                 }
+                let values: Vec<f64> = (self.parameters.iter().zip(&self.factor_of))
+                    .map(|(p, &f)| p.values[digit[f]])
+                    .collect();
                 Point {
                     index,
                     id: self.point_id(&values),
@@ -415,20 +642,62 @@ impl Space {
     /// What makes two runs the same sweep: the base model, the experiment and
     /// every parameter's values. Shards of one sweep share it.
     pub fn signature(&self) -> String {
-        let s = &self.spec;
+        let line = |e: &Exp| match e {
+            Exp::Run(s) => format!(
+                "{} {} angle_deg={} duration={} mode={}",
+                s.experiment.name(),
+                s.variant.name(),
+                exact(s.angle_deg),
+                exact(s.duration),
+                s.mode
+            ),
+            Exp::Scenario { hash, scenario, .. } => format!(
+                "scenario {} sha256={hash} mode={}",
+                scenario.model.tail().kind(),
+                scenario.mode
+            ),
+        };
+        let experiments: String = if self.prefixed {
+            (self.experiments.iter())
+                .map(|(n, e)| format!("experiment {n} = {}\n", line(e)))
+                .collect()
+        } else {
+            format!("experiment = {}\n", line(&self.experiments[0].1))
+        };
         let mut t = format!(
-            "# quadtail sweep (written by `quadtail sweep`; do not edit)\nbase_model_sha256 = {}\nexperiment = {} {} angle_deg={} duration={} mode={}\npoints = {}\n",
+            "# quadtail sweep (written by `quadtail sweep`; do not edit)\nbase_model_sha256 = {}\n{experiments}points = {}\n",
             self.base_hash,
-            s.experiment.name(),
-            s.variant.name(),
-            exact(s.angle_deg),
-            exact(s.duration),
-            s.mode,
             self.len()
         );
         for p in &self.parameters {
-            let v: Vec<String> = p.values.iter().map(|&x| exact(x)).collect();
-            t += &format!("parameter {} = {}\n", p.path, v.join(","));
+            match p.sampled {
+                None => {
+                    let v: Vec<String> = p.values.iter().map(|&x| exact(x)).collect();
+                    t += &format!("parameter {} = {}\n", p.path, v.join(","));
+                }
+                // the draws follow from the range, the method and the seed; their
+                // hash below catches a crate that would draw other points
+                Some([lo, hi]) => {
+                    t += &format!(
+                        "parameter {} = sampled {},{}\n",
+                        p.path,
+                        exact(lo),
+                        exact(hi)
+                    )
+                }
+            }
+        }
+        if let Some(s) = &self.sample {
+            let draws: String = (self.parameters.iter().filter(|p| p.sampled.is_some()))
+                .flat_map(|p| p.values.iter().map(|&x| exact(x) + "\n"))
+                .collect();
+            t += &format!(
+                "sample = {} count={} seed={} draws_sha256={}\n",
+                s.method.name(),
+                s.count,
+                s.seed,
+                hash16(&draws)
+            );
         }
         t
     }
@@ -456,22 +725,14 @@ impl Space {
             .map(String::from)
             .collect::<Vec<_>>();
         h.extend(self.parameters.iter().map(|p| p.path.clone()));
-        h.extend(
-            [
-                "net_phi_x_deg",
-                "net_phi_y_deg",
-                "net_phi_z_deg",
-                "max_tracking_error_deg",
-                "tail_mass_kg",
-                "net_rotation_per_kg_deg",
-                "peak_tail_input",
-                "peak_tail_power_w",
-                "engine",
-                "model_sha256",
-                "version",
-            ]
-            .map(String::from),
-        );
+        if !self.prefixed {
+            h.extend(METRICS.map(String::from));
+        } else {
+            for (n, _) in &self.experiments {
+                h.extend(METRICS.map(|m| format!("{n}_{m}")));
+            }
+        }
+        h.extend(["engine", "model_sha256", "version"].map(String::from));
         h.join(",")
     }
 
@@ -480,40 +741,19 @@ impl Space {
         let text = self.design_text(&point.values);
         let hash = hash16(&text);
         let label = PathBuf::from(format!("design {}", point.id));
-        // Err: the design cannot even start (out of limits, unreachable pose…)
-        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            let file = ModelFile::parse(&text, &label).map_err(|e| e.to_string())?;
-            let model = Model::new(file);
-            let tail_mass = tail_mass(&model);
-            // folded generated code when the design is a built-in model file, else the generic code
-            let (engine, kind) = match EngineKind::Generated.build(model.clone(), self.spec.mode) {
-                Ok(e) => (e, EngineKind::Generated),
-                Err(_) => (
-                    EngineKind::Reference
-                        .build(model, self.spec.mode)
-                        .map_err(|e| e.to_string())?,
-                    EngineKind::Reference,
-                ),
-            };
-            let r = run(&self.spec, engine.as_ref())?;
-            let power = peak_tail_power(&r, engine.as_ref());
-            Ok::<Row, String>(Row::from_run(&r, tail_mass, power, kind))
-        }));
-        let row = match outcome {
-            Ok(Ok(r)) => r,
-            Ok(Err(reason)) => Row::infeasible(reason),
-            Err(p) => {
-                let msg = p
-                    .downcast_ref::<String>()
-                    .cloned()
-                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                    .unwrap_or_default();
-                Row {
-                    status: "failed",
-                    reason: format!("internal error (panic): {msg}"),
-                    ..Row::default()
-                }
-            }
+        let run = |e: &Exp| match e {
+            Exp::Run(spec) => evaluate_design(&text, &label, spec),
+            Exp::Scenario { scenario, .. } => evaluate_scenario(&text, &label, scenario),
+        };
+        let (row, metrics) = if self.prefixed {
+            let rows: Vec<(&str, Row)> = (self.experiments.iter())
+                .map(|(n, e)| (n.as_str(), run(e)))
+                .collect();
+            combine(&rows)
+        } else {
+            let r = run(&self.experiments[0].1);
+            let m = r.metrics.to_vec();
+            (r, m)
         };
         let mut f = vec![
             point.id.clone(),
@@ -522,12 +762,464 @@ impl Space {
             csv_field(&row.flags.join("; ")),
         ];
         f.extend(point.values.iter().map(|&v| exact(v)));
-        f.extend(row.metrics.iter().map(|m| m.map(exact).unwrap_or_default()));
+        f.extend(metrics.iter().map(|m| m.map(exact).unwrap_or_default()));
         f.push(row.engine.clone());
         f.push(hash);
         f.push(env!("CARGO_PKG_VERSION").to_string());
         f.join(",")
     }
+}
+
+/// An experiment as a sweep folder's [`MARKER`] records it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Signed {
+    Run(RunSpec),
+    /// a scenario file: its tail, its text's hash and its base mode
+    Scenario {
+        tail: TailKind,
+        hash: String,
+        mode: BaseMode,
+    },
+}
+
+impl Signed {
+    pub fn tail(&self) -> TailKind {
+        match self {
+            Signed::Run(s) => s.variant.tail(),
+            Signed::Scenario { tail, .. } => *tail,
+        }
+    }
+}
+
+/// The experiments a sweep folder's [`MARKER`] names (written by
+/// [`Space::signature`]): `(None, e)` for a sweep of one experiment,
+/// `(Some(name), e)` for each of several.
+pub fn specs_of_signature(signature: &str) -> Result<Vec<(Option<String>, Signed)>, String> {
+    let mut out = Vec::new();
+    for l in signature.lines() {
+        if let Some(line) = l.strip_prefix("experiment = ") {
+            out.push((None, parse_signed(line)?));
+        } else if let Some((name, line)) = l
+            .strip_prefix("experiment ")
+            .and_then(|r| r.split_once(" = "))
+        {
+            out.push((Some(name.to_string()), parse_signed(line)?));
+        }
+    }
+    if out.is_empty() {
+        return Err("no `experiment = ` line".into());
+    }
+    Ok(out)
+}
+
+/// The experiment of a sweep of one of E1–E4 (see [`specs_of_signature`]).
+pub fn spec_of_signature(signature: &str) -> Result<RunSpec, String> {
+    match specs_of_signature(signature)?.remove(0).1 {
+        Signed::Run(s) => Ok(s),
+        Signed::Scenario { .. } => Err("the sweep ran a scenario file, not one of E1–E4".into()),
+    }
+}
+
+fn parse_signed(line: &str) -> Result<Signed, String> {
+    let Some(rest) = line.strip_prefix("scenario ") else {
+        return parse_spec(line).map(Signed::Run);
+    };
+    let bad = || format!("`{line}`: not of the form `scenario pendulum sha256=… mode=exact`");
+    let words: Vec<&str> = rest.split_whitespace().collect();
+    let &[t, h, m] = words.as_slice() else {
+        return Err(bad());
+    };
+    Ok(Signed::Scenario {
+        tail: t.parse().map_err(|_| bad())?,
+        hash: h.strip_prefix("sha256=").ok_or_else(bad)?.to_string(),
+        mode: m
+            .strip_prefix("mode=")
+            .ok_or_else(bad)?
+            .parse()
+            .map_err(|_| bad())?,
+    })
+}
+
+fn parse_spec(line: &str) -> Result<RunSpec, String> {
+    let bad = || format!("`{line}`: not of the form `e2 pt angle_deg=40 duration=0.3 mode=exact`");
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let &[e, v, a, d, m] = words.as_slice() else {
+        return Err(bad());
+    };
+    fn value<'a>(w: &'a str, key: &str) -> Option<&'a str> {
+        w.strip_prefix(key)
+    }
+    let variant = match v {
+        "pt" => Variant::Pt,
+        "r3" => Variant::R3,
+        "r3d" => Variant::R3d,
+        "usrt" => Variant::Usrt,
+        _ => return Err(bad()),
+    };
+    Ok(RunSpec {
+        experiment: e.parse().map_err(|_| bad())?,
+        variant,
+        mode: value(m, "mode=")
+            .ok_or_else(bad)?
+            .parse()
+            .map_err(|_| bad())?,
+        angle_deg: value(a, "angle_deg=")
+            .ok_or_else(bad)?
+            .parse()
+            .map_err(|_| bad())?,
+        duration: value(d, "duration=")
+            .ok_or_else(bad)?
+            .parse()
+            .map_err(|_| bad())?,
+        fixed_torso: false,
+    })
+}
+
+/// The row of a design under several experiments: `ok` when every run is;
+/// else `infeasible` when one cannot start, else `failed`; each reason and
+/// flag named by its experiment, the metrics of the finished runs kept.
+fn combine(rows: &[(&str, Row)]) -> (Row, Vec<Option<f64>>) {
+    let status = if rows.iter().all(|(_, r)| r.status == "ok") {
+        "ok"
+    } else if rows.iter().any(|(_, r)| r.status == "infeasible") {
+        "infeasible"
+    } else {
+        "failed"
+    };
+    let reasons: Vec<String> = (rows.iter())
+        .filter(|(_, r)| !r.reason.is_empty())
+        .map(|(n, r)| format!("{n}: {}", r.reason))
+        .collect();
+    let flags = (rows.iter())
+        .flat_map(|(n, r)| r.flags.iter().map(move |f| format!("{n}: {f}")))
+        .collect();
+    let engine = rows
+        .iter()
+        .map(|(_, r)| r.engine.clone())
+        .find(|e| !e.is_empty())
+        .unwrap_or_default();
+    let metrics = rows.iter().flat_map(|(_, r)| r.metrics).collect();
+    (
+        Row {
+            status,
+            reason: reasons.join("; "),
+            flags,
+            metrics: [None; 8],
+            engine,
+        },
+        metrics,
+    )
+}
+
+/// Runs `spec` on the model-file text of one design, as the sweep does:
+/// the folded generated code when the text is a built-in model file, else
+/// the generic code. Never panics; a design that cannot start is
+/// `infeasible`, a run that stops is `failed`.
+pub fn evaluate_design(text: &str, label: &Path, spec: &RunSpec) -> Row {
+    // Err: the design cannot even start (out of limits, unreachable pose…)
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let file = ModelFile::parse(text, label).map_err(|e| e.to_string())?;
+        let model = Model::new(file);
+        let tail_mass = tail_mass(&model);
+        let (engine, kind) = match EngineKind::Generated.build(model.clone(), spec.mode) {
+            Ok(e) => (e, EngineKind::Generated),
+            Err(_) => (
+                EngineKind::Reference
+                    .build(model, spec.mode)
+                    .map_err(|e| e.to_string())?,
+                EngineKind::Reference,
+            ),
+        };
+        let r = run(spec, engine.as_ref())?;
+        let power = peak_tail_power(&r, engine.as_ref());
+        Ok::<Row, String>(Row::from_run(&r, tail_mass, power, kind))
+    }));
+    match outcome {
+        Ok(Ok(r)) => r,
+        Ok(Err(reason)) => Row::infeasible(reason),
+        Err(p) => {
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            Row {
+                status: "failed",
+                reason: format!("internal error (panic): {msg}"),
+                ..Row::default()
+            }
+        }
+    }
+}
+
+/// One experiment table checked against the base model's tail; `f` names
+/// its fields (`experiment.kind` or `experiment[1].kind`).
+fn experiment_spec(
+    e: &ExperimentToml,
+    c: &Check,
+    f: &dyn Fn(&str) -> String,
+    tail: TailKind,
+    model_path: &Path,
+) -> Result<RunSpec, String> {
+    let bad =
+        |field: &str, value: String, reason: &str| c.invalid(field, value, reason).to_string();
+    let Some(kind_name) = &e.kind else {
+        return Err(bad(
+            &f("kind"),
+            "(missing)".into(),
+            "give kind = \"e1\" … \"e4\", or scenario = \"FILE\"",
+        ));
+    };
+    let kind = kind_name
+        .parse::<Experiment>()
+        .map_err(|why| bad(&f("kind"), format!("\"{kind_name}\""), &why))?;
+    let variant = match (kind, tail) {
+        (Experiment::E1 | Experiment::E2 | Experiment::E3, TailKind::Pendulum) => Variant::Pt,
+        (_, TailKind::R3) => Variant::R3,
+        (Experiment::E4, TailKind::Usrt) => Variant::Usrt,
+        _ => {
+            return Err(bad(
+                &f("kind"),
+                format!("\"{kind_name}\""),
+                &format!(
+                    "not defined for the {tail} tail of {} (E1–E3: pendulum or r3; E4: r3 or usrt)",
+                    model_path.display()
+                ),
+            ))
+        }
+    };
+    let angle_deg = match (kind, e.angle_deg) {
+        (Experiment::E3, None) => 0.0,
+        (Experiment::E3, Some(a)) => {
+            return Err(bad(&f("angle_deg"), num(a), "e3 has no angle to choose"))
+        }
+        (_, None) => {
+            return Err(bad(
+                &f("angle_deg"),
+                "(missing)".into(),
+                "e1, e2 and e4 need an angle (degrees)",
+            ))
+        }
+        (_, Some(a)) => {
+            c.within(&f("angle_deg"), a, quadtail_model::file::limits::ANGLE_DEG)
+                .map_err(|e| e.to_string())?;
+            a
+        }
+    };
+    let d = e.duration.unwrap_or(0.3);
+    if !(d.is_finite() && d > 0.0 && d <= 60.0) {
+        return Err(bad(&f("duration"), num(d), "must be within (0, 60] s"));
+    }
+    Ok(RunSpec {
+        experiment: kind,
+        variant,
+        mode: e.mode.unwrap_or_default(),
+        angle_deg,
+        duration: d,
+        fixed_torso: false,
+    })
+}
+
+/// A scenario-file experiment: the file read and checked, its tail the
+/// base model's; the other experiment fields belong to the file.
+fn scenario_exp(
+    e: &ExperimentToml,
+    file: &str,
+    space: &Path,
+    c: &Check,
+    f: &dyn Fn(&str) -> String,
+    tail: TailKind,
+) -> Result<Exp, String> {
+    let bad =
+        |field: &str, value: String, reason: &str| c.invalid(field, value, reason).to_string();
+    let value = format!("\"{file}\"");
+    for (field, given) in [
+        ("kind", e.kind.is_some()),
+        ("angle_deg", e.angle_deg.is_some()),
+        ("duration", e.duration.is_some()),
+        ("mode", e.mode.is_some()),
+    ] {
+        if given {
+            return Err(bad(
+                &f(field),
+                "(given)".into(),
+                &format!("a scenario experiment takes its {field} from the scenario file; give either scenario or kind"),
+            ));
+        }
+    }
+    let path = space.parent().unwrap_or(Path::new("")).join(file);
+    let text =
+        read_text(&path).map_err(|err| bad(&f("scenario"), value.clone(), &err.to_string()))?;
+    let sc = Scenario::parse(&text, &path)
+        .map_err(|err| bad(&f("scenario"), value.clone(), &err.to_string()))?;
+    let own = sc.model.tail().kind();
+    if own != tail {
+        return Err(bad(
+            &f("scenario"),
+            value,
+            &format!("the scenario is for the {own} tail, the space's model has the {tail} tail"),
+        ));
+    }
+    Ok(Exp::Scenario {
+        path,
+        hash: hash16(&text),
+        scenario: Box::new(sc),
+    })
+}
+
+/// Runs a scenario file with the design's model in its place, as the
+/// sweep runs an experiment (engine, rows and metrics alike); the tracking
+/// error is left empty when the scenario holds its inputs constant.
+pub fn evaluate_scenario(text: &str, label: &Path, scenario: &Scenario) -> Row {
+    use quadtail::sim::{sample_times, simulate, Constant, InputLaw};
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let file = ModelFile::parse(text, label).map_err(|e| e.to_string())?;
+        let mut sc = scenario.clone();
+        sc.model = Model::new(file);
+        let tail_mass = tail_mass(&sc.model);
+        let (engine, kind) = match EngineKind::Generated.build(sc.model.clone(), sc.mode) {
+            Ok(e) => (e, EngineKind::Generated),
+            Err(_) => (
+                EngineKind::Reference
+                    .build(sc.model.clone(), sc.mode)
+                    .map_err(|e| e.to_string())?,
+                EngineKind::Reference,
+            ),
+        };
+        let e = engine.as_ref();
+        let q0 = sc.q0();
+        let qd0 = vec![0.0; q0.len()];
+        e.check_state(&q0, &qd0).map_err(|e| e.to_string())?;
+        let u = sc.constant_inputs(e).map_err(|e| e.to_string())?;
+        let mut law: Box<dyn InputLaw + '_> = match &sc.track {
+            None => Box::new(Constant(u)),
+            Some(track) => quadtail::control::tail_law(e, u, track)?,
+        };
+        let times = sample_times(sc.duration, sc.sample);
+        let tr = match simulate(e, &q0, &qd0, law.as_mut(), &times, &sc.opts) {
+            Ok(tr) => tr,
+            Err(f) => {
+                return Ok(Row {
+                    status: "failed",
+                    reason: format!("the run stopped {f}"),
+                    engine: kind.to_string(),
+                    ..Row::default()
+                })
+            }
+        };
+        let n_in = sc.model.n_inputs();
+        let inputs: Vec<Vec<f64>> = (tr.t.iter().zip(&tr.q).zip(&tr.qd))
+            .map(|((&t, q), qd)| {
+                let mut u = vec![0.0; n_in];
+                law.inputs(t, q, qd, &mut u);
+                u
+            })
+            .collect();
+        let track = sc.track.as_ref().map(|track| {
+            use quadtail::control::Target;
+            (tr.t.iter().zip(&tr.q))
+                .flat_map(|(&t, q)| {
+                    let d = track.at(t);
+                    (0..d.len())
+                        .map(move |k| (d[k] - q[6 + k]).abs())
+                        .collect::<Vec<_>>()
+                })
+                .fold(0.0, f64::max)
+                .to_degrees()
+        });
+        let (first, last) = (&tr.q[0], &tr.q[tr.q.len() - 1]);
+        let net: Vec<f64> = (3..6).map(|k| (last[k] - first[k]).to_degrees()).collect();
+        let mag = net.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let peak = inputs
+            .iter()
+            .flat_map(|u| u[12..].iter().map(|x| x.abs()))
+            .fold(0.0, f64::max);
+        let power = peak_power(&tr.q, &tr.qd, &inputs, e);
+        let skeletons: Vec<_> = tr.q.iter().map(|q| sc.model.skeleton(q)).collect();
+        Ok::<Row, String>(Row {
+            status: "ok",
+            reason: String::new(),
+            flags: crate::experiments::contact_flags(&sc.model, &tr, &skeletons),
+            metrics: [
+                Some(net[0]),
+                Some(net[1]),
+                Some(net[2]),
+                track,
+                Some(tail_mass),
+                Some(mag / tail_mass),
+                Some(peak),
+                Some(power),
+            ],
+            engine: kind.to_string(),
+        })
+    }));
+    match outcome {
+        Ok(Ok(r)) => r,
+        Ok(Err(reason)) => Row::infeasible(reason),
+        Err(p) => Row {
+            status: "failed",
+            reason: format!("internal error (panic): {}", panic_text(&*p)),
+            ..Row::default()
+        },
+    }
+}
+
+fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+    p.downcast_ref::<String>()
+        .cloned()
+        .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_default()
+}
+
+/// The significant digits a drawn value keeps: short in the CSV and in a
+/// model file, and far below any tolerance a design could have.
+const DRAW_DIGITS: usize = 6;
+
+/// Fills the values of the sampled parameters with `s.count` joint draws
+/// in their ranges; Err when two draws round to one design.
+fn draw(parameters: &mut [Parameter], s: Sample) -> Result<(), String> {
+    use rand::seq::SliceRandom;
+    use rand::{RngExt, SeedableRng};
+    let n = s.count;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(s.seed);
+    let mut dim = 0u32;
+    for p in parameters.iter_mut() {
+        let Some([lo, hi]) = p.sampled else { continue };
+        let unit: Vec<f64> = match s.method {
+            Method::Lhs => {
+                let mut strata: Vec<usize> = (0..n).collect();
+                strata.shuffle(&mut rng);
+                strata
+                    .iter()
+                    .map(|&k| (k as f64 + rng.random::<f64>()) / n as f64)
+                    .collect()
+            }
+            Method::Sobol => (0..n as u32)
+                .map(|i| f64::from(sobol_burley::sample(i, dim, s.seed as u32)))
+                .collect(),
+        };
+        dim += 1;
+        p.values = unit
+            .iter()
+            .map(|&u| {
+                let x = lo + (hi - lo) * u;
+                let x: f64 = format!("{:.*e}", DRAW_DIGITS - 1, x).parse().unwrap_or(x);
+                x.clamp(lo, hi)
+            })
+            .collect();
+    }
+    let mut seen = std::collections::HashSet::new();
+    for i in 0..n {
+        let key: Vec<u64> = (parameters.iter().filter(|p| p.sampled.is_some()))
+            .map(|p| p.values[i].to_bits())
+            .collect();
+        if !seen.insert(key) {
+            return Err(format!(
+                "draw {i} repeats an earlier design once rounded to {DRAW_DIGITS} significant digits; draw fewer points or widen the ranges"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The linspace of a range, both ends exact.
@@ -599,7 +1291,16 @@ pub fn peak_tail_input(r: &RunResult) -> f64 {
 /// The largest |power| of the tail inputs over the samples (W):
 /// `Σ_j u_j·(A_j · q̇)` over the tail's columns j of the actuation matrix.
 pub fn peak_tail_power(r: &RunResult, engine: &dyn quadtail::engine::Engine) -> f64 {
-    (r.q.iter().zip(&r.qd).zip(&r.inputs))
+    peak_power(&r.q, &r.qd, &r.inputs, engine)
+}
+
+fn peak_power(
+    q: &[Vec<f64>],
+    qd: &[Vec<f64>],
+    inputs: &[Vec<f64>],
+    engine: &dyn quadtail::engine::Engine,
+) -> f64 {
+    (q.iter().zip(qd).zip(inputs))
         .map(|((q, qd), u)| {
             let a = engine.actuation(q);
             let qd = nalgebra::DVector::from_column_slice(qd);
@@ -620,14 +1321,29 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-#[derive(Default)]
-struct Row {
-    status: &'static str,
-    reason: String,
-    flags: Vec<String>,
-    metrics: [Option<f64>; 8],
-    engine: String,
+/// One design's outcome: the columns after its parameters.
+#[derive(Clone, Debug, Default)]
+pub struct Row {
+    /// `ok`, `infeasible` or `failed`
+    pub status: &'static str,
+    pub reason: String,
+    pub flags: Vec<String>,
+    /// In the order of [`METRICS`]; `None` unless `ok`.
+    pub metrics: [Option<f64>; 8],
+    pub engine: String,
 }
+
+/// The metric columns of a row, in order.
+pub const METRICS: [&str; 8] = [
+    "net_phi_x_deg",
+    "net_phi_y_deg",
+    "net_phi_z_deg",
+    "max_tracking_error_deg",
+    "tail_mass_kg",
+    "net_rotation_per_kg_deg",
+    "peak_tail_input",
+    "peak_tail_power_w",
+];
 
 impl Row {
     fn infeasible(reason: String) -> Row {

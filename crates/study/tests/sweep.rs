@@ -366,3 +366,388 @@ fn the_inputs_start_static_and_the_pt_power_is_torque_times_rate() {
     let peak = sweep::peak_tail_input(&r);
     assert!(peak >= u0[12].abs().max(u0[13].abs()) && peak.is_finite());
 }
+
+/// A PT space sampling `tail.length` in [0.3, 0.6] and `tail.mass` in [0.5, 1.5].
+fn sampled(d: &Path, name: &str, method: &str, count: usize, seed: u64) -> Space {
+    let params = format!(
+        "[[parameter]]\npath = \"tail.length\"\nrange = [0.3, 0.6]\n\
+         [[parameter]]\npath = \"tail.mass\"\nrange = [0.5, 1.5]\n\
+         [sample]\nmethod = \"{method}\"\ncount = {count}\nseed = {seed}\n"
+    );
+    Space::read(&space_file(d, name, &params, E2_SHORT)).unwrap()
+}
+
+fn values(s: &Space) -> Vec<Vec<f64>> {
+    s.points().into_iter().map(|p| p.values).collect()
+}
+
+#[test]
+fn a_latin_hypercube_puts_one_draw_in_each_stratum_and_a_seed_fixes_it() {
+    let d = dir("lhs");
+    let n = 8;
+    let a = sampled(&d, "a.toml", "lhs", n, 7);
+    let b = sampled(&d, "b.toml", "lhs", n, 7);
+    let c = sampled(&d, "c.toml", "lhs", n, 8);
+    assert_eq!(a.len(), n);
+    assert_eq!(values(&a), values(&b));
+    assert_ne!(values(&a), values(&c));
+    for (k, (lo, hi)) in [(0.3, 0.6), (0.5, 1.5)].into_iter().enumerate() {
+        let mut strata: Vec<usize> = values(&a)
+            .iter()
+            .map(|v| {
+                assert!(v[k] >= lo && v[k] <= hi, "{v:?}");
+                (((v[k] - lo) / (hi - lo) * n as f64) as usize).min(n - 1)
+            })
+            .collect();
+        strata.sort();
+        assert_eq!(strata, (0..n).collect::<Vec<_>>(), "parameter {k}");
+    }
+    // drawn values are short: 6 significant digits
+    for v in values(&a).concat() {
+        assert!(format!("{v}").trim_start_matches("0.").len() <= 7, "{v}");
+    }
+    // the signature names the draws, so another seed is another sweep
+    assert_ne!(a.signature(), c.signature());
+    assert_eq!(a.signature(), b.signature());
+}
+
+#[test]
+fn sobol_draws_are_seeded_spread_and_in_range() {
+    let d = dir("sobol");
+    let a = sampled(&d, "a.toml", "sobol", 16, 1);
+    let b = sampled(&d, "b.toml", "sobol", 16, 1);
+    let c = sampled(&d, "c.toml", "sobol", 16, 2);
+    assert_eq!(values(&a), values(&b));
+    assert_ne!(values(&a), values(&c));
+    // 16 (0,2)-sequence points: each half of each range holds 8
+    for (k, (lo, hi)) in [(0.3, 0.6), (0.5, 1.5)].into_iter().enumerate() {
+        let low = values(&a)
+            .iter()
+            .inspect(|v| assert!(v[k] >= lo && v[k] <= hi, "{v:?}"))
+            .filter(|v| v[k] < (lo + hi) / 2.0)
+            .count();
+        assert_eq!(low, 8, "parameter {k}");
+    }
+}
+
+#[test]
+fn shards_of_a_sampled_sweep_together_are_the_unsharded_rows() {
+    let d = dir("sampled-shards");
+    let space = sampled(&d, "s.toml", "lhs", 5, 3);
+    let all = d.join("all");
+    let s = sweep::sweep(&space, &all, Shard::default(), Some(2), &|_| {}).unwrap();
+    assert_eq!((s.rows, s.ok), (5, 5), "{}", read(&all.join("results.csv")));
+    let whole = read(&all.join("results.csv"));
+    let mut union = Vec::new();
+    let mut dirs = Vec::new();
+    for k in 1..=3 {
+        let out = d.join(format!("s{k}"));
+        // the space read anew per shard, as each task of an array job does
+        let again = sampled(&d, &format!("s{k}.toml"), "lhs", 5, 3);
+        sweep::sweep(
+            &again,
+            &out,
+            format!("{k}/3").parse().unwrap(),
+            Some(1),
+            &|_| {},
+        )
+        .unwrap();
+        union.extend(data_rows(&read(&out.join("results.csv"))));
+        dirs.push(out);
+    }
+    union.sort();
+    assert_eq!(union, data_rows(&whole));
+    let m = sweep::merge(&dirs, &d.join("merged")).unwrap();
+    assert_eq!(m.rows, 5);
+    assert_eq!(read(&d.join("merged/results.csv")), whole);
+    // a resume computes nothing
+    let r = sweep::sweep(&space, &all, Shard::default(), Some(1), &|_| {}).unwrap();
+    assert_eq!((r.computed, r.skipped), (0, 5));
+}
+
+#[test]
+fn a_grid_parameter_crosses_the_draws() {
+    let d = dir("cross");
+    let params = "[[parameter]]\npath = \"tail.length\"\nvalues = [0.4, 0.48]\n\
+                  [[parameter]]\npath = \"tail.mass\"\nrange = [0.5, 1.5]\n\
+                  [[parameter]]\npath = \"quadruped.tail_base.1\"\nrange = [-0.3, -0.2]\n\
+                  [sample]\nmethod = \"lhs\"\ncount = 3\nseed = 1\n";
+    let s = Space::read(&space_file(&d, "x.toml", params, E2_SHORT)).unwrap();
+    let v = values(&s);
+    assert_eq!(v.len(), 6);
+    // the length varies slowest; each length gets the same three draws
+    assert!(v[..3].iter().all(|p| p[0] == 0.4) && v[3..].iter().all(|p| p[0] == 0.48));
+    for i in 0..3 {
+        assert_eq!(v[i][1..], v[i + 3][1..]);
+    }
+}
+
+#[test]
+fn bad_samples_name_the_file_the_field_and_the_value() {
+    let ranges = "[[parameter]]\npath = \"tail.length\"\nrange = [0.3, 0.6]\n";
+    let sample = |body: &str| format!("{ranges}[sample]\n{body}\n");
+    let cases: &[(&str, String, &[&str])] = &[
+        ("method", sample("method = \"grid\"\ncount = 4"), &["sample.method = \"grid\"", "lhs", "sobol"]),
+        ("count0", sample("method = \"lhs\"\ncount = 0"), &["sample.count = 0"]),
+        ("sobolmany", sample("method = \"sobol\"\ncount = 70000"), &["sample.count = 70000", "65536"]),
+        ("seed", sample("method = \"sobol\"\ncount = 4\nseed = 5000000000"), &["sample.seed = 5000000000"]),
+        ("nocount", sample("method = \"lhs\""), &["sample", "count"]),
+        ("extra", sample("method = \"lhs\"\ncount = 4\nsteps = 2"), &["sample", "steps"]),
+        ("norange", "[[parameter]]\npath = \"tail.length\"\n[sample]\nmethod = \"lhs\"\ncount = 4\n".into(), &["parameter[0].range", "missing"]),
+        ("nothing", "[[parameter]]\npath = \"tail.length\"\nvalues = [0.4]\n[sample]\nmethod = \"lhs\"\ncount = 4\n".into(), &["sample", "method = \"lhs\", count = 4", "no parameter to sample"]),
+        ("flat", "[[parameter]]\npath = \"tail.length\"\nrange = [0.4, 0.4]\n[sample]\nmethod = \"lhs\"\ncount = 4\n".into(), &["parameter[0].range = [0.4, 0.4]", "lo < hi"]),
+        ("unsampled", ranges.into(), &["parameter[0].path", "[sample]"]),
+        ("repeats", sample("method = \"lhs\"\ncount = 100000").replace("[0.3, 0.6]", "[0.3, 0.30001]"), &["sample.count = 100000", "repeats"]),
+    ];
+    for (name, params, wants) in cases {
+        let e = bad(name, params, E2_SHORT);
+        for w in *wants {
+            assert!(e.contains(w), "{name}: `{w}` not in: {e}");
+        }
+    }
+    // a count cannot be sampled
+    let d = dir("bad-integer");
+    let p = d.join("r3.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "model = \"{}\"\n[[parameter]]\npath = \"tail.links_per_segment\"\nrange = [4.0, 8.0]\n\
+             [sample]\nmethod = \"lhs\"\ncount = 3\n[experiment]\nkind = \"e3\"\n",
+            models().join("r3.toml").display()
+        ),
+    )
+    .unwrap();
+    let e = Space::read(&p).unwrap_err();
+    assert!(
+        e.contains("r3.toml") && e.contains("parameter[0].range = [4, 8]") && e.contains("integer"),
+        "{e}"
+    );
+}
+
+#[test]
+fn several_experiments_per_design_have_prefixed_columns_equal_to_their_own_sweeps() {
+    let d = dir("several");
+    let r3 = models().join("r3.toml");
+    let param = "[[parameter]]\npath = \"tail.link.mass\"\nvalues = [0.0759, 0.1]\n";
+    let e2 = "kind = \"e2\"\nangle_deg = 40.0\nduration = 0.05\n";
+    let e4 = "kind = \"e4\"\nangle_deg = 20.0\nduration = 0.05\n";
+    let write = |name: &str, body: String| {
+        let p = d.join(name);
+        std::fs::write(&p, format!("model = \"{}\"\n{param}{body}", r3.display())).unwrap();
+        p
+    };
+    let both = write(
+        "both.toml",
+        format!("[[experiment]]\n{e2}[[experiment]]\n{e4}"),
+    );
+    let space = Space::read(&both).unwrap();
+    let out = d.join("both");
+    let s = sweep::sweep(&space, &out, Shard::default(), Some(2), &|_| {}).unwrap();
+    assert_eq!((s.rows, s.ok), (2, 2), "{}", read(&out.join("results.csv")));
+    let text = read(&out.join("results.csv"));
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    for c in [
+        "e2_40_net_phi_y_deg",
+        "e4_20_net_phi_x_deg",
+        "e4_20_peak_tail_input",
+    ] {
+        assert!(header.contains(&c), "{header:?}");
+    }
+    // each experiment's columns are the row of a sweep of that experiment alone
+    for (name, body) in [("e2_40", e2), ("e4_20", e4)] {
+        let one = Space::read(&write(
+            &format!("{name}.toml"),
+            format!("[experiment]\n{body}"),
+        ))
+        .unwrap();
+        let o = d.join(name);
+        sweep::sweep(&one, &o, Shard::default(), Some(2), &|_| {}).unwrap();
+        let single = read(&o.join("results.csv"));
+        let h1: Vec<&str> = single.lines().next().unwrap().split(',').collect();
+        for (a, b) in text.lines().skip(1).zip(single.lines().skip(1)) {
+            let (a, b): (Vec<&str>, Vec<&str>) = (a.split(',').collect(), b.split(',').collect());
+            assert_eq!(a[0], b[0], "the same design, the same id");
+            for m in sweep::METRICS {
+                let i = header
+                    .iter()
+                    .position(|h| *h == format!("{name}_{m}"))
+                    .unwrap();
+                let j = h1.iter().position(|h| *h == m).unwrap();
+                assert_eq!(a[i], b[j], "{name}_{m}");
+            }
+        }
+    }
+    // pareto reads the experiment asked for, and asks when it is not said
+    let e = quadtail_study::pareto::read(std::slice::from_ref(&out), None).unwrap_err();
+    assert!(
+        e.contains("several experiments (e2_40, e4_20)") && e.contains("--experiment"),
+        "{e}"
+    );
+    let (spec, groups) =
+        quadtail_study::pareto::read(std::slice::from_ref(&out), Some("e4_20")).unwrap();
+    let sweep::Signed::Run(spec) = spec else {
+        panic!("{spec:?}")
+    };
+    assert_eq!((spec.experiment.name(), groups[0].designs.len()), ("e4", 2));
+    let e = quadtail_study::pareto::read(&[out], Some("e1_40")).unwrap_err();
+    assert!(
+        e.contains("--experiment e1_40") && e.contains("no such experiment"),
+        "{e}"
+    );
+
+    // two experiments of one name, a bad name, a bad kind in the array
+    let twice = write(
+        "twice.toml",
+        format!("[[experiment]]\n{e2}[[experiment]]\n{e2}"),
+    );
+    let e = Space::read(&twice).unwrap_err();
+    assert!(
+        e.contains("twice.toml: experiment[1].name = \"e2_40\""),
+        "{e}"
+    );
+    let named = write(
+        "named.toml",
+        format!("[[experiment]]\nname = \"Roll!\"\n{e2}[[experiment]]\n{e4}"),
+    );
+    let e = Space::read(&named).unwrap_err();
+    assert!(e.contains("experiment[0].name = \"Roll!\""), "{e}");
+    let kind = write(
+        "kind.toml",
+        format!(
+            "[[experiment]]\n{e2}[[experiment]]\n{}",
+            e4.replace("e4", "e5")
+        ),
+    );
+    let e = Space::read(&kind).unwrap_err();
+    assert!(e.contains("experiment[1].kind = \"e5\""), "{e}");
+    let extra = write(
+        "extra.toml",
+        format!("[[experiment]]\n{e2}[[experiment]]\n{e4}speed = 2\n"),
+    );
+    let e = Space::read(&extra).unwrap_err();
+    assert!(
+        e.contains("extra.toml") && e.contains("experiment[1]") && e.contains("speed"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_example_spaces_read_with_their_documented_sizes() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/spaces");
+    let pt = Space::read(&root.join("pt_tradeoff.toml")).unwrap();
+    let r3 = Space::read(&root.join("r3_tradeoff.toml")).unwrap();
+    assert_eq!((pt.len(), r3.len()), (400, 96));
+    // one experiment, so pareto compares them
+    let (pt_spec, r3_spec) = (pt.spec().unwrap(), r3.spec().unwrap());
+    assert_eq!(pt_spec.experiment, r3_spec.experiment);
+    assert_eq!(pt_spec.angle_deg, r3_spec.angle_deg);
+    // the shipped PT is not a draw: pareto evaluates it
+    assert!(!pt.points().iter().any(|p| p.values == [0.48, 1.0]));
+}
+
+#[test]
+fn a_scenario_file_is_an_experiment_with_the_design_s_model_in_place() {
+    use quadtail::sim::{sample_times, simulate, InputLaw};
+    let d = dir("scenario");
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/pendulum-track.toml");
+    let text = read(&sc).replace("duration = 0.3", "duration = 0.1");
+    std::fs::write(d.join("track.toml"), &text).unwrap();
+    let params = "[[parameter]]\npath = \"tail.mass\"\nvalues = [0.5, 1.0]\n";
+    let p = d.join("space.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "model = \"{}\"\n{params}[[experiment]]\nscenario = \"track.toml\"\n[[experiment]]\n{E2_SHORT}\n",
+            models().join("pendulum.toml").display()
+        ),
+    )
+    .unwrap();
+    let space = Space::read(&p).unwrap();
+    let out = d.join("out");
+    let s = sweep::sweep(&space, &out, Shard::default(), Some(2), &|_| {}).unwrap();
+    let results = read(&out.join("results.csv"));
+    assert_eq!(s.ok, 2, "{results}");
+    let header: Vec<&str> = results.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    // the 1 kg row is the shipped PT: its yaw is that of the scenario run as is
+    let row: Vec<&str> = results
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .find(|r| r[col("tail.mass")] == "1")
+        .unwrap();
+    let scenario = quadtail::scenario::Scenario::parse(&text, &d.join("track.toml")).unwrap();
+    let e = quadtail::generated::EngineKind::Generated
+        .build(scenario.model.clone(), scenario.mode)
+        .unwrap();
+    let u = scenario.constant_inputs(e.as_ref()).unwrap();
+    let track = scenario.track.clone().unwrap();
+    let mut law: Box<dyn InputLaw + '_> =
+        quadtail::control::tail_law(e.as_ref(), u, &track).unwrap();
+    let q0 = scenario.q0();
+    let times = sample_times(scenario.duration, scenario.sample);
+    let tr = simulate(
+        e.as_ref(),
+        &q0,
+        &vec![0.0; q0.len()],
+        law.as_mut(),
+        &times,
+        &scenario.opts,
+    )
+    .unwrap();
+    let yaw = (tr.q.last().unwrap()[5] - q0[5]).to_degrees();
+    let got: f64 = row[col("track_net_phi_z_deg")].parse().unwrap();
+    assert!(
+        yaw.abs() > 0.1 && (got - yaw).abs() < 1e-9 * yaw.abs(),
+        "{got} vs {yaw}"
+    );
+    // a tracked scenario has a tracking error; the E2 columns are there too
+    assert!(
+        row[col("track_max_tracking_error_deg")]
+            .parse::<f64>()
+            .unwrap()
+            < 0.5
+    );
+    assert!(row[col("e2_40_net_phi_y_deg")].parse::<f64>().is_ok());
+    // pareto reads it; the shipped PT is its row
+    let (signed, groups) =
+        quadtail_study::pareto::read(std::slice::from_ref(&out), Some("track")).unwrap();
+    assert!(
+        matches!(signed, sweep::Signed::Scenario { .. }),
+        "{signed:?}"
+    );
+    assert!(matches!(
+        groups[0].shipped,
+        quadtail_study::pareto::Shipped::Row(_)
+    ));
+
+    // a scenario with kind, of another tail, or missing: named errors
+    let bad = |name: &str, body: &str| {
+        let p = d.join(format!("{name}.toml"));
+        std::fs::write(
+            &p,
+            format!(
+                "model = \"{}\"\n{params}[experiment]\n{body}\n",
+                models().join("pendulum.toml").display()
+            ),
+        )
+        .unwrap();
+        Space::read(&p).unwrap_err()
+    };
+    let e = bad("both", "scenario = \"track.toml\"\nkind = \"e2\"");
+    assert!(e.contains("both.toml: experiment.kind = (given)"), "{e}");
+    let r3 = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/r3-roll.toml");
+    std::fs::write(d.join("r3.toml"), read(&r3)).unwrap();
+    let e = bad("other", "scenario = \"r3.toml\"");
+    assert!(
+        e.contains("experiment.scenario = \"r3.toml\"") && e.contains("r3 tail"),
+        "{e}"
+    );
+    let e = bad("missing", "scenario = \"nowhere.toml\"");
+    assert!(
+        e.contains("experiment.scenario = \"nowhere.toml\"") && e.contains("cannot read"),
+        "{e}"
+    );
+    let e = bad("neither", "angle_deg = 40.0");
+    assert!(e.contains("experiment.kind = (missing)"), "{e}");
+}
