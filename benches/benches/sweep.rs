@@ -1,8 +1,7 @@
 //! Design evaluations per second: one point of `sweeps/pt_length_mass.toml`
 //! (E2 rolling at 40°, 0.3 s, ode45's tolerances) evaluated as the sweep
 //! does, model file text to CSV row. The shipped PT runs on the folded
-//! generated code; any other design on the reference engine until the
-//! generated code takes parameters at run time.
+//! generated code, any other design of its topology on the parametric code.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use quadtail_study::sweep::Space;
@@ -24,13 +23,11 @@ fn designs(c: &mut Criterion) {
     grp.sample_size(20)
         .measurement_time(Duration::from_secs(8))
         .warm_up_time(Duration::from_secs(1));
-    for (name, point) in [("shipped_generated", pick(0.48)), ("other_reference", pick(0.58))] {
+    for (name, point, engine) in [
+        ("shipped_folded", pick(0.48), ",generated,"),
+        ("other_parametric", pick(0.58), ",generated-parametric,"),
+    ] {
         let row = space.evaluate(&point);
-        let engine = if name.ends_with("generated") {
-            ",generated,"
-        } else {
-            ",reference,"
-        };
         assert!(row.contains(",ok,") && row.contains(engine), "{row}");
         grp.bench_function(name, |b| b.iter(|| space.evaluate(&point)));
     }

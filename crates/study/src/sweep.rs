@@ -14,6 +14,7 @@
 
 use crate::experiments::{run, Experiment, RunResult, RunSpec, Variant};
 use quadtail::generated::EngineKind;
+use quadtail::Engine;
 use quadtail::scenario::Scenario;
 use quadtail_model::file::{from_toml, num, read_text, write_atomic, Check};
 use quadtail_model::{BaseMode, Model, ModelFile, TailKind};
@@ -911,9 +912,20 @@ fn combine(rows: &[(&str, Row)]) -> (Row, Vec<Option<f64>>) {
     )
 }
 
-/// Runs `spec` on the model-file text of one design, as the sweep does:
-/// the folded generated code when the text is a built-in model file, else
-/// the generic code. Never panics; a design that cannot start is
+/// The engine a design runs on: the generated code (folded for a shipped
+/// model file, parametric for one of a shipped topology), else the generic
+/// code.
+fn design_engine(model: Model, mode: BaseMode) -> Result<Box<dyn Engine + Send + Sync>, String> {
+    match EngineKind::Generated.build(model.clone(), mode) {
+        Ok(e) => Ok(e),
+        Err(_) => EngineKind::Reference
+            .build(model, mode)
+            .map_err(|e| e.to_string()),
+    }
+}
+
+/// Runs `spec` on the model-file text of one design, as the sweep does, on
+/// [`design_engine`]. Never panics; a design that cannot start is
 /// `infeasible`, a run that stops is `failed`.
 pub fn evaluate_design(text: &str, label: &Path, spec: &RunSpec) -> Row {
     // Err: the design cannot even start (out of limits, unreachable pose…)
@@ -921,18 +933,10 @@ pub fn evaluate_design(text: &str, label: &Path, spec: &RunSpec) -> Row {
         let file = ModelFile::parse(text, label).map_err(|e| e.to_string())?;
         let model = Model::new(file);
         let tail_mass = tail_mass(&model);
-        let (engine, kind) = match EngineKind::Generated.build(model.clone(), spec.mode) {
-            Ok(e) => (e, EngineKind::Generated),
-            Err(_) => (
-                EngineKind::Reference
-                    .build(model, spec.mode)
-                    .map_err(|e| e.to_string())?,
-                EngineKind::Reference,
-            ),
-        };
+        let engine = design_engine(model, spec.mode)?;
         let r = run(spec, engine.as_ref())?;
         let power = peak_tail_power(&r, engine.as_ref());
-        Ok::<Row, String>(Row::from_run(&r, tail_mass, power, kind))
+        Ok::<Row, String>(Row::from_run(&r, tail_mass, power, engine.name()))
     }));
     match outcome {
         Ok(Ok(r)) => r,
@@ -1076,16 +1080,20 @@ pub fn evaluate_scenario(text: &str, label: &Path, scenario: &Scenario) -> Row {
         let file = ModelFile::parse(text, label).map_err(|e| e.to_string())?;
         let mut sc = scenario.clone();
         sc.model = Model::new(file);
+        let (own, new) = (&scenario.model, &sc.model);
+        if (own.n(), own.n_inputs()) != (new.n(), new.n_inputs()) {
+            // its initial tail angles, inputs and plan are sized for its own model
+            return Err(format!(
+                "the design has {} tail coordinates and {} inputs, the scenario {} is written for {} and {}",
+                new.n() - 6,
+                new.n_inputs(),
+                label.display(),
+                own.n() - 6,
+                own.n_inputs()
+            ));
+        }
         let tail_mass = tail_mass(&sc.model);
-        let (engine, kind) = match EngineKind::Generated.build(sc.model.clone(), sc.mode) {
-            Ok(e) => (e, EngineKind::Generated),
-            Err(_) => (
-                EngineKind::Reference
-                    .build(sc.model.clone(), sc.mode)
-                    .map_err(|e| e.to_string())?,
-                EngineKind::Reference,
-            ),
-        };
+        let engine = design_engine(sc.model.clone(), sc.mode)?;
         let e = engine.as_ref();
         let q0 = sc.q0();
         let qd0 = vec![0.0; q0.len()];
@@ -1102,7 +1110,7 @@ pub fn evaluate_scenario(text: &str, label: &Path, scenario: &Scenario) -> Row {
                 return Ok(Row {
                     status: "failed",
                     reason: format!("the run stopped {f}"),
-                    engine: kind.to_string(),
+                    engine: e.name().to_owned(),
                     ..Row::default()
                 })
             }
@@ -1150,7 +1158,7 @@ pub fn evaluate_scenario(text: &str, label: &Path, scenario: &Scenario) -> Row {
                 Some(peak),
                 Some(power),
             ],
-            engine: kind.to_string(),
+            engine: e.name().to_owned(),
         })
     }));
     match outcome {
@@ -1354,8 +1362,8 @@ impl Row {
         }
     }
 
-    fn from_run(r: &RunResult, tail_mass: f64, power: f64, engine: EngineKind) -> Row {
-        let engine = engine.to_string();
+    fn from_run(r: &RunResult, tail_mass: f64, power: f64, engine: &str) -> Row {
+        let engine = engine.to_owned();
         if let Some(f) = &r.failure {
             // metrics of a partial run would rank a design that did not finish
             return Row {

@@ -153,10 +153,10 @@ fn shards_together_are_the_unsharded_sweep_and_resume_computes_nothing() {
 #[test]
 fn an_out_of_limits_design_is_an_infeasible_row() {
     let d = dir("infeasible");
-    let params = "[[parameter]]\npath = \"tail.length\"\nvalues = [-0.1, 0.48]\n";
+    let params = "[[parameter]]\npath = \"tail.length\"\nvalues = [-0.1, 0.48, 0.58]\n";
     let space = Space::read(&space_file(&d, "space.toml", params, E2_SHORT)).unwrap();
     let s = sweep::sweep(&space, &d.join("out"), Shard::default(), Some(1), &|_| {}).unwrap();
-    assert_eq!((s.rows, s.ok, s.infeasible), (2, 1, 1));
+    assert_eq!((s.rows, s.ok, s.infeasible), (3, 2, 1));
     let text = read(&d.join("out/results.csv"));
     let row = text.lines().find(|l| l.contains(",infeasible,")).unwrap();
     assert!(
@@ -164,8 +164,36 @@ fn an_out_of_limits_design_is_an_infeasible_row() {
         "{row}"
     );
     let ok = text.lines().find(|l| l.contains(",ok,")).unwrap();
-    // the shipped design keeps the folded generated code
+    // the shipped design keeps the folded generated code, another length
+    // runs on the parametric code
     assert!(ok.contains(",generated,"), "{ok}");
+    let other = text.lines().find(|l| l.contains(",0.58,")).unwrap();
+    assert!(other.contains(",ok,") && other.contains(",generated-parametric,"), "{other}");
+}
+
+/// A design whose coordinates or inputs differ from those its scenario is
+/// written for is an infeasible row that says so. (A sweep's model files
+/// carry controller gains sized per input, so such a design is refused by
+/// its file's checks first; the row's own check stands behind them.)
+#[test]
+fn a_design_the_scenario_does_not_fit_is_an_infeasible_row() {
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/r3-roll.toml");
+    let scenario = quadtail::scenario::Scenario::read(&sc).unwrap();
+    let r3 = read(&models().join("r3.toml"));
+    let three = r3[..r3.find("[control]").unwrap()].replace("segments = 2", "segments = 3");
+    assert!(three.contains("segments = 3"));
+    let label = Path::new("three segments");
+    let row = sweep::evaluate_scenario(&three, label, &scenario);
+    assert_eq!(row.status, "infeasible", "{}", row.reason);
+    assert!(
+        row.reason.contains("the design has 4 tail coordinates and 16 inputs")
+            && row.reason.contains("written for 3 and 15"),
+        "{}",
+        row.reason
+    );
+    let two = sweep::evaluate_scenario(&r3[..r3.find("[control]").unwrap()], label, &scenario);
+    // the controller is not traced: the folded code still serves
+    assert_eq!((two.status, two.engine.as_str()), ("ok", "generated"), "{}", two.reason);
 }
 
 #[test]
