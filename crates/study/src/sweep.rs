@@ -1502,7 +1502,10 @@ pub fn sweep(
         .map_err(|e| format!("cannot start the worker threads: {e}"))?;
     let computed = AtomicUsize::new(0);
     pool.install(|| {
-        todo.par_iter().try_for_each(|p| {
+        // one design per task: designs differ in cost up to 50× (the reference
+        // engine against the generated code), and rayon's default pieces left a
+        // core idle (R3 example at --jobs 2: 1.5× --jobs 1, now 2.0×)
+        todo.par_iter().with_max_len(1).try_for_each(|p| {
             let row = space.evaluate(p);
             let path = rows.join(format!("{}.csv", p.id));
             write_atomic(&path, format!("{header}\n{row}\n").as_bytes())
