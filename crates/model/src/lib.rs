@@ -7,6 +7,7 @@
 
 pub mod body;
 pub mod chain;
+pub mod dual;
 pub mod error;
 pub mod file;
 pub mod kin;
@@ -17,6 +18,7 @@ pub mod quadruped;
 pub mod scalar;
 pub mod tail;
 
+pub use dual::Dual;
 pub use error::ModelError;
 pub use file::ModelFile;
 pub use model::{BaseMode, Kinematics, Model};
