@@ -7,6 +7,7 @@
 
 pub mod body;
 pub mod chain;
+pub mod derivatives;
 pub mod dual;
 pub mod error;
 pub mod file;
