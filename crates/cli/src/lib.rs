@@ -59,6 +59,25 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Exact derivatives of the inverse and forward dynamics at a state (the reference model on dual numbers): ∂τ/∂q, ∂τ/∂q̇, ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂u.
+    Derivatives {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Generalized coordinates q (m, rad), comma-separated; default: the initial pose.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        q: Option<Vec<f64>>,
+        /// Velocities q̇, comma-separated; default 0.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        qd: Option<Vec<f64>>,
+        /// Accelerations q̈ of the inverse dynamics, comma-separated; default 0.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        qdd: Option<Vec<f64>>,
+        /// Inputs u of the forward dynamics (12 leg torques, then the tail's), comma-separated; default 0.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        u: Option<Vec<f64>>,
+        #[arg(long)]
+        json: bool,
+    },
     /// One open-loop run from rest, written to DIR/trajectory.csv.
     Simulate {
         /// The scenario file (TOML).
@@ -290,6 +309,14 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
             qdd,
             json,
         } => dynamics(&model, q, qd, qdd, json, out),
+        Command::Derivatives {
+            model,
+            q,
+            qd,
+            qdd,
+            u,
+            json,
+        } => derivatives(&model, [q, qd, qdd, u], json, out),
         Command::Simulate {
             scenario,
             out: dir,
@@ -603,6 +630,72 @@ fn dynamics(
             .map(|x| (x.to_degrees() * 1e4).round() / 1e4)
             .collect::<Vec<_>>()
     )?;
+    Ok(())
+}
+
+/// `quadtail derivatives`: `[q, q̇, q̈, u]` as given.
+fn derivatives(
+    args: &ModelArgs,
+    [q, qd, qdd, u]: [Option<Vec<f64>>; 4],
+    as_json: bool,
+    out: &mut dyn Write,
+) -> Res {
+    let model = args.one()?;
+    let (n, c) = (model.n(), model.n_inputs());
+    let q = vector_arg("q", q, model.initial_q(&vec![0.0; n - 6]))?;
+    let qd = vector_arg("qd", qd, vec![0.0; n])?;
+    let qdd = vector_arg("qdd", qdd, vec![0.0; n])?;
+    let u = match u {
+        Some(u) if u.len() != c => {
+            return Err(format!("--u has {} numbers, the model has {c} inputs", u.len()).into())
+        }
+        Some(u) if u.iter().any(|x| !x.is_finite()) => {
+            return Err("--u: every number must be finite".to_string().into())
+        }
+        Some(u) => u,
+        None => vec![0.0; c],
+    };
+    model.check_state(args.base, &q, &qd).map_err(|e| e.to_string())?;
+    let (dtau_dq, dtau_dqd) = model.inverse_dynamics_derivatives(args.base, &q, &qd, &qdd);
+    let fd = model
+        .forward_dynamics_derivatives(args.base, &q, &qd, &u)
+        .map_err(|e| e.to_string())?;
+    let mats = [
+        ("dtau_dq", "∂τ/∂q", &dtau_dq),
+        ("dtau_dqd", "∂τ/∂q̇", &dtau_dqd),
+        ("dqdd_dq", "∂q̈/∂q", &fd.dqdd_dq),
+        ("dqdd_dqd", "∂q̈/∂q̇", &fd.dqdd_dqd),
+        ("dqdd_du", "∂q̈/∂u", &fd.dqdd_du),
+    ];
+    for (key, _, m) in &mats {
+        checked(key, &m.concat(), &q, &qd)?;
+    }
+    if as_json {
+        let mut doc = json!({
+            "model": model.name(), "base": args.base.to_string(),
+            "coordinates": model.coordinate_names(), "inputs": model.input_names(),
+            "q": q, "qd": qd, "qdd": qdd, "u": u, "qdd_forward": fd.qdd,
+        });
+        for (key, _, m) in &mats {
+            doc[*key] = json!(m);
+        }
+        let text = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
+        writeln!(out, "{text}")?;
+        return Ok(());
+    }
+    writeln!(out, "{} — base {} (reference model, dual numbers)", model.name(), args.base)?;
+    writeln!(
+        out,
+        "row i: output i (τ_i or q̈_i, in the order of q: {}); column j: q_j, q̇_j or u_j (inputs: {})",
+        model.coordinate_names().join(", "),
+        model.input_names().join(", ")
+    )?;
+    for (_, name, m) in &mats {
+        let rows = m.len();
+        let cols = m.first().map_or(0, Vec::len);
+        let x = nalgebra::DMatrix::from_fn(rows, cols, |r, k| m[r][k]);
+        writeln!(out, "\n{name}:\n{x:.6}")?;
+    }
     Ok(())
 }
 

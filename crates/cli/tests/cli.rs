@@ -225,3 +225,45 @@ fn an_edited_model_file_runs_on_the_parametric_code() {
     let shipped = flat(&serde_json::from_str(&out).unwrap());
     assert!(a[2] > shipped[2], "the heavier tail loads the legs more: {} vs {}", a[2], shipped[2]);
 }
+
+/// `derivatives --json`: the five matrices under their keys, of their
+/// shapes, with M·∂q̈/∂u = A (the `dynamics` command's M and A); a bad `--u`
+/// is an error naming it.
+#[test]
+fn derivatives_prints_the_five_jacobians() {
+    let q = "0.01,0,0.39,0.05,-0.03,0.02,0.3,-0.2";
+    let (ok, out, err) = quadtail(&[
+        "derivatives", "--tail", "pendulum", "--json", "--q", q, "--qd", "0.1,0,0,0.2,0,0,1,0",
+        "--u", "0,1.6,7.7,0,1.6,7.7,0,1.9,7.2,0,1.9,7.2,0.1,0",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let mat = |k: &str| -> Vec<Vec<f64>> {
+        (v[k].as_array().unwrap_or_else(|| panic!("no {k}")).iter())
+            .map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect())
+            .collect()
+    };
+    for (k, cols) in [("dtau_dq", 8), ("dtau_dqd", 8), ("dqdd_dq", 8), ("dqdd_dqd", 8), ("dqdd_du", 14)] {
+        let m = mat(k);
+        assert!(m.len() == 8 && m.iter().all(|r| r.len() == cols), "{k}: {m:?}");
+    }
+    let (ok, out, err) = quadtail(&["dynamics", "--tail", "pendulum", "--json", "--q", q]);
+    assert!(ok, "{err}");
+    let d: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let get = |k: &str| -> Vec<Vec<f64>> {
+        (d[k].as_array().unwrap().iter())
+            .map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect())
+            .collect()
+    };
+    let (m, a, du) = (get("mass_matrix"), get("actuation"), mat("dqdd_du"));
+    for r in 0..8 {
+        for j in 0..14 {
+            let ma: f64 = (0..8).map(|k| m[r][k] * du[k][j]).sum();
+            assert!((ma - a[r][j]).abs() <= 1e-10 * a[r][j].abs().max(1.0), "{ma} vs {}", a[r][j]);
+        }
+    }
+    let (ok, _, err) = quadtail(&["derivatives", "--tail", "pendulum", "--u", "1,2"]);
+    assert!(!ok && err.contains("--u has 2 numbers, the model has 14 inputs"), "{err}");
+    let (ok, out, err) = quadtail(&["derivatives", "--tail", "r3"]);
+    assert!(ok && out.contains("∂q̈/∂u") && out.contains("dual numbers"), "{err}");
+}
