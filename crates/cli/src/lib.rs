@@ -78,6 +78,22 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The continuous-time linearization δẋ = A δx + B δu of the dynamics, x = [q; q̇], about a state and input (default: the initial pose at rest under its static inputs, an equilibrium).
+    Linearize {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Generalized coordinates q (m, rad), comma-separated; default: the initial pose.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        q: Option<Vec<f64>>,
+        /// Velocities q̇, comma-separated; default 0.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        qd: Option<Vec<f64>>,
+        /// Inputs u, comma-separated; default: the minimum-norm static inputs at q.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        u: Option<Vec<f64>>,
+        #[arg(long)]
+        json: bool,
+    },
     /// One open-loop run from rest, written to DIR/trajectory.csv.
     Simulate {
         /// The scenario file (TOML).
@@ -317,6 +333,13 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
             u,
             json,
         } => derivatives(&model, [q, qd, qdd, u], json, out),
+        Command::Linearize {
+            model,
+            q,
+            qd,
+            u,
+            json,
+        } => linearize(&model, [q, qd, u], json, out),
         Command::Simulate {
             scenario,
             out: dir,
@@ -645,16 +668,7 @@ fn derivatives(
     let q = vector_arg("q", q, model.initial_q(&vec![0.0; n - 6]))?;
     let qd = vector_arg("qd", qd, vec![0.0; n])?;
     let qdd = vector_arg("qdd", qdd, vec![0.0; n])?;
-    let u = match u {
-        Some(u) if u.len() != c => {
-            return Err(format!("--u has {} numbers, the model has {c} inputs", u.len()).into())
-        }
-        Some(u) if u.iter().any(|x| !x.is_finite()) => {
-            return Err("--u: every number must be finite".to_string().into())
-        }
-        Some(u) => u,
-        None => vec![0.0; c],
-    };
+    let u = inputs_arg(u, c)?.unwrap_or_else(|| vec![0.0; c]);
     model.check_state(args.base, &q, &qd).map_err(|e| e.to_string())?;
     let (dtau_dq, dtau_dqd) = model.inverse_dynamics_derivatives(args.base, &q, &qd, &qdd);
     let fd = model
@@ -696,6 +710,61 @@ fn derivatives(
         let x = nalgebra::DMatrix::from_fn(rows, cols, |r, k| m[r][k]);
         writeln!(out, "\n{name}:\n{x:.6}")?;
     }
+    Ok(())
+}
+
+/// `--u` checked against the model's `c` inputs.
+fn inputs_arg(u: Option<Vec<f64>>, c: usize) -> Result<Option<Vec<f64>>, String> {
+    match u {
+        Some(u) if u.len() != c => Err(format!("--u has {} numbers, the model has {c} inputs", u.len())),
+        Some(u) if u.iter().any(|x| !x.is_finite()) => Err("--u: every number must be finite".into()),
+        u => Ok(u),
+    }
+}
+
+/// `quadtail linearize`: `[q, q̇, u]` as given.
+fn linearize(
+    args: &ModelArgs,
+    [q, qd, u]: [Option<Vec<f64>>; 3],
+    as_json: bool,
+    out: &mut dyn Write,
+) -> Res {
+    let model = args.one()?;
+    let (n, c) = (model.n(), model.n_inputs());
+    let q = vector_arg("q", q, model.initial_q(&vec![0.0; n - 6]))?;
+    let qd = vector_arg("qd", qd, vec![0.0; n])?;
+    model.check_state(args.base, &q, &qd).map_err(|e| e.to_string())?;
+    let u = match inputs_arg(u, c)? {
+        Some(u) => u,
+        None => {
+            let e = EngineKind::Reference.build(model.clone(), args.base).map_err(|e| e.to_string())?;
+            static_inputs(e.as_ref(), &q).map_err(|e| e.to_string())?.as_slice().to_vec()
+        }
+    };
+    let d = model
+        .forward_dynamics_derivatives(args.base, &q, &qd, &u)
+        .map_err(|e| e.to_string())?;
+    let (a, b) = d.state_space();
+    checked("A", &a.concat(), &q, &qd)?;
+    checked("B", &b.concat(), &q, &qd)?;
+    let names = model.coordinate_names();
+    let state: Vec<String> = (names.iter().cloned())
+        .chain(names.iter().map(|s| format!("d_{s}")))
+        .collect();
+    if as_json {
+        let doc = json!({
+            "model": model.name(), "base": args.base.to_string(),
+            "state": state, "inputs": model.input_names(),
+            "q": q, "qd": qd, "u": u, "qdd": d.qdd, "A": a, "B": b,
+        });
+        let text = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
+        writeln!(out, "{text}")?;
+        return Ok(());
+    }
+    let mat = |m: &[Vec<f64>]| nalgebra::DMatrix::from_fn(m.len(), m[0].len(), |r, k| m[r][k]);
+    writeln!(out, "{} — base {}: δẋ = A δx + B δu, x = [{}]", model.name(), args.base, state.join(", "))?;
+    writeln!(out, "q̈ at the point: {:?}", d.qdd)?;
+    writeln!(out, "\nA:\n{:.6}\nB (columns: {}):\n{:.6}", mat(&a), model.input_names().join(", "), mat(&b))?;
     Ok(())
 }
 

@@ -267,3 +267,43 @@ fn derivatives_prints_the_five_jacobians() {
     let (ok, out, err) = quadtail(&["derivatives", "--tail", "r3"]);
     assert!(ok && out.contains("∂q̈/∂u") && out.contains("dual numbers"), "{err}");
 }
+
+/// `linearize --json`: A = [0 I; ∂q̈/∂q ∂q̈/∂q̇] and B = [0; ∂q̈/∂u] of
+/// `derivatives` at the same point; by default the point is the initial
+/// pose at rest under its static inputs, an equilibrium (q̈ ≈ 0).
+#[test]
+fn linearize_stacks_the_derivatives_about_an_equilibrium() {
+    let json = |args: &[&str]| -> serde_json::Value {
+        let (ok, out, err) = quadtail(args);
+        assert!(ok, "{err}");
+        serde_json::from_str(&out).unwrap()
+    };
+    let l = json(&["linearize", "--tail", "pendulum", "--json"]);
+    let qdd: Vec<f64> = (l["qdd"].as_array().unwrap().iter()).map(|x| x.as_f64().unwrap()).collect();
+    assert!(qdd.iter().all(|x| x.abs() < 1e-9), "not at rest: {qdd:?}");
+    let u: Vec<String> = (l["u"].as_array().unwrap().iter())
+        .map(|x| x.as_f64().unwrap().to_string())
+        .collect();
+    let d = json(&["derivatives", "--tail", "pendulum", "--json", "--u", &u.join(",")]);
+    let (a, b) = (&l["A"], &l["B"]);
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    // u went through JSON and back (serde_json's parse may be 1 ulp off)
+    let near = |x: &serde_json::Value, y: &serde_json::Value| {
+        let (x, y) = (f(x), f(y));
+        assert!((x - y).abs() <= 1e-12 * y.abs().max(1.0), "{x} vs {y}");
+    };
+    for i in 0..8 {
+        for j in 0..8 {
+            assert_eq!(f(&a[i][j]), 0.0);
+            assert_eq!(f(&a[i][8 + j]), f64::from(u8::from(i == j)));
+            near(&a[8 + i][j], &d["dqdd_dq"][i][j]);
+            near(&a[8 + i][8 + j], &d["dqdd_dqd"][i][j]);
+        }
+        for j in 0..14 {
+            assert_eq!(f(&b[i][j]), 0.0);
+            near(&b[8 + i][j], &d["dqdd_du"][i][j]);
+        }
+    }
+    let (ok, _, err) = quadtail(&["linearize", "--tail", "usrt", "--u", "1"]);
+    assert!(!ok && err.contains("--u has 1 numbers, the model has 18 inputs"), "{err}");
+}

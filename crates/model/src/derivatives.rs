@@ -92,3 +92,51 @@ impl Model {
         })
     }
 }
+
+impl ForwardDerivatives {
+    /// The continuous-time linearization `δẋ = A δx + B δu` of
+    /// `ẋ = [q̇; q̈(q, q̇, u)]`, `x = [q; q̇]`, about the state and input these
+    /// derivatives were taken at: `A = [0 I; ∂q̈/∂q ∂q̈/∂q̇]`, `B = [0; ∂q̈/∂u]`.
+    pub fn state_space(&self) -> (Jacobian, Jacobian) {
+        let n = self.qdd.len();
+        let c = self.dqdd_du.first().map_or(0, Vec::len);
+        let a = (0..2 * n)
+            .map(|i| match i.checked_sub(n) {
+                None => (0..2 * n).map(|j| f64::from(u8::from(j == n + i))).collect(),
+                Some(r) => self.dqdd_dq[r].iter().chain(&self.dqdd_dqd[r]).copied().collect(),
+            })
+            .collect();
+        let b = (0..2 * n)
+            .map(|i| match i.checked_sub(n) {
+                None => vec![0.0; c],
+                Some(r) => self.dqdd_du[r].clone(),
+            })
+            .collect();
+        (a, b)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{BaseMode, Model, TailKind};
+
+    #[test]
+    fn the_state_space_form_stacks_the_derivatives() {
+        let model = Model::builtin(TailKind::Pendulum);
+        let q = model.initial_q(&[0.1, -0.2]);
+        let qd: Vec<f64> = (0..8).map(|k| 0.1 * k as f64).collect();
+        let u = vec![0.5; 14];
+        let d = model.forward_dynamics_derivatives(BaseMode::Exact, &q, &qd, &u).unwrap();
+        let (a, b) = d.state_space();
+        assert_eq!((a.len(), a[0].len(), b.len(), b[0].len()), (16, 16, 16, 14));
+        for i in 0..8 {
+            for j in 0..8 {
+                assert_eq!(a[i][j], 0.0);
+                assert_eq!(a[i][8 + j], f64::from(u8::from(i == j)));
+                assert_eq!(a[8 + i][j], d.dqdd_dq[i][j]);
+                assert_eq!(a[8 + i][8 + j], d.dqdd_dqd[i][j]);
+            }
+            assert!(b[i].iter().all(|x| *x == 0.0) && b[8 + i] == d.dqdd_du[i]);
+        }
+    }
+}
