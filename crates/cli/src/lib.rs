@@ -47,12 +47,8 @@ enum Command {
     Dynamics {
         #[command(flatten)]
         model: ModelArgs,
-        /// Generalized coordinates q (m, rad), comma-separated; default: the initial pose.
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-        q: Option<Vec<f64>>,
-        /// Velocities q̇, comma-separated; default 0.
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-        qd: Option<Vec<f64>>,
+        #[command(flatten)]
+        state: StateArgs,
         /// Accelerations q̈, comma-separated; default 0.
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         qdd: Option<Vec<f64>>,
@@ -63,12 +59,8 @@ enum Command {
     Derivatives {
         #[command(flatten)]
         model: ModelArgs,
-        /// Generalized coordinates q (m, rad), comma-separated; default: the initial pose.
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-        q: Option<Vec<f64>>,
-        /// Velocities q̇, comma-separated; default 0.
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-        qd: Option<Vec<f64>>,
+        #[command(flatten)]
+        state: StateArgs,
         /// Accelerations q̈ of the inverse dynamics, comma-separated; default 0.
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         qdd: Option<Vec<f64>>,
@@ -82,12 +74,8 @@ enum Command {
     Linearize {
         #[command(flatten)]
         model: ModelArgs,
-        /// Generalized coordinates q (m, rad), comma-separated; default: the initial pose.
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-        q: Option<Vec<f64>>,
-        /// Velocities q̇, comma-separated; default 0.
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-        qd: Option<Vec<f64>>,
+        #[command(flatten)]
+        state: StateArgs,
         /// Inputs u, comma-separated; default: the minimum-norm static inputs at q.
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         u: Option<Vec<f64>>,
@@ -194,6 +182,27 @@ struct ModelArgs {
     base: BaseMode,
     #[command(flatten)]
     engine: EngineArg,
+}
+
+/// `--q` and `--qd` of the commands that evaluate at a state.
+#[derive(Args)]
+struct StateArgs {
+    /// Generalized coordinates q (m, rad), comma-separated; default: the initial pose.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    q: Option<Vec<f64>>,
+    /// Velocities q̇, comma-separated; default 0.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    qd: Option<Vec<f64>>,
+}
+
+impl StateArgs {
+    /// `(q, q̇)` for `model`, defaults filled in, lengths checked.
+    fn get(self, model: &Model) -> Result<(Vec<f64>, Vec<f64>), String> {
+        let n = model.n();
+        let q = vector_arg("q", self.q, model.initial_q(&vec![0.0; n - 6]))?;
+        let qd = vector_arg("qd", self.qd, vec![0.0; n])?;
+        Ok((q, qd))
+    }
 }
 
 #[derive(Args, Clone, Copy)]
@@ -320,26 +329,23 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
         Command::Statics { model, json } => statics(&model, json, out),
         Command::Dynamics {
             model,
-            q,
-            qd,
+            state,
             qdd,
             json,
-        } => dynamics(&model, q, qd, qdd, json, out),
+        } => dynamics(&model, state, qdd, json, out),
         Command::Derivatives {
             model,
-            q,
-            qd,
+            state,
             qdd,
             u,
             json,
-        } => derivatives(&model, [q, qd, qdd, u], json, out),
+        } => derivatives(&model, state, [qdd, u], json, out),
         Command::Linearize {
             model,
-            q,
-            qd,
+            state,
             u,
             json,
-        } => linearize(&model, [q, qd, u], json, out),
+        } => linearize(&model, state, u, json, out),
         Command::Simulate {
             scenario,
             out: dir,
@@ -586,16 +592,14 @@ fn vector_arg(name: &str, v: Option<Vec<f64>>, default: Vec<f64>) -> Result<Vec<
 
 fn dynamics(
     args: &ModelArgs,
-    q: Option<Vec<f64>>,
-    qd: Option<Vec<f64>>,
+    state: StateArgs,
     qdd: Option<Vec<f64>>,
     as_json: bool,
     out: &mut dyn Write,
 ) -> Res {
     let model = args.one()?;
     let n = model.n();
-    let q = vector_arg("q", q, model.initial_q(&vec![0.0; n - 6]))?;
-    let qd = vector_arg("qd", qd, vec![0.0; n])?;
+    let (q, qd) = state.get(&model)?;
     let qdd = vector_arg("qdd", qdd, vec![0.0; n])?;
     let e = args.engine.build(model, args.base)?;
     e.check_state(&q, &qd).map_err(|e| e.to_string())?;
@@ -656,17 +660,17 @@ fn dynamics(
     Ok(())
 }
 
-/// `quadtail derivatives`: `[q, q̇, q̈, u]` as given.
+/// `quadtail derivatives`: the state, then `[q̈, u]` as given.
 fn derivatives(
     args: &ModelArgs,
-    [q, qd, qdd, u]: [Option<Vec<f64>>; 4],
+    state: StateArgs,
+    [qdd, u]: [Option<Vec<f64>>; 2],
     as_json: bool,
     out: &mut dyn Write,
 ) -> Res {
     let model = args.one()?;
     let (n, c) = (model.n(), model.n_inputs());
-    let q = vector_arg("q", q, model.initial_q(&vec![0.0; n - 6]))?;
-    let qd = vector_arg("qd", qd, vec![0.0; n])?;
+    let (q, qd) = state.get(&model)?;
     let qdd = vector_arg("qdd", qdd, vec![0.0; n])?;
     let u = inputs_arg(u, c)?.unwrap_or_else(|| vec![0.0; c]);
     model.check_state(args.base, &q, &qd).map_err(|e| e.to_string())?;
@@ -722,17 +726,17 @@ fn inputs_arg(u: Option<Vec<f64>>, c: usize) -> Result<Option<Vec<f64>>, String>
     }
 }
 
-/// `quadtail linearize`: `[q, q̇, u]` as given.
+/// `quadtail linearize`: the state and `u` as given.
 fn linearize(
     args: &ModelArgs,
-    [q, qd, u]: [Option<Vec<f64>>; 3],
+    state: StateArgs,
+    u: Option<Vec<f64>>,
     as_json: bool,
     out: &mut dyn Write,
 ) -> Res {
     let model = args.one()?;
-    let (n, c) = (model.n(), model.n_inputs());
-    let q = vector_arg("q", q, model.initial_q(&vec![0.0; n - 6]))?;
-    let qd = vector_arg("qd", qd, vec![0.0; n])?;
+    let c = model.n_inputs();
+    let (q, qd) = state.get(&model)?;
     model.check_state(args.base, &q, &qd).map_err(|e| e.to_string())?;
     let u = match inputs_arg(u, c)? {
         Some(u) => u,
