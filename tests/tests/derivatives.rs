@@ -3,7 +3,8 @@
 //! ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂u of the forward dynamics, equal central finite
 //! differences of the `f64` reference to 1e-6 (relative per entry for the
 //! inverse dynamics, per row for the forward dynamics, absolute near zero)
-//! at 1 000 random states per tail and base mode; M·∂q̈/∂u = A to 1e-12.
+//! at 1 000 random states per tail and base mode; M·∂q̈/∂u = A to 1e-12;
+//! ∂τ/∂p w.r.t. every model-file parameter per entry at 200 states per tail.
 
 use quadtail::{Engine, Reference};
 use quadtail_model::{BaseMode, Model};
@@ -117,5 +118,30 @@ fn forward_dynamics_derivatives_equal_central_differences() {
             }
             println!("{kind} {mode}: worst ∂q̈ error {worst:.2e} over {STATES} states");
         }
+    }
+}
+
+/// ∂τ/∂p w.r.t. every model-file parameter (the parametric code's `p`).
+#[test]
+fn parameter_derivatives_equal_central_differences() {
+    for (t, kind) in TAILS.into_iter().enumerate() {
+        let model = Model::builtin(kind);
+        let p0 = model.file.parameter_values();
+        let mut rand = rng(720 + t as u64);
+        let mut worst = 0.0f64;
+        for i in 0..200 {
+            let mode = [BaseMode::Exact, BaseMode::Paper][i % 2];
+            let (q, qd, qdd) = random_state(&model, &mut rand);
+            let dp = model.inverse_dynamics_parameter_derivatives(mode, &q, &qd, &qdd);
+            let tau = |p: &[f64]| {
+                let mut file = model.file.clone();
+                assert!(file.set_parameters(p));
+                Model::new(file).inverse_dynamics(mode, &q, &qd, &qdd)
+            };
+            let e = err(&dp, &central(&p0, tau));
+            assert!(e <= TOL, "{kind} {mode} state {i}: error {e:.2e}");
+            worst = worst.max(e);
+        }
+        println!("{kind}: worst ∂τ/∂p error {worst:.2e} over 200 states, {} parameters", p0.len());
     }
 }

@@ -45,6 +45,35 @@ impl Model {
         (dq, dqd)
     }
 
+    /// `∂τ/∂p` of the inverse dynamics w.r.t. the model file's parameters
+    /// ([`crate::ModelFile::parameters_mut`], in its order): n × P.
+    pub fn inverse_dynamics_parameter_derivatives(
+        &self,
+        mode: BaseMode,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+    ) -> Jacobian {
+        // a copy whose fields stay put while seeded
+        let mut copy = self.clone();
+        let fields: Vec<*const f64> = (copy.file.parameters_mut().into_iter())
+            .map(|p| core::ptr::from_ref(&*p.value))
+            .collect();
+        let n = self.n();
+        let mut jac = vec![vec![0.0; fields.len()]; n];
+        let (q, qd, qdd) = (constants(q), constants(qd), constants(qdd));
+        for start in (0..fields.len()).step_by(D) {
+            let chunk = &fields[start..fields.len().min(start + D)];
+            let tau = crate::dual::with_parameters(chunk, || copy.inverse_dynamics(mode, &q, &qd, &qdd));
+            for (row, t) in jac.iter_mut().zip(&tau) {
+                for k in 0..chunk.len() {
+                    row[start + k] = t.d[k];
+                }
+            }
+        }
+        jac
+    }
+
     /// `q̈` of Eq. 79, `M q̈ = A u − ID(q, q̇, 0)`, and its derivatives. With
     /// `q̈` held, `r(q, q̇) = A(q) u − ID(q, q̇, q̈)` is 0 along the dynamics,
     /// so `∂q̈/∂x = M⁻¹ ∂r/∂x` and `∂q̈/∂u = M⁻¹ A`. An M that is not

@@ -7,6 +7,7 @@
 //! derivative along direction `k`. [`jacobian`] does this in chunks of `D`
 //! for any number of inputs.
 
+use core::cell::RefCell;
 use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
 use crate::Real;
@@ -68,6 +69,31 @@ pub fn jacobian<const D: usize>(
         }
     }
     (values, jac)
+}
+
+std::thread_local! {
+    /// Model parameters seeded as variables: (field address, direction).
+    static SEEDED: RefCell<Vec<(usize, usize)>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Runs `f` with the model parameters at `fields` as variables: while it
+/// runs, `Dual::param(&field)` on this thread of the k-th field is the
+/// variable of direction k (any other field a constant). The fields must
+/// stay where they are while `f` runs.
+pub fn with_parameters<R>(fields: &[*const f64], f: impl FnOnce() -> R) -> R {
+    struct Reset;
+    impl Drop for Reset {
+        fn drop(&mut self) {
+            SEEDED.with(|s| s.borrow_mut().clear());
+        }
+    }
+    SEEDED.with(|s| {
+        let mut s = s.borrow_mut();
+        s.clear();
+        s.extend(fields.iter().enumerate().map(|(k, p)| (*p as usize, k)));
+    });
+    let _reset = Reset;
+    f()
 }
 
 impl<const D: usize> Add for Dual<D> {
@@ -163,6 +189,15 @@ impl<const D: usize> Real for Dual<D> {
     #[inline]
     fn c(x: f64) -> Self {
         Dual::constant(x)
+    }
+    /// A variable inside [`with_parameters`] for a seeded field, else a constant.
+    fn param(x: &f64) -> Self {
+        let addr = core::ptr::from_ref(x) as usize;
+        let k = SEEDED.with(|s| s.borrow().iter().find(|(a, _)| *a == addr).map(|(_, k)| *k));
+        match k {
+            Some(k) if k < D => Dual::var(*x, k),
+            _ => Dual::constant(*x),
+        }
     }
     #[inline]
     fn sin(self) -> Self {
