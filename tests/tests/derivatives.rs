@@ -4,7 +4,8 @@
 //! differences of the `f64` reference to 1e-6 (relative per entry for the
 //! inverse dynamics, per row for the forward dynamics, absolute near zero)
 //! at 1 000 random states per tail and base mode; M·∂q̈/∂u = A to 1e-12;
-//! ∂τ/∂p w.r.t. every model-file parameter per entry at 200 states per tail.
+//! ∂τ/∂p (per entry) and ∂q̈/∂p (per row) w.r.t. every model-file parameter
+//! at 200 states per tail.
 
 use quadtail::{Engine, Reference};
 use quadtail_model::{BaseMode, Model};
@@ -17,9 +18,18 @@ const TOL: f64 = 1e-6;
 /// (`(−f₊₂ + 8f₊₁ − 8f₋₁ + f₋₂) / 12h`: the USRT's stiff tail has q̈ of 10⁴,
 /// whose rounding a second-order step cannot resolve to 1e-6).
 fn central(x: &[f64], f: impl Fn(&[f64]) -> Vec<f64>) -> Vec<Vec<f64>> {
+    central_steps(x, |x| 1e-4 * x.abs().max(1.0), f)
+}
+
+/// [`central`] with the step `h(x_j)` along `x_j`.
+fn central_steps(
+    x: &[f64],
+    step: impl Fn(f64) -> f64,
+    f: impl Fn(&[f64]) -> Vec<f64>,
+) -> Vec<Vec<f64>> {
     let cols: Vec<Vec<f64>> = (0..x.len())
         .map(|j| {
-            let h = 1e-4 * x[j].abs().max(1.0);
+            let h = step(x[j]);
             let at = |k: f64| {
                 let mut y = x.to_vec();
                 y[j] += k * h;
@@ -121,7 +131,8 @@ fn forward_dynamics_derivatives_equal_central_differences() {
     }
 }
 
-/// ∂τ/∂p w.r.t. every model-file parameter (the parametric code's `p`).
+/// ∂τ/∂p and ∂q̈/∂p w.r.t. every model-file parameter (the parametric
+/// code's `p`).
 #[test]
 fn parameter_derivatives_equal_central_differences() {
     for (t, kind) in TAILS.into_iter().enumerate() {
@@ -138,10 +149,24 @@ fn parameter_derivatives_equal_central_differences() {
                 assert!(file.set_parameters(p));
                 Model::new(file).inverse_dynamics(mode, &q, &qd, &qdd)
             };
-            let e = err(&dp, &central(&p0, tau));
+            let u: Vec<f64> = (0..model.n_inputs()).map(|j| ((i + j) % 5) as f64 - 2.0).collect();
+            let fp = model.forward_dynamics_parameter_derivatives(mode, &q, &qd, &u).unwrap();
+            let qdd_of = |p: &[f64]| {
+                let mut file = model.file.clone();
+                assert!(file.set_parameters(p));
+                let mut qdd = vec![0.0; q.len()];
+                let r = Reference::new(Model::new(file), mode);
+                r.forward_dynamics(&q, &qd, &u, &mut qdd).unwrap();
+                qdd
+            };
+            // steps of 1e-4 of a parameter, 1e-6 at least: a link's inertia
+            // is 1e-4 kg·m², and q̈ is far from linear in it
+            let h = |p: f64| 1e-4 * p.abs().max(1e-2);
+            let e = err(&dp, &central_steps(&p0, h, tau))
+                .max(row_err(&fp, &central_steps(&p0, h, qdd_of)));
             assert!(e <= TOL, "{kind} {mode} state {i}: error {e:.2e}");
             worst = worst.max(e);
         }
-        println!("{kind}: worst ∂τ/∂p error {worst:.2e} over 200 states, {} parameters", p0.len());
+        println!("{kind}: worst ∂τ/∂p, ∂q̈/∂p error {worst:.2e} over 200 states, {} parameters", p0.len());
     }
 }

@@ -54,24 +54,78 @@ impl Model {
         qd: &[f64],
         qdd: &[f64],
     ) -> Jacobian {
+        let (q, qd, qdd) = (constants(q), constants(qd), constants(qdd));
+        self.parameter_jacobian(|m| m.inverse_dynamics(mode, &q, &qd, &qdd))
+    }
+
+    /// `∂q̈/∂p` of Eq. 79's forward dynamics w.r.t. the model file's
+    /// parameters: `M⁻¹ ∂(A u − ID(q, q̇, q̈))/∂p` with q̈ held, n × P.
+    pub fn forward_dynamics_parameter_derivatives(
+        &self,
+        mode: BaseMode,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+    ) -> Result<Jacobian, ModelError> {
+        let (n, c) = (self.n(), self.n_inputs());
+        let (chol, qdd) = self.solve_forward(mode, q, qd, u)?;
+        let (q, qd, qdd) = (constants(q), constants(qd), constants(qdd.as_slice()));
+        let dr = self.parameter_jacobian(|m| {
+            let a = m.actuation(mode, &q);
+            let id = m.inverse_dynamics(mode, &q, &qd, &qdd);
+            (0..n)
+                .map(|i| {
+                    let au = (0..c).fold(Dual::constant(0.0), |s, j| {
+                        s + a[i * c + j] * Dual::constant(u[j])
+                    });
+                    au - id[i]
+                })
+                .collect()
+        });
+        let p = dr.first().map_or(0, Vec::len);
+        let x = chol.solve(&DMatrix::from_fn(n, p, |i, j| dr[i][j]));
+        Ok((0..n).map(|i| x.row(i).iter().copied().collect()).collect())
+    }
+
+    /// `∂f/∂p` of `f` run on a copy of this model whose parameters are
+    /// seeded `D` at a time ([`crate::dual::with_parameters`]).
+    fn parameter_jacobian(&self, f: impl Fn(&Model) -> Vec<Dual<D>>) -> Jacobian {
         // a copy whose fields stay put while seeded
         let mut copy = self.clone();
         let fields: Vec<*const f64> = (copy.file.parameters_mut().into_iter())
             .map(|p| core::ptr::from_ref(&*p.value))
             .collect();
-        let n = self.n();
-        let mut jac = vec![vec![0.0; fields.len()]; n];
-        let (q, qd, qdd) = (constants(q), constants(qd), constants(qdd));
+        let mut jac: Jacobian = Vec::new();
         for start in (0..fields.len()).step_by(D) {
             let chunk = &fields[start..fields.len().min(start + D)];
-            let tau = crate::dual::with_parameters(chunk, || copy.inverse_dynamics(mode, &q, &qd, &qdd));
-            for (row, t) in jac.iter_mut().zip(&tau) {
-                for k in 0..chunk.len() {
-                    row[start + k] = t.d[k];
-                }
+            let out = crate::dual::with_parameters(chunk, || f(&copy));
+            if jac.is_empty() {
+                jac = vec![vec![0.0; fields.len()]; out.len()];
+            }
+            for (row, y) in jac.iter_mut().zip(&out) {
+                row[start..start + chunk.len()].copy_from_slice(&y.d[..chunk.len()]);
             }
         }
         jac
+    }
+
+    /// M's Cholesky factor and `q̈ = M⁻¹(A u − ID(q, q̇, 0))`.
+    fn solve_forward(
+        &self,
+        mode: BaseMode,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+    ) -> Result<(nalgebra::linalg::Cholesky<f64, nalgebra::Dyn>, DVector<f64>), ModelError> {
+        let (n, c) = (self.n(), self.n_inputs());
+        let m = DMatrix::from_row_slice(n, n, &self.mass_matrix(mode, q));
+        let a = DMatrix::from_row_slice(n, c, &self.actuation(mode, q));
+        let bias = DVector::from_vec(self.inverse_dynamics(mode, q, qd, &vec![0.0; n]));
+        let chol = m.cholesky().ok_or_else(|| {
+            ModelError::Singular("the mass matrix is not positive definite".into())
+        })?;
+        let qdd = chol.solve(&(a * DVector::from_column_slice(u) - bias));
+        Ok((chol, qdd))
     }
 
     /// `q̈` of Eq. 79, `M q̈ = A u − ID(q, q̇, 0)`, and its derivatives. With
@@ -86,13 +140,8 @@ impl Model {
         u: &[f64],
     ) -> Result<ForwardDerivatives, ModelError> {
         let (n, c) = (self.n(), self.n_inputs());
-        let m = DMatrix::from_row_slice(n, n, &self.mass_matrix(mode, q));
+        let (chol, qdd) = self.solve_forward(mode, q, qd, u)?;
         let a = DMatrix::from_row_slice(n, c, &self.actuation(mode, q));
-        let bias = DVector::from_vec(self.inverse_dynamics(mode, q, qd, &vec![0.0; n]));
-        let chol = m.cholesky().ok_or_else(|| {
-            ModelError::Singular("the mass matrix is not positive definite".into())
-        })?;
-        let qdd = chol.solve(&(&a * DVector::from_column_slice(u) - bias));
         let r = |q: &[Dual<D>], qd: &[Dual<D>]| -> Vec<Dual<D>> {
             let a = self.actuation(mode, q);
             let id = self.inverse_dynamics(mode, q, qd, &constants(qdd.as_slice()));
