@@ -109,7 +109,8 @@ impl ModelSource {
         };
         let code = trace_model(&self.model).map_err(err)?;
         let child = parametric.as_ref().map(|_| "parametric");
-        let src = emit_model_module(self.model.name(), &self.text, &code, child, opts).map_err(err)?;
+        let src =
+            emit_model_module(self.model.name(), &self.text, &code, child, opts).map_err(err)?;
         Ok(Emitted {
             code,
             src,
@@ -122,7 +123,10 @@ impl ModelSource {
         let mut r = report_text(self.model.name(), &e.code);
         if let Some((code, _)) = &e.parametric {
             r.push('\n');
-            r.push_str(&report_text(&format!("{} (parametric)", self.model.name()), code));
+            r.push_str(&report_text(
+                &format!("{} (parametric)", self.model.name()),
+                code,
+            ));
         }
         r
     }
@@ -310,7 +314,11 @@ pub fn write_standalone_crate(
     ];
     check_out_dir(model_file, out_dir, &files, force)?;
     let e = s.emit(&ModuleOptions::default())?;
-    let parametric = &e.parametric.as_ref().expect("the default options emit it").1;
+    let parametric = &e
+        .parametric
+        .as_ref()
+        .expect("the default options emit it")
+        .1;
     let src = format!(
         "{}\n/// Its parametric flavour: the parameters a runtime input `p`.\npub mod parametric;\n",
         e.src
@@ -362,10 +370,15 @@ pub fn write_standalone_crate(
         "This folder was written by `quadtail codegen` from `{}`; it writes here again without --force.\n",
         file_name(model_file)
     );
-    for (file, text) in files
-        .iter()
-        .zip([&cargo, &lib, MATH_MODULE, &src, parametric, &report, &marker])
-    {
+    for (file, text) in files.iter().zip([
+        &cargo,
+        &lib,
+        MATH_MODULE,
+        &src,
+        parametric,
+        &report,
+        &marker,
+    ]) {
         write(&out_dir.join(file), text)?;
     }
     Ok(package)

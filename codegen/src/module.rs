@@ -78,13 +78,19 @@ fn assemble(mut head: String, fns: &str, tail: TokenStream) -> Result<String, Co
 /// The module of the parametric flavour of `code` ([`crate::trace_parametric`]):
 /// `P`, `PARAMETERS`, `UNITS`, `VALUES`, the functions with `p: &[f64; P]`
 /// first, their slice forms and its `MODULE`.
-pub fn emit_parametric_module(code: &ModelCode, opts: &ModuleOptions) -> Result<String, CodegenError> {
+pub fn emit_parametric_module(
+    code: &ModelCode,
+    opts: &ModuleOptions,
+) -> Result<String, CodegenError> {
     let table = table_path(opts)?;
     let fns = emit_module(&code.functions, &opts.emit)?;
     let p = Literal::usize_unsuffixed(code.parameters.len());
     let paths = code.parameters.iter().map(|(path, _, _)| path);
     let units = code.parameters.iter().map(|(_, unit, _)| unit);
-    let values = code.parameters.iter().map(|(_, _, v)| Literal::f64_suffixed(*v));
+    let values = code
+        .parameters
+        .iter()
+        .map(|(_, _, v)| Literal::f64_suffixed(*v));
     let mut out = HEADER.to_owned();
     out.push_str(&unparse(quote! {
         /// The number of parameters.

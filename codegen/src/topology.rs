@@ -98,7 +98,10 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
         let fields: Vec<(String, *const f64)> = (params.iter())
             .map(|p| (parameter_variable(&p.path), core::ptr::from_ref(&*p.value)))
             .collect();
-        let list = params.iter().map(|p| (p.path.clone(), p.unit, *p.value)).collect();
+        let list = params
+            .iter()
+            .map(|p| (p.path.clone(), p.unit, *p.value))
+            .collect();
         drop(params);
         t.parameters("p", &fields);
         list

@@ -214,7 +214,11 @@ impl quadtail_model::Real for Sym {
             })
         });
         match input {
-            Some((id, raw)) => with_graph(&[], |g| Sym { id, raw, trace: g.trace }),
+            Some((id, raw)) => with_graph(&[], |g| Sym {
+                id,
+                raw,
+                trace: g.trace,
+            }),
             None => Sym::constant(*x),
         }
     }

@@ -62,7 +62,10 @@ fn row_err(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
     (a.iter().zip(b))
         .map(|(ra, rb)| {
             let scale = rb.iter().fold(1.0f64, |m, y| m.max(y.abs()));
-            ra.iter().zip(rb).map(|(x, y)| (x - y).abs() / scale).fold(0.0, f64::max)
+            ra.iter()
+                .zip(rb)
+                .map(|(x, y)| (x - y).abs() / scale)
+                .fold(0.0, f64::max)
         })
         .fold(0.0, f64::max)
 }
@@ -80,7 +83,10 @@ fn inverse_dynamics_derivatives_equal_central_differences() {
                 let fq = central(&q, |q| model.inverse_dynamics(mode, q, &qd, &qdd));
                 let fqd = central(&qd, |qd| model.inverse_dynamics(mode, &q, qd, &qdd));
                 let e = err(&dq, &fq).max(err(&dqd, &fqd));
-                assert!(e <= TOL, "{kind} {mode} state {i}: error {e:.2e}\nq = {q:?}");
+                assert!(
+                    e <= TOL,
+                    "{kind} {mode} state {i}: error {e:.2e}\nq = {q:?}"
+                );
                 worst = worst.max(e);
             }
             println!("{kind} {mode}: worst error {worst:.2e} over {STATES} states");
@@ -105,7 +111,9 @@ fn forward_dynamics_derivatives_equal_central_differences() {
                     reference.forward_dynamics(q, qd, u, &mut qdd).unwrap();
                     qdd
                 };
-                let d = model.forward_dynamics_derivatives(mode, &q, &qd, &u).unwrap();
+                let d = model
+                    .forward_dynamics_derivatives(mode, &q, &qd, &u)
+                    .unwrap();
                 let e = [
                     row_err(&d.dqdd_dq, &central(&q, |q| fd(q, &qd, &u))),
                     row_err(&d.dqdd_dqd, &central(&qd, |qd| fd(&q, qd, &u))),
@@ -113,7 +121,10 @@ fn forward_dynamics_derivatives_equal_central_differences() {
                 ]
                 .into_iter()
                 .fold(0.0, f64::max);
-                assert!(e <= TOL, "{kind} {mode} state {i}: error {e:.2e}\nq = {q:?}");
+                assert!(
+                    e <= TOL,
+                    "{kind} {mode} state {i}: error {e:.2e}\nq = {q:?}"
+                );
                 worst = worst.max(e);
                 // ∂q̈/∂u = M⁻¹A: M times it is A
                 let m = model.mass_matrix(mode, &q);
@@ -122,7 +133,10 @@ fn forward_dynamics_derivatives_equal_central_differences() {
                     for j in 0..c {
                         let ma: f64 = (0..n).map(|k| m[r * n + k] * d.dqdd_du[k][j]).sum();
                         let want = a[r * c + j];
-                        assert!((ma - want).abs() <= 1e-12 * want.abs().max(1.0), "{ma} vs {want}");
+                        assert!(
+                            (ma - want).abs() <= 1e-12 * want.abs().max(1.0),
+                            "{ma} vs {want}"
+                        );
                     }
                 }
             }
@@ -149,8 +163,12 @@ fn parameter_derivatives_equal_central_differences() {
                 assert!(file.set_parameters(p));
                 Model::new(file).inverse_dynamics(mode, &q, &qd, &qdd)
             };
-            let u: Vec<f64> = (0..model.n_inputs()).map(|j| ((i + j) % 5) as f64 - 2.0).collect();
-            let fp = model.forward_dynamics_parameter_derivatives(mode, &q, &qd, &u).unwrap();
+            let u: Vec<f64> = (0..model.n_inputs())
+                .map(|j| ((i + j) % 5) as f64 - 2.0)
+                .collect();
+            let fp = model
+                .forward_dynamics_parameter_derivatives(mode, &q, &qd, &u)
+                .unwrap();
             let qdd_of = |p: &[f64]| {
                 let mut file = model.file.clone();
                 assert!(file.set_parameters(p));
@@ -167,6 +185,9 @@ fn parameter_derivatives_equal_central_differences() {
             assert!(e <= TOL, "{kind} {mode} state {i}: error {e:.2e}");
             worst = worst.max(e);
         }
-        println!("{kind}: worst ∂τ/∂p, ∂q̈/∂p error {worst:.2e} over 200 states, {} parameters", p0.len());
+        println!(
+            "{kind}: worst ∂τ/∂p, ∂q̈/∂p error {worst:.2e} over 200 states, {} parameters",
+            p0.len()
+        );
     }
 }

@@ -147,14 +147,20 @@ fn the_runtime_picks_folded_code_for_its_file_and_parametric_code_for_new_parame
         let mut moved = model.clone();
         moved.file.quadruped.initial_position[0] += 0.01;
         moved.file.control = None;
-        assert_eq!(Generated::new(moved, BaseMode::Exact).unwrap().flavour(), Flavour::Folded);
+        assert_eq!(
+            Generated::new(moved, BaseMode::Exact).unwrap().flavour(),
+            Flavour::Folded
+        );
         let mut heavier = model.clone();
         heavier.file.gravity = 9.0;
         let mut renamed = model.clone();
         renamed.file.name = "mine".into();
         for m in [heavier, renamed] {
             let g = Generated::new(m, BaseMode::Paper).unwrap();
-            assert_eq!((g.flavour(), g.name()), (Flavour::Parametric, "generated-parametric"));
+            assert_eq!(
+                (g.flavour(), g.name()),
+                (Flavour::Parametric, "generated-parametric")
+            );
             assert_eq!(g.module().name, model.name());
         }
     }

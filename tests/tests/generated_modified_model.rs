@@ -91,7 +91,8 @@ fn r3_with_three_segments_of_four_links_traces_to_its_reference() {
     assert_eq!(model.n(), 10);
     let code = trace_model(&model).unwrap();
     check(&model, &code, 400);
-    let src = emit_model_module(model.name(), &text, &code, None, &ModuleOptions::default()).unwrap();
+    let src =
+        emit_model_module(model.name(), &text, &code, None, &ModuleOptions::default()).unwrap();
     assert!(src.contains(
         "pub fn inverse_dynamics(q: &[f64; 10], nu: &[f64; 10], nud: &[f64; 10]) -> [f64; 10]"
     ));
@@ -114,6 +115,7 @@ fn usrt_with_four_joints_traces_to_its_reference() {
     assert_eq!(model.n(), 14);
     let code = trace_model(&model).unwrap();
     check(&model, &code, 410);
-    let src = emit_model_module(model.name(), &text, &code, None, &ModuleOptions::default()).unwrap();
+    let src =
+        emit_model_module(model.name(), &text, &code, None, &ModuleOptions::default()).unwrap();
     assert!(src.contains("pub fn mass_matrix(q: &[f64; 14]) -> [[f64; 14]; 14]"));
 }

@@ -49,7 +49,10 @@ fn parametric_equals_reference(kind: TailKind, seed: u64) {
         );
         worst = worst.max(e);
     }
-    assert!(redrawn < PAIRS, "{redrawn} designs redrawn: the draw rarely stands");
+    assert!(
+        redrawn < PAIRS,
+        "{redrawn} designs redrawn: the draw rarely stands"
+    );
     println!("{kind}: worst error over {PAIRS} pairs {worst:.2e} ({redrawn} designs redrawn)");
 }
 

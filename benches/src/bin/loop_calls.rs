@@ -78,7 +78,16 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let known = ["id", "m", "bias", "fs", "fd", "ref_id", "ref_twist", "param_id"];
+    let known = [
+        "id",
+        "m",
+        "bias",
+        "fs",
+        "fd",
+        "ref_id",
+        "ref_twist",
+        "param_id",
+    ];
     if !known.contains(&which.as_str()) {
         eprintln!("unknown function `{which}`\n{usage}");
         return ExitCode::from(2);

@@ -673,7 +673,9 @@ fn derivatives(
     let (q, qd) = state.get(&model)?;
     let qdd = vector_arg("qdd", qdd, vec![0.0; n])?;
     let u = inputs_arg(u, c)?.unwrap_or_else(|| vec![0.0; c]);
-    model.check_state(args.base, &q, &qd).map_err(|e| e.to_string())?;
+    model
+        .check_state(args.base, &q, &qd)
+        .map_err(|e| e.to_string())?;
     let (dtau_dq, dtau_dqd) = model.inverse_dynamics_derivatives(args.base, &q, &qd, &qdd);
     let fd = model
         .forward_dynamics_derivatives(args.base, &q, &qd, &u)
@@ -701,7 +703,12 @@ fn derivatives(
         writeln!(out, "{text}")?;
         return Ok(());
     }
-    writeln!(out, "{} — base {} (reference model, dual numbers)", model.name(), args.base)?;
+    writeln!(
+        out,
+        "{} — base {} (reference model, dual numbers)",
+        model.name(),
+        args.base
+    )?;
     writeln!(
         out,
         "row i: output i (τ_i or q̈_i, in the order of q: {}); column j: q_j, q̇_j or u_j (inputs: {})",
@@ -720,8 +727,13 @@ fn derivatives(
 /// `--u` checked against the model's `c` inputs.
 fn inputs_arg(u: Option<Vec<f64>>, c: usize) -> Result<Option<Vec<f64>>, String> {
     match u {
-        Some(u) if u.len() != c => Err(format!("--u has {} numbers, the model has {c} inputs", u.len())),
-        Some(u) if u.iter().any(|x| !x.is_finite()) => Err("--u: every number must be finite".into()),
+        Some(u) if u.len() != c => Err(format!(
+            "--u has {} numbers, the model has {c} inputs",
+            u.len()
+        )),
+        Some(u) if u.iter().any(|x| !x.is_finite()) => {
+            Err("--u: every number must be finite".into())
+        }
         u => Ok(u),
     }
 }
@@ -737,12 +749,19 @@ fn linearize(
     let model = args.one()?;
     let c = model.n_inputs();
     let (q, qd) = state.get(&model)?;
-    model.check_state(args.base, &q, &qd).map_err(|e| e.to_string())?;
+    model
+        .check_state(args.base, &q, &qd)
+        .map_err(|e| e.to_string())?;
     let u = match inputs_arg(u, c)? {
         Some(u) => u,
         None => {
-            let e = EngineKind::Reference.build(model.clone(), args.base).map_err(|e| e.to_string())?;
-            static_inputs(e.as_ref(), &q).map_err(|e| e.to_string())?.as_slice().to_vec()
+            let e = EngineKind::Reference
+                .build(model.clone(), args.base)
+                .map_err(|e| e.to_string())?;
+            static_inputs(e.as_ref(), &q)
+                .map_err(|e| e.to_string())?
+                .as_slice()
+                .to_vec()
         }
     };
     let d = model
@@ -766,9 +785,21 @@ fn linearize(
         return Ok(());
     }
     let mat = |m: &[Vec<f64>]| nalgebra::DMatrix::from_fn(m.len(), m[0].len(), |r, k| m[r][k]);
-    writeln!(out, "{} — base {}: δẋ = A δx + B δu, x = [{}]", model.name(), args.base, state.join(", "))?;
+    writeln!(
+        out,
+        "{} — base {}: δẋ = A δx + B δu, x = [{}]",
+        model.name(),
+        args.base,
+        state.join(", ")
+    )?;
     writeln!(out, "q̈ at the point: {:?}", d.qdd)?;
-    writeln!(out, "\nA:\n{:.6}\nB (columns: {}):\n{:.6}", mat(&a), model.input_names().join(", "), mat(&b))?;
+    writeln!(
+        out,
+        "\nA:\n{:.6}\nB (columns: {}):\n{:.6}",
+        mat(&a),
+        model.input_names().join(", "),
+        mat(&b)
+    )?;
     Ok(())
 }
 

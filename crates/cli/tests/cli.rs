@@ -191,7 +191,10 @@ fn codegen_writes_a_standalone_crate_and_rejects_a_bad_model() {
 fn an_edited_model_file_runs_on_the_parametric_code() {
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/usrt.toml");
     let (ok, _, err) = quadtail(&["dynamics", "--model", root, "--verbose"]);
-    assert!(ok && err.contains("engine: generated: the folded code of model `usrt`"), "{err}");
+    assert!(
+        ok && err.contains("engine: generated: the folded code of model `usrt`"),
+        "{err}"
+    );
     let dir = tmp("parametric");
     std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(root).unwrap();
@@ -203,13 +206,26 @@ fn an_edited_model_file_runs_on_the_parametric_code() {
     std::fs::write(&file, edited).unwrap();
     let f = file.to_str().unwrap();
     let run = |engine: &str| {
-        let (ok, out, err) =
-            quadtail(&["dynamics", "--model", f, "--json", "--verbose", "--engine", engine]);
+        let (ok, out, err) = quadtail(&[
+            "dynamics",
+            "--model",
+            f,
+            "--json",
+            "--verbose",
+            "--engine",
+            engine,
+        ]);
         assert!(ok, "{err}");
-        (serde_json::from_str::<serde_json::Value>(&out).unwrap(), err)
+        (
+            serde_json::from_str::<serde_json::Value>(&out).unwrap(),
+            err,
+        )
     };
     let ((g, gerr), (r, rerr)) = (run("generated"), run("reference"));
-    assert!(gerr.contains("engine: generated-parametric: the parametric code of model `usrt`"), "{gerr}");
+    assert!(
+        gerr.contains("engine: generated-parametric: the parametric code of model `usrt`"),
+        "{gerr}"
+    );
     assert!(rerr.contains("engine: reference"), "{rerr}");
     let flat = |v: &serde_json::Value| -> Vec<f64> {
         let id = v["inverse_dynamics"].as_array().unwrap();
@@ -223,7 +239,12 @@ fn an_edited_model_file_runs_on_the_parametric_code() {
     let (ok, out, err) = quadtail(&["dynamics", "--tail", "usrt", "--json"]);
     assert!(ok, "{err}");
     let shipped = flat(&serde_json::from_str(&out).unwrap());
-    assert!(a[2] > shipped[2], "the heavier tail loads the legs more: {} vs {}", a[2], shipped[2]);
+    assert!(
+        a[2] > shipped[2],
+        "the heavier tail loads the legs more: {} vs {}",
+        a[2],
+        shipped[2]
+    );
 }
 
 /// `derivatives --json`: the five matrices under their keys, of their
@@ -233,39 +254,78 @@ fn an_edited_model_file_runs_on_the_parametric_code() {
 fn derivatives_prints_the_five_jacobians() {
     let q = "0.01,0,0.39,0.05,-0.03,0.02,0.3,-0.2";
     let (ok, out, err) = quadtail(&[
-        "derivatives", "--tail", "pendulum", "--json", "--q", q, "--qd", "0.1,0,0,0.2,0,0,1,0",
-        "--u", "0,1.6,7.7,0,1.6,7.7,0,1.9,7.2,0,1.9,7.2,0.1,0",
+        "derivatives",
+        "--tail",
+        "pendulum",
+        "--json",
+        "--q",
+        q,
+        "--qd",
+        "0.1,0,0,0.2,0,0,1,0",
+        "--u",
+        "0,1.6,7.7,0,1.6,7.7,0,1.9,7.2,0,1.9,7.2,0.1,0",
     ]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     let mat = |k: &str| -> Vec<Vec<f64>> {
         (v[k].as_array().unwrap_or_else(|| panic!("no {k}")).iter())
-            .map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect())
+            .map(|r| {
+                r.as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect()
+            })
             .collect()
     };
-    for (k, cols) in [("dtau_dq", 8), ("dtau_dqd", 8), ("dqdd_dq", 8), ("dqdd_dqd", 8), ("dqdd_du", 14)] {
+    for (k, cols) in [
+        ("dtau_dq", 8),
+        ("dtau_dqd", 8),
+        ("dqdd_dq", 8),
+        ("dqdd_dqd", 8),
+        ("dqdd_du", 14),
+    ] {
         let m = mat(k);
-        assert!(m.len() == 8 && m.iter().all(|r| r.len() == cols), "{k}: {m:?}");
+        assert!(
+            m.len() == 8 && m.iter().all(|r| r.len() == cols),
+            "{k}: {m:?}"
+        );
     }
     let (ok, out, err) = quadtail(&["dynamics", "--tail", "pendulum", "--json", "--q", q]);
     assert!(ok, "{err}");
     let d: serde_json::Value = serde_json::from_str(&out).unwrap();
     let get = |k: &str| -> Vec<Vec<f64>> {
         (d[k].as_array().unwrap().iter())
-            .map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect())
+            .map(|r| {
+                r.as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect()
+            })
             .collect()
     };
     let (m, a, du) = (get("mass_matrix"), get("actuation"), mat("dqdd_du"));
     for r in 0..8 {
         for j in 0..14 {
             let ma: f64 = (0..8).map(|k| m[r][k] * du[k][j]).sum();
-            assert!((ma - a[r][j]).abs() <= 1e-10 * a[r][j].abs().max(1.0), "{ma} vs {}", a[r][j]);
+            assert!(
+                (ma - a[r][j]).abs() <= 1e-10 * a[r][j].abs().max(1.0),
+                "{ma} vs {}",
+                a[r][j]
+            );
         }
     }
     let (ok, _, err) = quadtail(&["derivatives", "--tail", "pendulum", "--u", "1,2"]);
-    assert!(!ok && err.contains("--u has 2 numbers, the model has 14 inputs"), "{err}");
+    assert!(
+        !ok && err.contains("--u has 2 numbers, the model has 14 inputs"),
+        "{err}"
+    );
     let (ok, out, err) = quadtail(&["derivatives", "--tail", "r3"]);
-    assert!(ok && out.contains("∂q̈/∂u") && out.contains("dual numbers"), "{err}");
+    assert!(
+        ok && out.contains("∂q̈/∂u") && out.contains("dual numbers"),
+        "{err}"
+    );
 }
 
 /// `linearize --json`: A = [0 I; ∂q̈/∂q ∂q̈/∂q̇] and B = [0; ∂q̈/∂u] of
@@ -279,12 +339,21 @@ fn linearize_stacks_the_derivatives_about_an_equilibrium() {
         serde_json::from_str(&out).unwrap()
     };
     let l = json(&["linearize", "--tail", "pendulum", "--json"]);
-    let qdd: Vec<f64> = (l["qdd"].as_array().unwrap().iter()).map(|x| x.as_f64().unwrap()).collect();
+    let qdd: Vec<f64> = (l["qdd"].as_array().unwrap().iter())
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     assert!(qdd.iter().all(|x| x.abs() < 1e-9), "not at rest: {qdd:?}");
     let u: Vec<String> = (l["u"].as_array().unwrap().iter())
         .map(|x| x.as_f64().unwrap().to_string())
         .collect();
-    let d = json(&["derivatives", "--tail", "pendulum", "--json", "--u", &u.join(",")]);
+    let d = json(&[
+        "derivatives",
+        "--tail",
+        "pendulum",
+        "--json",
+        "--u",
+        &u.join(","),
+    ]);
     let (a, b) = (&l["A"], &l["B"]);
     let f = |v: &serde_json::Value| v.as_f64().unwrap();
     // u went through JSON and back (serde_json's parse may be 1 ulp off)
@@ -305,5 +374,8 @@ fn linearize_stacks_the_derivatives_about_an_equilibrium() {
         }
     }
     let (ok, _, err) = quadtail(&["linearize", "--tail", "usrt", "--u", "1"]);
-    assert!(!ok && err.contains("--u has 1 numbers, the model has 18 inputs"), "{err}");
+    assert!(
+        !ok && err.contains("--u has 1 numbers, the model has 18 inputs"),
+        "{err}"
+    );
 }

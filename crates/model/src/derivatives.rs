@@ -180,8 +180,14 @@ impl ForwardDerivatives {
         let c = self.dqdd_du.first().map_or(0, Vec::len);
         let a = (0..2 * n)
             .map(|i| match i.checked_sub(n) {
-                None => (0..2 * n).map(|j| f64::from(u8::from(j == n + i))).collect(),
-                Some(r) => self.dqdd_dq[r].iter().chain(&self.dqdd_dqd[r]).copied().collect(),
+                None => (0..2 * n)
+                    .map(|j| f64::from(u8::from(j == n + i)))
+                    .collect(),
+                Some(r) => self.dqdd_dq[r]
+                    .iter()
+                    .chain(&self.dqdd_dqd[r])
+                    .copied()
+                    .collect(),
             })
             .collect();
         let b = (0..2 * n)
@@ -204,7 +210,9 @@ mod tests {
         let q = model.initial_q(&[0.1, -0.2]);
         let qd: Vec<f64> = (0..8).map(|k| 0.1 * k as f64).collect();
         let u = vec![0.5; 14];
-        let d = model.forward_dynamics_derivatives(BaseMode::Exact, &q, &qd, &u).unwrap();
+        let d = model
+            .forward_dynamics_derivatives(BaseMode::Exact, &q, &qd, &u)
+            .unwrap();
         let (a, b) = d.state_space();
         assert_eq!((a.len(), a[0].len(), b.len(), b[0].len()), (16, 16, 16, 14));
         for i in 0..8 {

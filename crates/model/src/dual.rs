@@ -278,7 +278,11 @@ mod tests {
         for (i, (x, f, g)) in cases.into_iter().enumerate() {
             let d = f(Dual::var(x, 1)).d;
             let fd = (g(x + h) - g(x - h)) / (2.0 * h);
-            assert!((d[1] - fd).abs() < 1e-8 && d[0] == 0.0, "case {i}: {} vs {fd}", d[1]);
+            assert!(
+                (d[1] - fd).abs() < 1e-8 && d[0] == 0.0,
+                "case {i}: {} vs {fd}",
+                d[1]
+            );
         }
         let (y, x) = (Dual::<2>::var(0.3, 0), Dual::<2>::var(-1.2, 1));
         let a = y.atan2(x);

@@ -301,10 +301,7 @@ impl QuadrupedParams {
         let id = Matrix3::<S>::identity();
         let jh = hcat(id, -skew(a));
         // √β [I − C, C r̃ − (a + b)~] + (δ/√β) [I, −ã]
-        let w = hcat(
-            id * (sb + db) - c,
-            c * skew(r) - skew(&(ab * sb + a * db)),
-        );
+        let w = hcat(id * (sb + db) - c, c * skew(r) - skew(&(ab * sb + a * db)));
         *m += w.transpose() * w + jh.transpose() * jh * (alpha - delta * delta / beta);
     }
 

@@ -61,12 +61,19 @@ fn find_code(model: &Model) -> Result<(&'static Module, Option<Code>), Generated
         m.parametric.is_some() && f.as_ref().is_some_and(|f| f.topology() == topology)
     };
     // a module of the same name first, so its name says whose code it is
-    let by_name = files.iter().zip(MODULES).position(|(f, m)| m.name == model.name() && same((f, m)));
+    let by_name = files
+        .iter()
+        .zip(MODULES)
+        .position(|(f, m)| m.name == model.name() && same((f, m)));
     if let Some(i) = by_name.or_else(|| files.iter().zip(MODULES).position(same)) {
         let m = &MODULES[i];
         let pm = m.parametric.expect("checked above");
         let p: Box<[f64]> = model.file.parameter_values().into();
-        assert_eq!(p.len(), pm.parameters.len(), "one topology, one parameter list");
+        assert_eq!(
+            p.len(),
+            pm.parameters.len(),
+            "one topology, one parameter list"
+        );
         return Ok((m, Some(Code { module: pm, p })));
     }
     let name = model.name().to_owned();
@@ -81,7 +88,14 @@ fn find_code(model: &Model) -> Result<(&'static Module, Option<Code>), Generated
 /// parametric ([`Flavour`]).
 pub fn find_module(model: &Model) -> Result<(&'static Module, Flavour), GeneratedError> {
     let (m, p) = find_code(model)?;
-    Ok((m, if p.is_some() { Flavour::Parametric } else { Flavour::Folded }))
+    Ok((
+        m,
+        if p.is_some() {
+            Flavour::Parametric
+        } else {
+            Flavour::Folded
+        },
+    ))
 }
 
 /// What the generated engine runs for `model`, in words (`--verbose`).

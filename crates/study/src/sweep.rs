@@ -14,8 +14,8 @@
 
 use crate::experiments::{run, Experiment, RunResult, RunSpec, Variant};
 use quadtail::generated::EngineKind;
-use quadtail::Engine;
 use quadtail::scenario::Scenario;
+use quadtail::Engine;
 use quadtail_model::file::{from_toml, num, read_text, write_atomic, Check};
 use quadtail_model::{BaseMode, Model, ModelFile, TailKind};
 use rayon::prelude::*;

@@ -168,7 +168,10 @@ fn an_out_of_limits_design_is_an_infeasible_row() {
     // runs on the parametric code
     assert!(ok.contains(",generated,"), "{ok}");
     let other = text.lines().find(|l| l.contains(",0.58,")).unwrap();
-    assert!(other.contains(",ok,") && other.contains(",generated-parametric,"), "{other}");
+    assert!(
+        other.contains(",ok,") && other.contains(",generated-parametric,"),
+        "{other}"
+    );
 }
 
 /// A design whose coordinates or inputs differ from those its scenario is
@@ -186,14 +189,20 @@ fn a_design_the_scenario_does_not_fit_is_an_infeasible_row() {
     let row = sweep::evaluate_scenario(&three, label, &scenario);
     assert_eq!(row.status, "infeasible", "{}", row.reason);
     assert!(
-        row.reason.contains("the design has 4 tail coordinates and 16 inputs")
+        row.reason
+            .contains("the design has 4 tail coordinates and 16 inputs")
             && row.reason.contains("written for 3 and 15"),
         "{}",
         row.reason
     );
     let two = sweep::evaluate_scenario(&r3[..r3.find("[control]").unwrap()], label, &scenario);
     // the controller is not traced: the folded code still serves
-    assert_eq!((two.status, two.engine.as_str()), ("ok", "generated"), "{}", two.reason);
+    assert_eq!(
+        (two.status, two.engine.as_str()),
+        ("ok", "generated"),
+        "{}",
+        two.reason
+    );
 }
 
 #[test]

@@ -3,9 +3,9 @@
 
 use super::{local_joint, TailKin, TailState, TailTopology};
 use crate::file::{limits, Check};
-use crate::params::Parameters;
 use crate::kin::Axis;
 use crate::local::{LocalBody, LocalLink};
+use crate::params::Parameters;
 use crate::{ModelError, Real};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};

@@ -4,9 +4,9 @@
 
 use super::{local_joint, LinkInertia, TailKin, TailState, TailTopology};
 use crate::file::{limits, Check};
-use crate::params::Parameters;
 use crate::kin::Axis;
 use crate::local::LocalLink;
+use crate::params::Parameters;
 use crate::{ModelError, Real};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};

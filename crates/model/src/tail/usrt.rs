@@ -7,9 +7,9 @@
 
 use super::{local_joint, LinkInertia, TailKin, TailState, TailTopology};
 use crate::file::{limits, Check};
-use crate::params::Parameters;
 use crate::kin::{norm, pv, Axis, PointKin};
 use crate::local::LocalLink;
+use crate::params::Parameters;
 use crate::{ModelError, Real};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -184,13 +184,21 @@ impl TailTopology for Usrt {
         p.scalar("tail.joint_spacing", "m", &mut self.joint_spacing);
         p.scalar("tail.com_offset", "m", &mut self.com_offset);
         p.link("tail.link", &mut self.link);
-        p.scalar("tail.compression_stiffness", "N·m/rad", &mut self.compression_stiffness);
+        p.scalar(
+            "tail.compression_stiffness",
+            "N·m/rad",
+            &mut self.compression_stiffness,
+        );
         p.scalar("tail.damping", "N·m·s/rad", &mut self.damping);
         let (s, c) = (&mut self.extension_springs, &mut self.cables);
         p.array("tail.extension_springs.anchor_a", "m", &mut s.anchor_a);
         p.array("tail.extension_springs.anchor_b", "m", &mut s.anchor_b);
         p.array("tail.extension_springs.stiffness", "N/m", &mut s.stiffness);
-        p.array("tail.extension_springs.rest_length", "m", &mut s.rest_length);
+        p.array(
+            "tail.extension_springs.rest_length",
+            "m",
+            &mut s.rest_length,
+        );
         p.scalar("tail.cables.hole_radius", "m", &mut c.hole_radius);
         p.scalar("tail.cables.hole_offset", "m", &mut c.hole_offset);
         p.array("tail.cables.angles_deg", "°", &mut c.angles_deg);
@@ -224,7 +232,10 @@ impl TailTopology for Usrt {
     }
 
     fn add_passive_loads<S: Real>(&self, links: &[LocalLink<S>], x: TailState<S>, out: &mut [S]) {
-        let (k, c) = (S::param(&self.compression_stiffness), S::param(&self.damping));
+        let (k, c) = (
+            S::param(&self.compression_stiffness),
+            S::param(&self.damping),
+        );
         // Eq. 65: extension springs, exact: the force along AB at both anchors,
         // a central pair between links i−1 and i, so only joint i's θ_i, φ_i
         // rows get it (LocalLink::add_central_pair). In frame i−1 from J_i:
