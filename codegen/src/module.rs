@@ -210,6 +210,15 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
     ]
     .map(|s| format_ident!("{s}"));
     let [ids, ms, bs, acts, ls, fss] = &names;
+    // the six slice functions, the same fields in both tables
+    let fns = quote! {
+        inverse_dynamics: #ids,
+        mass_matrix: #ms,
+        bias: #bs,
+        actuation: #acts,
+        leg_angles: #ls,
+        forward_system: #fss,
+    };
     let entry = if parametric {
         quote! {
             /// This flavour's entry of its model's table entry.
@@ -217,12 +226,7 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
                 parameters: &PARAMETERS,
                 units: &UNITS,
                 values: &VALUES,
-                inverse_dynamics: #ids,
-                mass_matrix: #ms,
-                bias: #bs,
-                actuation: #acts,
-                leg_angles: #ls,
-                forward_system: #fss,
+                #fns
             };
         }
     } else {
@@ -236,12 +240,7 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
                 coordinates: &COORDINATES,
                 inputs: &INPUTS,
                 report: REPORT,
-                inverse_dynamics: #ids,
-                mass_matrix: #ms,
-                bias: #bs,
-                actuation: #acts,
-                leg_angles: #ls,
-                forward_system: #fss,
+                #fns
                 parametric: PARAMETRIC,
             };
         }

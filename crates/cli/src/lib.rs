@@ -576,10 +576,21 @@ fn clean(x: f64) -> f64 {
 }
 
 fn vector_arg(name: &str, v: Option<Vec<f64>>, default: Vec<f64>) -> Result<Vec<f64>, String> {
+    sized_arg(name, "coordinates", v, default)
+}
+
+/// `--{name}` (else `default`), as long as `default` (`what` names its
+/// entries in the error) and finite.
+fn sized_arg(
+    name: &str,
+    what: &str,
+    v: Option<Vec<f64>>,
+    default: Vec<f64>,
+) -> Result<Vec<f64>, String> {
     let v = v.unwrap_or(default.clone());
     if v.len() != default.len() {
         return Err(format!(
-            "--{name} has {} numbers, the model has {} coordinates",
+            "--{name} has {} numbers, the model has {} {what}",
             v.len(),
             default.len()
         ));
@@ -672,7 +683,7 @@ fn derivatives(
     let (n, c) = (model.n(), model.n_inputs());
     let (q, qd) = state.get(&model)?;
     let qdd = vector_arg("qdd", qdd, vec![0.0; n])?;
-    let u = inputs_arg(u, c)?.unwrap_or_else(|| vec![0.0; c]);
+    let u = sized_arg("u", "inputs", u, vec![0.0; c])?;
     model
         .check_state(args.base, &q, &qd)
         .map_err(|e| e.to_string())?;
@@ -724,20 +735,6 @@ fn derivatives(
     Ok(())
 }
 
-/// `--u` checked against the model's `c` inputs.
-fn inputs_arg(u: Option<Vec<f64>>, c: usize) -> Result<Option<Vec<f64>>, String> {
-    match u {
-        Some(u) if u.len() != c => Err(format!(
-            "--u has {} numbers, the model has {c} inputs",
-            u.len()
-        )),
-        Some(u) if u.iter().any(|x| !x.is_finite()) => {
-            Err("--u: every number must be finite".into())
-        }
-        u => Ok(u),
-    }
-}
-
 /// `quadtail linearize`: the state and `u` as given.
 fn linearize(
     args: &ModelArgs,
@@ -752,8 +749,8 @@ fn linearize(
     model
         .check_state(args.base, &q, &qd)
         .map_err(|e| e.to_string())?;
-    let u = match inputs_arg(u, c)? {
-        Some(u) => u,
+    let u = match u {
+        Some(_) => sized_arg("u", "inputs", u, vec![0.0; c])?,
         None => {
             let e = EngineKind::Reference
                 .build(model.clone(), args.base)

@@ -27,6 +27,17 @@ fn constants(x: &[f64]) -> Vec<Dual<D>> {
     x.iter().map(|&v| Dual::constant(v)).collect()
 }
 
+type Cholesky = nalgebra::linalg::Cholesky<f64, nalgebra::Dyn>;
+
+/// `M⁻¹ B` as rows, `B` given by its rows.
+fn solve_rows(chol: &Cholesky, rows: &[Vec<f64>]) -> Jacobian {
+    let cols = rows.first().map_or(0, Vec::len);
+    let x = chol.solve(&DMatrix::from_fn(rows.len(), cols, |i, j| rows[i][j]));
+    (0..rows.len())
+        .map(|i| x.row(i).iter().copied().collect())
+        .collect()
+}
+
 impl Model {
     /// `(∂τ/∂q, ∂τ/∂q̇)` of the inverse dynamics `τ = ID(q, q̇, q̈)` (Eq. 3).
     pub fn inverse_dynamics_derivatives(
@@ -67,24 +78,32 @@ impl Model {
         qd: &[f64],
         u: &[f64],
     ) -> Result<Jacobian, ModelError> {
-        let (n, c) = (self.n(), self.n_inputs());
-        let (chol, qdd) = self.solve_forward(mode, q, qd, u)?;
-        let (q, qd, qdd) = (constants(q), constants(qd), constants(qdd.as_slice()));
-        let dr = self.parameter_jacobian(|m| {
-            let a = m.actuation(mode, &q);
-            let id = m.inverse_dynamics(mode, &q, &qd, &qdd);
-            (0..n)
-                .map(|i| {
-                    let au = (0..c).fold(Dual::constant(0.0), |s, j| {
-                        s + a[i * c + j] * Dual::constant(u[j])
-                    });
-                    au - id[i]
-                })
-                .collect()
-        });
-        let p = dr.first().map_or(0, Vec::len);
-        let x = chol.solve(&DMatrix::from_fn(n, p, |i, j| dr[i][j]));
-        Ok((0..n).map(|i| x.row(i).iter().copied().collect()).collect())
+        let (chol, _, qdd) = self.solve_forward(mode, q, qd, u)?;
+        let (q, qd, qdd) = (constants(q), constants(qd), constants(&qdd));
+        let dr = self.parameter_jacobian(|m| m.residual(mode, &q, &qd, &qdd, u));
+        Ok(solve_rows(&chol, &dr))
+    }
+
+    /// `A u − ID(q, q̇, q̈)`, zero along Eq. 79's dynamics.
+    fn residual(
+        &self,
+        mode: BaseMode,
+        q: &[Dual<D>],
+        qd: &[Dual<D>],
+        qdd: &[Dual<D>],
+        u: &[f64],
+    ) -> Vec<Dual<D>> {
+        let c = self.n_inputs();
+        let a = self.actuation(mode, q);
+        let id = self.inverse_dynamics(mode, q, qd, qdd);
+        (id.iter().enumerate())
+            .map(|(i, id)| {
+                let au = (0..c).fold(Dual::constant(0.0), |s, j| {
+                    s + a[i * c + j] * Dual::constant(u[j])
+                });
+                au - *id
+            })
+            .collect()
     }
 
     /// `∂f/∂p` of `f` run on a copy of this model whose parameters are
@@ -109,23 +128,27 @@ impl Model {
         jac
     }
 
-    /// M's Cholesky factor and `q̈ = M⁻¹(A u − ID(q, q̇, 0))`.
+    /// M's Cholesky factor, A by rows and `q̈ = M⁻¹(A u − ID(q, q̇, 0))`.
     fn solve_forward(
         &self,
         mode: BaseMode,
         q: &[f64],
         qd: &[f64],
         u: &[f64],
-    ) -> Result<(nalgebra::linalg::Cholesky<f64, nalgebra::Dyn>, DVector<f64>), ModelError> {
+    ) -> Result<(Cholesky, Jacobian, Vec<f64>), ModelError> {
         let (n, c) = (self.n(), self.n_inputs());
         let m = DMatrix::from_row_slice(n, n, &self.mass_matrix(mode, q));
-        let a = DMatrix::from_row_slice(n, c, &self.actuation(mode, q));
-        let bias = DVector::from_vec(self.inverse_dynamics(mode, q, qd, &vec![0.0; n]));
+        let a = self.actuation(mode, q);
+        let bias = self.inverse_dynamics(mode, q, qd, &vec![0.0; n]);
         let chol = m.cholesky().ok_or_else(|| {
             ModelError::Singular("the mass matrix is not positive definite".into())
         })?;
-        let qdd = chol.solve(&(a * DVector::from_column_slice(u) - bias));
-        Ok((chol, qdd))
+        let rhs = DVector::from_fn(n, |i, _| {
+            (0..c).map(|j| a[i * c + j] * u[j]).sum::<f64>() - bias[i]
+        });
+        let qdd = chol.solve(&rhs).as_slice().to_vec();
+        let rows = a.chunks(c).map(<[f64]>::to_vec).collect();
+        Ok((chol, rows, qdd))
     }
 
     /// `q̈` of Eq. 79, `M q̈ = A u − ID(q, q̇, 0)`, and its derivatives. With
@@ -139,34 +162,17 @@ impl Model {
         qd: &[f64],
         u: &[f64],
     ) -> Result<ForwardDerivatives, ModelError> {
-        let (n, c) = (self.n(), self.n_inputs());
-        let (chol, qdd) = self.solve_forward(mode, q, qd, u)?;
-        let a = DMatrix::from_row_slice(n, c, &self.actuation(mode, q));
-        let r = |q: &[Dual<D>], qd: &[Dual<D>]| -> Vec<Dual<D>> {
-            let a = self.actuation(mode, q);
-            let id = self.inverse_dynamics(mode, q, qd, &constants(qdd.as_slice()));
-            (0..n)
-                .map(|i| {
-                    let au = (0..c).fold(Dual::constant(0.0), |s, j| {
-                        s + a[i * c + j] * Dual::constant(u[j])
-                    });
-                    au - id[i]
-                })
-                .collect()
-        };
-        let (_, drq) = jacobian::<D>(q, |q| r(q, &constants(qd)));
-        let (_, drqd) = jacobian::<D>(qd, |qd| r(&constants(q), qd));
-        let solve = |rows: &[Vec<f64>], cols: usize| -> Jacobian {
-            let b = DMatrix::from_fn(n, cols, |i, j| rows[i][j]);
-            let x = chol.solve(&b);
-            (0..n).map(|i| x.row(i).iter().copied().collect()).collect()
-        };
-        let a_rows: Vec<Vec<f64>> = (0..n).map(|i| a.row(i).iter().copied().collect()).collect();
+        let (chol, a, qdd) = self.solve_forward(mode, q, qd, u)?;
+        let qdd_held = constants(&qdd);
+        let (_, drq) = jacobian::<D>(q, |q| self.residual(mode, q, &constants(qd), &qdd_held, u));
+        let (_, drqd) = jacobian::<D>(qd, |qd| {
+            self.residual(mode, &constants(q), qd, &qdd_held, u)
+        });
         Ok(ForwardDerivatives {
-            qdd: qdd.as_slice().to_vec(),
-            dqdd_dq: solve(&drq, n),
-            dqdd_dqd: solve(&drqd, n),
-            dqdd_du: solve(&a_rows, c),
+            dqdd_dq: solve_rows(&chol, &drq),
+            dqdd_dqd: solve_rows(&chol, &drqd),
+            dqdd_du: solve_rows(&chol, &a),
+            qdd,
         })
     }
 }

@@ -42,6 +42,25 @@ struct SpaceToml<E> {
     experiment: E,
 }
 
+impl<E> SpaceToml<E> {
+    /// The file without its experiments, and the experiments.
+    fn split(self) -> (SpaceToml<()>, E) {
+        let SpaceToml {
+            model,
+            parameter,
+            sample,
+            experiment,
+        } = self;
+        let rest = SpaceToml {
+            model,
+            parameter,
+            sample,
+            experiment: (),
+        };
+        (rest, experiment)
+    }
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SampleToml {
@@ -230,38 +249,11 @@ impl Space {
         let (raw, experiments) = if array {
             let r: SpaceToml<Vec<ExperimentToml>> =
                 from_toml(&text, path).map_err(|e| e.to_string())?;
-            let SpaceToml {
-                model,
-                parameter,
-                sample,
-                experiment,
-            } = r;
-            (
-                SpaceToml {
-                    model,
-                    parameter,
-                    sample,
-                    experiment: (),
-                },
-                experiment,
-            )
+            r.split()
         } else {
             let r: SpaceToml<ExperimentToml> = from_toml(&text, path).map_err(|e| e.to_string())?;
-            let SpaceToml {
-                model,
-                parameter,
-                sample,
-                experiment,
-            } = r;
-            (
-                SpaceToml {
-                    model,
-                    parameter,
-                    sample,
-                    experiment: (),
-                },
-                vec![experiment],
-            )
+            let (raw, e) = r.split();
+            (raw, vec![e])
         };
         let c = Check {
             path: path.to_owned(),
