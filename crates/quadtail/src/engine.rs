@@ -2,6 +2,7 @@
 //! model code on `f64`; the generated engine runs the traced, flat code. Everything above (statics, simulation) sees only this trait.
 
 use nalgebra::{DMatrix, DVector};
+use quadtail_model::derivatives::{ForwardDerivatives, Jacobian};
 use quadtail_model::{BaseMode, Model, ModelError};
 
 /// The dynamics in q-coordinates for one model and base mode.
@@ -53,6 +54,44 @@ pub trait Engine {
         qdd_tail: &mut [f64],
     ) -> Result<(), ModelError> {
         default_tail_dynamics(self, q, qd, u, qdd_tail)
+    }
+    /// `(∂τ/∂q, ∂τ/∂q̇)` of [`Engine::inverse_dynamics`], rows by output.
+    /// Default: the model's duals (exact to round-off).
+    fn inverse_dynamics_derivatives(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+    ) -> Result<(Jacobian, Jacobian), ModelError> {
+        self.check_state(q, qd)?;
+        Ok(self
+            .model()
+            .inverse_dynamics_derivatives(self.mode(), q, qd, qdd))
+    }
+    /// `q̈` of Eq. 79 and `∂q̈/∂q`, `∂q̈/∂q̇`, `∂q̈/∂u`. Default: the model's
+    /// duals.
+    fn forward_dynamics_derivatives(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+    ) -> Result<ForwardDerivatives, ModelError> {
+        self.check_state(q, qd)?;
+        self.model()
+            .forward_dynamics_derivatives(self.mode(), q, qd, u)
+    }
+    /// `∂q̈/∂p` w.r.t. the model file's parameters
+    /// ([`quadtail_model::ModelFile::parameters_mut`] order), n × P.
+    /// Default: the model's duals.
+    fn forward_dynamics_parameter_derivatives(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+    ) -> Result<Jacobian, ModelError> {
+        self.check_state(q, qd)?;
+        self.model()
+            .forward_dynamics_parameter_derivatives(self.mode(), q, qd, u)
     }
 }
 
