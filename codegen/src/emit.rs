@@ -86,6 +86,9 @@ pub(crate) struct Body {
     /// Where it is compiled: the predicate of its `#[cfg]`, if any.
     pub(crate) cfg: Option<TokenStream>,
     pub(crate) attrs: TokenStream,
+    /// [`Body::attrs`] with `#[inline(never)]`: for the parts of a body cut
+    /// into so many that, inlined into one, they would nest too deep again.
+    pub(crate) part_attrs: TokenStream,
 }
 
 /// `all(target_feature = "avx2", …)` of a body's features.
@@ -128,15 +131,20 @@ fn bodies(f: &Function, profile: &Profile, has_angles: bool) -> Vec<Body> {
                     quote!(#[inline(always)]),
                 ),
             };
-            let attrs = match &cfg {
-                Some(c) => quote!(#[cfg(#c)] #attrs),
-                None => attrs,
+            let features = match target.backend.features() {
+                Some(ft) if !ft.enable.is_empty() => {
+                    let list = ft.enable.join(",");
+                    quote!(#[target_feature(enable = #list)])
+                }
+                _ => quote!(),
             };
+            let cfg_attr = cfg.as_ref().map(|c| quote!(#[cfg(#c)]));
             Body {
                 target,
                 name: ident(&format!("{}_{}", f.name, target.suffix())),
+                attrs: quote!(#cfg_attr #attrs),
+                part_attrs: quote!(#cfg_attr #features #[inline(never)] #[allow(dead_code)]),
                 cfg,
-                attrs,
             }
         })
         .collect()
@@ -260,8 +268,14 @@ fn body_tokens(
         kernel: body.target.kernel_only,
     };
     if max_statements > 0 {
-        if let Some(parts) = split::split_tokens(&e, math, max_statements, &body.name, &body.attrs)
-        {
+        if let Some(parts) = split::split_tokens(
+            &e,
+            math,
+            max_statements,
+            &body.name,
+            &body.attrs,
+            &body.part_attrs,
+        ) {
             return parts;
         }
     }

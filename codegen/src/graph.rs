@@ -31,6 +31,10 @@ pub(crate) enum Op {
     /// `x / sin x` given `sin x` (second argument).
     XOverSin(NodeId, NodeId),
     DivOrZero(NodeId, NodeId),
+    /// `∂/∂x` of `XOverSin(x, s)` (made by differentiation, [`crate::diff`]).
+    XOverSinDx(NodeId, NodeId),
+    /// `∂/∂s` of `XOverSin(x, s)`.
+    XOverSinDs(NodeId, NodeId),
 }
 
 /// Operation classes of the report.
@@ -72,7 +76,9 @@ impl Op {
             | Op::Div(a, b)
             | Op::Atan2(a, b)
             | Op::XOverSin(a, b)
-            | Op::DivOrZero(a, b) => (Some(a), Some(b)),
+            | Op::DivOrZero(a, b)
+            | Op::XOverSinDx(a, b)
+            | Op::XOverSinDs(a, b) => (Some(a), Some(b)),
         };
         a.into_iter().chain(b)
     }
@@ -94,6 +100,8 @@ impl Op {
             Op::Acos(a) => Op::Acos(f(a)),
             Op::Asin(a) => Op::Asin(f(a)),
             Op::XOverSin(a, s) => Op::XOverSin(f(a), f(s)),
+            Op::XOverSinDx(a, s) => Op::XOverSinDx(f(a), f(s)),
+            Op::XOverSinDs(a, s) => Op::XOverSinDs(f(a), f(s)),
         }
     }
 
@@ -107,7 +115,9 @@ impl Op {
             Op::Neg(_) => OpKind::Neg,
             Op::Sqrt(_) => OpKind::Sqrt,
             Op::Sin(_) | Op::Cos(_) | Op::Acos(_) | Op::Asin(_) | Op::Atan2(..) => OpKind::Trig,
-            Op::XOverSin(..) | Op::DivOrZero(..) => OpKind::Special,
+            Op::XOverSin(..) | Op::DivOrZero(..) | Op::XOverSinDx(..) | Op::XOverSinDs(..) => {
+                OpKind::Special
+            }
         }
     }
 
@@ -133,6 +143,8 @@ impl Op {
             Op::Atan2(y, x) => Real::atan2(val(y), val(x)),
             Op::XOverSin(a, s) => quadtail_model::scalar::x_over_sin(val(a), val(s)),
             Op::DivOrZero(a, b) => Real::div_or_zero(val(a), val(b)),
+            Op::XOverSinDx(a, s) => quadtail_model::scalar::x_over_sin_partials(val(a), val(s)).0,
+            Op::XOverSinDs(a, s) => quadtail_model::scalar::x_over_sin_partials(val(a), val(s)).1,
         }
     }
 }
@@ -176,6 +188,8 @@ pub(crate) struct Graph {
     /// the address of their field, the `(id, raw)` of their input node and
     /// whether the model has read them.
     pub(crate) params: HashMap<usize, ((NodeId, NodeId), bool)>,
+    /// The raw-record node of a node: the first call that made it.
+    pub(crate) raw_of: HashMap<NodeId, NodeId>,
 }
 
 /// The op calls of a lane region so far, by lane: per call, every node its
@@ -198,6 +212,7 @@ impl Graph {
             lane_log: None,
             lane_groups: Vec::new(),
             params: HashMap::new(),
+            raw_of: HashMap::new(),
         }
     }
 
@@ -308,10 +323,12 @@ impl Graph {
     /// on them would have been (a folded parameter costs no "before" ops).
     pub(crate) fn record_call(&mut self, op: Op, id: NodeId) -> NodeId {
         let constant_args = op.args().all(|a| self.raw[a as usize].as_const().is_some());
-        match self.as_const(id) {
+        let raw = match self.as_const(id) {
             Some(v) if constant_args => self.record_raw(Op::constant(v)),
             _ => self.record_raw(op),
-        }
+        };
+        self.raw_of.entry(id).or_insert(raw);
+        raw
     }
 
     pub(crate) fn constant(&mut self, v: f64) -> NodeId {

@@ -59,6 +59,7 @@
 //! goes through a [`quadtail_model::Real`] primitive.
 
 mod backend;
+mod diff;
 mod emit;
 mod error;
 mod function;
@@ -74,6 +75,7 @@ mod topology;
 mod trace;
 
 pub use backend::{Avx2Fma, Backend, Features, Profile, Scalar, Sse2, Target};
+pub use diff::Sweep;
 pub use emit::{emit_module, EmitOptions, HEADER, MAX_STATEMENTS};
 pub use error::CodegenError;
 pub use function::{Function, InputArg, Shape};
@@ -82,10 +84,11 @@ pub use generate::{
     LIBM_VERSION, MARKER,
 };
 pub use module::{
-    emit_model_module, emit_parametric_module, report_text, ModuleOptions, TABLE_MODULE,
+    derivative_profile, emit_model_module, emit_parametric_module, report_text, ModuleOptions,
+    TABLE_MODULE,
 };
 pub use report::{OpCounts, Report};
-pub use topology::{trace_model, trace_parametric, ModelCode, FUNCTION_NAMES};
+pub use topology::{trace_model, trace_parametric, ModelCode, DERIVATIVE_NAMES, FUNCTION_NAMES};
 pub use trace::{FnSpec, Output, Sym, Tracer};
 
 /// Source of the math module the emitted code calls (`m::sin`, …): `f64`

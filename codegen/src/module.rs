@@ -5,6 +5,7 @@
 use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
+use crate::backend::{Profile, Scalar, Sse2, Target};
 use crate::emit::{emit_module, EmitOptions, HEADER};
 use crate::error::CodegenError;
 use crate::topology::ModelCode;
@@ -22,6 +23,16 @@ pub struct ModuleOptions {
     pub emit: EmitOptions,
     /// Also emit the parametric flavour ([`emit_parametric_module`]).
     pub parametric: bool,
+    /// The bodies of the derivative functions: ten times the operations of
+    /// the others, so by default the baseline alone (compile time grows
+    /// with every body; docs/codegen.md, "Derivatives").
+    pub derivative_profile: Profile,
+}
+
+/// [`ModuleOptions::derivative_profile`]'s default: SSE2 on x86-64, scalar
+/// elsewhere.
+pub fn derivative_profile() -> Profile {
+    Profile::new(vec![Target::new(&Sse2), Target::new(&Scalar)]).expect("a valid profile")
 }
 
 impl Default for ModuleOptions {
@@ -30,6 +41,7 @@ impl Default for ModuleOptions {
             table_path: "crate".to_owned(),
             emit: EmitOptions::default(),
             parametric: true,
+            derivative_profile: derivative_profile(),
         }
     }
 }
@@ -47,7 +59,16 @@ pub fn emit_model_module(
     opts: &ModuleOptions,
 ) -> Result<String, CodegenError> {
     let table = table_path(opts)?;
-    let fns = emit_module(&code.functions, &opts.emit)?;
+    let mut fns = emit_module(&code.functions, &opts.emit)?;
+    if !code.derivatives.is_empty() {
+        let emit = EmitOptions {
+            profile: opts.derivative_profile.clone(),
+            ..opts.emit.clone()
+        };
+        let d = emit_module(&code.derivatives, &emit)?;
+        fns.push('\n');
+        fns.push_str(d.strip_prefix(HEADER).unwrap_or(&d));
+    }
     let mut out = HEADER.to_owned();
     out.push_str(&unparse(constants(name, model_text, code))?);
     let entry = match parametric {
@@ -145,7 +166,7 @@ pub(crate) fn raw_string(text: &str) -> Literal {
 /// Operation counts of every function of `code`, one block each.
 pub fn report_text(name: &str, code: &ModelCode) -> String {
     let mut s = format!("model {name}: n = {}, inputs = {}\n", code.n, code.n_inputs);
-    for f in &code.functions {
+    for f in code.all() {
         s.push_str(&f.report().to_string());
     }
     s
@@ -219,6 +240,22 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
         leg_angles: #ls,
         forward_system: #fss,
     };
+    let derivatives = (!parametric).then(|| {
+        let (did, dad) = (
+            doc("inverse_dynamics_derivatives"),
+            doc("actuation_derivatives"),
+        );
+        quote! {
+            #did
+            pub fn inverse_dynamics_derivatives_slice(q: &[f64], nu: &[f64], nud: &[f64], out: &mut [f64]) {
+                out.copy_from_slice(inverse_dynamics_derivatives(#arr(q), #arr(nu), #arr(nud)).as_flattened());
+            }
+            #dad
+            pub fn actuation_derivatives_slice(q: &[f64], u: &[f64], out: &mut [f64]) {
+                out.copy_from_slice(actuation_derivatives(#arr(q), #arr(u)).as_flattened());
+            }
+        }
+    });
     let entry = if parametric {
         quote! {
             /// This flavour's entry of its model's table entry.
@@ -241,6 +278,8 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
                 inputs: &INPUTS,
                 report: REPORT,
                 #fns
+                inverse_dynamics_derivatives: inverse_dynamics_derivatives_slice,
+                actuation_derivatives: actuation_derivatives_slice,
                 parametric: PARAMETRIC,
             };
         }
@@ -270,6 +309,7 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
         pub fn #fss(#pp q: &[f64], nu: &[f64], u: &[f64], out: &mut [f64]) {
             out.copy_from_slice(forward_system(#pa #arr(q), #arr(nu), #arr(u)).as_flattened());
         }
+        #derivatives
         #entry
     }
 }

@@ -8,6 +8,7 @@
 
 use quadtail_model::{Model, Real};
 
+use crate::diff::Sweep;
 use crate::error::CodegenError;
 use crate::function::Function;
 use crate::trace::{FnSpec, Output, Sym, Tracer};
@@ -21,6 +22,10 @@ pub const FUNCTION_NAMES: [&str; 6] = [
     "leg_angles",
     "forward_system",
 ];
+
+/// Names of the derivative functions of the folded code, in the order of
+/// [`ModelCode::derivatives`].
+pub const DERIVATIVE_NAMES: [&str; 2] = ["inverse_dynamics_derivatives", "actuation_derivatives"];
 
 /// The traced functions of one model.
 #[derive(Clone, Debug)]
@@ -36,12 +41,21 @@ pub struct ModelCode {
     pub parameters: Vec<(String, &'static str, f64)>,
     /// In the order of [`FUNCTION_NAMES`].
     pub functions: Vec<Function>,
+    /// The derivative functions ([`DERIVATIVE_NAMES`]; folded code only),
+    /// emitted with their own profile.
+    pub derivatives: Vec<Function>,
 }
 
 impl ModelCode {
-    /// The function called `name` (one of [`FUNCTION_NAMES`]).
+    /// The function called `name` (one of [`FUNCTION_NAMES`] or
+    /// [`DERIVATIVE_NAMES`]).
     pub fn function(&self, name: &str) -> Option<&Function> {
-        self.functions.iter().find(|f| f.name() == name)
+        self.all().find(|f| f.name() == name)
+    }
+
+    /// Every function, the six then the derivatives.
+    pub fn all(&self) -> impl Iterator<Item = &Function> {
+        self.functions.iter().chain(&self.derivatives)
     }
 }
 
@@ -148,7 +162,7 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
         })
         .collect();
     let specs = [
-        FnSpec::new("inverse_dynamics", &["q", "nu", "nud"], Output::Vector(id))
+        FnSpec::new("inverse_dynamics", &["q", "nu", "nud"], Output::Vector(id.clone()))
             .doc(
                 "Right-hand side of Eq. 3 in twist coordinates: `ID(q, ν, ν̇)`,\n\
                  `ν = [v; ω; q̇_t]`.",
@@ -171,7 +185,7 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
             Output::Matrix {
                 rows: n,
                 cols: c,
-                data: act,
+                data: act.clone(),
             },
         )
         .doc("Generalized actuation `[J_qaᵀ J_taᵀ]` w.r.t. the twist (Eq. 68–78)."),
@@ -193,6 +207,43 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
              `bias`, all from one kinematics pass. Solve `M ν̇ = A u − bias`.",
         ),
     ];
+    // the derivatives, by the sweep with fewer operations (docs/codegen.md)
+    let derivative_specs = if parametric {
+        Vec::new()
+    } else {
+        let x: Vec<Sym> = q.iter().chain(&nu).copied().collect();
+        let did = t.jacobian(&id, &x, Sweep::Smaller);
+        let au: Vec<Sym> = (0..n)
+            .map(|r| (0..c).fold(Sym::c(0.0), |s, j| s + act[r * c + j] * u[j]))
+            .collect();
+        let dau = t.jacobian(&au, &q, Sweep::Smaller);
+        vec![
+            FnSpec::new(
+                "inverse_dynamics_derivatives",
+                &["q", "nu", "nud"],
+                Output::Matrix {
+                    rows: n,
+                    cols: 2 * n,
+                    data: did,
+                },
+            )
+            .doc(
+                "`[∂ID/∂q | ∂ID/∂ν]` of `inverse_dynamics` (Eq. 3 in twist coordinates),\n\
+                 n × 2n: row i is output i, column j < n is q_j, column n + j is ν_j\n\
+                 (`∂ID/∂ν̇` is `mass_matrix`).",
+            ),
+            FnSpec::new(
+                "actuation_derivatives",
+                &["q", "u"],
+                Output::Matrix {
+                    rows: n,
+                    cols: n,
+                    data: dau,
+                },
+            )
+            .doc("`∂(A u)/∂q` of the generalized actuation force `A(q) u` (`actuation`), n × n."),
+        ]
+    };
     if let Some(p) = t.unread_parameters().into_iter().next() {
         return Err(CodegenError::UnreadParameter { variable: p });
     }
@@ -205,9 +256,12 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
             t.function(s)
         })
         .collect::<Result<_, _>>()?;
-    if let Some((f, v)) = functions
-        .iter()
-        .find_map(|f| Some((f, f.non_finite_constant()?)))
+    let derivatives: Vec<Function> = derivative_specs
+        .into_iter()
+        .map(|s| t.function(s))
+        .collect::<Result<_, _>>()?;
+    if let Some((f, v)) =
+        (functions.iter().chain(&derivatives)).find_map(|f| Some((f, f.non_finite_constant()?)))
     {
         return Err(CodegenError::NonFiniteConstant {
             function: f.name().to_owned(),
@@ -221,5 +275,6 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
         input_names: model.input_names(),
         parameters,
         functions,
+        derivatives,
     })
 }

@@ -12,6 +12,7 @@ use core::marker::PhantomData;
 use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 use std::sync::atomic::{AtomicU32, Ordering};
 
+use crate::diff::Sweep;
 use crate::error::CodegenError;
 use crate::function::{Function, Shape};
 use crate::graph::{Graph, NodeId, Op};
@@ -320,9 +321,11 @@ impl Tracer {
                     };
                     let id = g.intern(op);
                     g.name(id, &names[i]);
+                    let raw = g.record_raw(op);
+                    g.raw_of.insert(id, raw);
                     Sym {
                         id,
-                        raw: g.record_raw(op),
+                        raw,
                         trace: g.trace,
                     }
                 })
@@ -363,6 +366,58 @@ impl Tracer {
                 .collect();
             unread.sort();
             unread.into_iter().map(|(_, n)| n).collect()
+        })
+    }
+
+    /// `∂outputs/∂wrt`, row-major (`outputs.len()` × `wrt.len()`), as new
+    /// nodes of this trace ([`Sweep`]). A `wrt` element that is not an input
+    /// is held fixed (its own arguments carry no derivative through it).
+    /// With [`Sweep::Smaller`] both sweeps are built and the Jacobian whose
+    /// code needs fewer nodes is returned (the other's nodes are dead code).
+    ///
+    /// # Panics
+    /// If a `Sym` is from another trace.
+    pub fn jacobian(&self, outputs: &[Sym], wrt: &[Sym], sweep: Sweep) -> Vec<Sym> {
+        let all: Vec<Sym> = outputs.iter().chain(wrt).copied().collect();
+        with_graph(&all, |g| {
+            let outs: Vec<NodeId> = outputs.iter().map(|s| s.id).collect();
+            let ins: Vec<NodeId> = wrt.iter().map(|s| s.id).collect();
+            let jac = match sweep {
+                Sweep::Smaller => {
+                    let f = g.jacobian(&outs, &ins, Sweep::Forward);
+                    let r = g.jacobian(&outs, &ins, Sweep::Reverse);
+                    let size = |j: &[NodeId]| {
+                        crate::graph::live_set(&g.nodes, j.iter().copied())
+                            .iter()
+                            .filter(|l| **l)
+                            .count()
+                    };
+                    if size(&r) < size(&f) {
+                        r
+                    } else {
+                        f
+                    }
+                }
+                s => g.jacobian(&outs, &ins, s),
+            };
+            jac.into_iter()
+                .map(|id| Sym {
+                    raw: g.raw_node(id),
+                    id,
+                    trace: g.trace,
+                })
+                .collect()
+        })
+    }
+
+    /// The number of distinct nodes `syms` need (inputs and constants
+    /// included): what extracting them as one function would keep.
+    pub fn cone_size(&self, syms: &[Sym]) -> usize {
+        with_graph(syms, |g| {
+            crate::graph::live_set(&g.nodes, syms.iter().map(|s| s.id))
+                .iter()
+                .filter(|l| **l)
+                .count()
         })
     }
 

@@ -318,6 +318,33 @@ pub fn x_over_sin(x: f64, s: f64) -> f64 {
     }
 }
 
+/// `∂/∂x` of [`x_over_sin`] in its two arguments: `1/s`, or the series of
+/// `d(x / sin x)/dx` where [`x_over_sin`] takes its series (then `∂/∂s` is
+/// 0); as `quadtail_model::scalar::x_over_sin_partials`.
+#[inline]
+#[allow(dead_code)]
+pub fn x_over_sin_dx(x: f64, s: f64) -> f64 {
+    let x2 = x * x;
+    if x2 < 1e-4 {
+        x * (1.0 / 3.0 + x2 * (7.0 / 90.0 + x2 * (31.0 / 2520.0)))
+    } else {
+        1.0 / s
+    }
+}
+
+/// `∂/∂s` of [`x_over_sin`]: `−x/s²`, 0 on its series.
+#[inline]
+#[allow(dead_code)]
+pub fn x_over_sin_ds(x: f64, s: f64) -> f64 {
+    let x2 = x * x;
+    if x2 < 1e-4 {
+        0.0
+    } else {
+        let inv = 1.0 / s;
+        -x * inv * inv
+    }
+}
+
 /// `a / b`, defined as 0 where `b == 0`.
 #[inline]
 #[allow(dead_code)]

@@ -53,6 +53,12 @@ pub struct Module {
     /// `(q, ν, u, out)`: Eq. 79 as the augmented system
     /// `[M | A u − ID(q, ν, 0)]` w.r.t. the twist, row-major (n × (n + 1)).
     pub forward_system: ForwardSystemFn,
+    /// `(q, ν, ν̇, out)`: `[∂ID/∂q | ∂ID/∂ν]` of `inverse_dynamics`, row-major
+    /// (n × 2n).
+    pub inverse_dynamics_derivatives: InverseDynamicsFn,
+    /// `(q, u, out)`: `∂(A u)/∂q` of the generalized actuation force, row-major
+    /// (n × n).
+    pub actuation_derivatives: BiasFn,
     /// The parametric flavour of the same topology, if generated.
     pub parametric: Option<&'static ParametricModule>,
 }

@@ -371,6 +371,8 @@ impl Emitter<'_> {
             Op::Atan2(y, x) => call("atan2", &[o(y), o(x)]),
             Op::XOverSin(a, s) => call("x_over_sin", &[o(a), o(s)]),
             Op::DivOrZero(a, b) => call("div_or_zero", &[o(a), o(b)]),
+            Op::XOverSinDx(a, s) => call("x_over_sin_dx", &[o(a), o(s)]),
+            Op::XOverSinDs(a, s) => call("x_over_sin_ds", &[o(a), o(s)]),
         }
     }
 

@@ -3,7 +3,7 @@
 //! slots are reused once their value is dead. The outer function keeps the
 //! signature and the doc; each part re-reads the inputs it uses.
 
-use proc_macro2::{Ident, Literal, TokenStream};
+use proc_macro2::{Literal, TokenStream};
 use quote::quote;
 
 use super::render::{allow_lints, ident, Emitter};
@@ -61,13 +61,18 @@ fn uses(e: &Emitter, step: Step) -> Vec<NodeId> {
         .collect()
 }
 
+/// Parts of one body that may be inlined into it: rustc's debug info
+/// recursed through about 10 000 nested `let`s (the default parts hold 1 500).
+const MAX_INLINED_PARTS: usize = 4;
+
 /// The parts and the outer function, or `None` if it fits in one part.
 pub(crate) fn split_tokens(
     e: &Emitter,
     math: &TokenStream,
     max: usize,
-    imp: &Ident,
+    imp: &proc_macro2::Ident,
     attrs: &TokenStream,
+    many_parts_attrs: &TokenStream,
 ) -> Option<TokenStream> {
     let f = e.f;
     let is_input = |id: NodeId| matches!(f.nodes[id as usize], Op::Input { .. });
@@ -80,6 +85,13 @@ pub(crate) fn split_tokens(
     }
     let parts: Vec<&[Step]> = steps.chunks(max).collect();
     let last = parts.len() - 1;
+    // a few parts inline into the body (values stay in registers across
+    // them); many would nest as deep as the unsplit body, so they do not
+    let part_attrs = if parts.len() > MAX_INLINED_PARTS {
+        many_parts_attrs
+    } else {
+        attrs
+    };
 
     let n = f.nodes.len();
     let mut def_part = vec![usize::MAX; n];
@@ -176,7 +188,7 @@ pub(crate) fn split_tokens(
         items.push(if p == last {
             quote! {
                 #[doc = #doc]
-                #attrs
+                #part_attrs
                 #allow
                 fn #pn(#(#params,)* w: &[f64; #width_lit]) -> #ret_ty {
                     #use_math
@@ -188,7 +200,7 @@ pub(crate) fn split_tokens(
         } else {
             quote! {
                 #[doc = #doc]
-                #attrs
+                #part_attrs
                 #allow
                 fn #pn(#(#params,)* w: &mut [f64; #width_lit]) {
                     #use_math

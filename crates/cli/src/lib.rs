@@ -684,12 +684,12 @@ fn derivatives(
     let (q, qd) = state.get(&model)?;
     let qdd = vector_arg("qdd", qdd, vec![0.0; n])?;
     let u = sized_arg("u", "inputs", u, vec![0.0; c])?;
-    model
-        .check_state(args.base, &q, &qd)
+    let e = args.engine.build(model.clone(), args.base)?;
+    let (dtau_dq, dtau_dqd) = e
+        .inverse_dynamics_derivatives(&q, &qd, &qdd)
         .map_err(|e| e.to_string())?;
-    let (dtau_dq, dtau_dqd) = model.inverse_dynamics_derivatives(args.base, &q, &qd, &qdd);
-    let fd = model
-        .forward_dynamics_derivatives(args.base, &q, &qd, &u)
+    let fd = e
+        .forward_dynamics_derivatives(&q, &qd, &u)
         .map_err(|e| e.to_string())?;
     let mats = [
         ("dtau_dq", "∂τ/∂q", &dtau_dq),
@@ -706,6 +706,7 @@ fn derivatives(
             "model": model.name(), "base": args.base.to_string(),
             "coordinates": model.coordinate_names(), "inputs": model.input_names(),
             "q": q, "qd": qd, "qdd": qdd, "u": u, "qdd_forward": fd.qdd,
+            "engine": e.name(), "derivatives": derivatives_by(e.as_ref()),
         });
         for (key, _, m) in &mats {
             doc[*key] = json!(m);
@@ -716,9 +717,10 @@ fn derivatives(
     }
     writeln!(
         out,
-        "{} — base {} (reference model, dual numbers)",
+        "{} — base {} (derivatives by {})",
         model.name(),
-        args.base
+        args.base,
+        derivatives_by(e.as_ref())
     )?;
     writeln!(
         out,
@@ -733,6 +735,15 @@ fn derivatives(
         writeln!(out, "\n{name}:\n{x:.6}")?;
     }
     Ok(())
+}
+
+/// Who computes an engine's derivatives: its generated derivative code (the
+/// folded flavour) or dual numbers through the model's code.
+fn derivatives_by(e: &dyn Engine) -> &'static str {
+    match e.name() {
+        "generated" => "generated code",
+        _ => "dual numbers",
+    }
 }
 
 /// `quadtail linearize`: the state and `u` as given.
@@ -761,8 +772,9 @@ fn linearize(
                 .to_vec()
         }
     };
-    let d = model
-        .forward_dynamics_derivatives(args.base, &q, &qd, &u)
+    let e = args.engine.build(model.clone(), args.base)?;
+    let d = e
+        .forward_dynamics_derivatives(&q, &qd, &u)
         .map_err(|e| e.to_string())?;
     let (a, b) = d.state_space();
     checked("A", &a.concat(), &q, &qd)?;
@@ -776,6 +788,7 @@ fn linearize(
             "model": model.name(), "base": args.base.to_string(),
             "state": state, "inputs": model.input_names(),
             "q": q, "qd": qd, "u": u, "qdd": d.qdd, "A": a, "B": b,
+            "engine": e.name(), "derivatives": derivatives_by(e.as_ref()),
         });
         let text = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
         writeln!(out, "{text}")?;
@@ -784,10 +797,11 @@ fn linearize(
     let mat = |m: &[Vec<f64>]| nalgebra::DMatrix::from_fn(m.len(), m[0].len(), |r, k| m[r][k]);
     writeln!(
         out,
-        "{} — base {}: δẋ = A δx + B δu, x = [{}]",
+        "{} — base {}: δẋ = A δx + B δu, x = [{}] (derivatives by {})",
         model.name(),
         args.base,
-        state.join(", ")
+        state.join(", "),
+        derivatives_by(e.as_ref())
     )?;
     writeln!(out, "q̈ at the point: {:?}", d.qdd)?;
     writeln!(

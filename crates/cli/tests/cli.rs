@@ -323,9 +323,57 @@ fn derivatives_prints_the_five_jacobians() {
     );
     let (ok, out, err) = quadtail(&["derivatives", "--tail", "r3"]);
     assert!(
-        ok && out.contains("∂q̈/∂u") && out.contains("dual numbers"),
+        ok && out.contains("∂q̈/∂u") && out.contains("derivatives by generated code"),
         "{err}"
     );
+    let (ok, out, err) = quadtail(&["derivatives", "--tail", "r3", "--engine", "reference"]);
+    assert!(ok && out.contains("derivatives by dual numbers"), "{err}");
+}
+
+/// The generated engine's derivatives equal the reference's duals through
+/// the CLI too, at a moving state.
+#[test]
+fn derivatives_of_both_engines_agree() {
+    let run = |engine: &str| -> serde_json::Value {
+        let (ok, out, err) = quadtail(&[
+            "derivatives",
+            "--tail",
+            "usrt",
+            "--json",
+            "--engine",
+            engine,
+            "--qd",
+            "0.1,-0.2,0.05,0.3,-0.1,0.2,0.5,-0.4,0.3,0.2,-0.1,0.6,0.2,0.1,-0.3,0.4,0.1,-0.2",
+            "--qdd",
+            "1,0,0,0,2,0,0,0,0,1,0,0,0,0,0,0,3,0",
+        ]);
+        assert!(ok, "{err}");
+        serde_json::from_str(&out).unwrap()
+    };
+    let (g, r) = (run("generated"), run("reference"));
+    assert_eq!(
+        (g["derivatives"].as_str(), r["derivatives"].as_str()),
+        (Some("generated code"), Some("dual numbers"))
+    );
+    for key in ["dtau_dq", "dtau_dqd", "dqdd_dq", "dqdd_dqd", "dqdd_du"] {
+        let rows = |v: &serde_json::Value| -> Vec<Vec<f64>> {
+            (v[key].as_array().unwrap().iter())
+                .map(|r| {
+                    r.as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|x| x.as_f64().unwrap())
+                        .collect()
+                })
+                .collect()
+        };
+        for (gr, rr) in rows(&g).iter().zip(&rows(&r)) {
+            let scale = rr.iter().fold(1.0f64, |m, y| m.max(y.abs()));
+            for (x, y) in gr.iter().zip(rr) {
+                assert!((x - y).abs() <= 1e-12 * scale, "{key}: {x} vs {y}");
+            }
+        }
+    }
 }
 
 /// `linearize --json`: A = [0 I; ∂q̈/∂q ∂q̈/∂q̇] and B = [0; ∂q̈/∂u] of

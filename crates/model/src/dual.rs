@@ -233,17 +233,13 @@ impl<const D: usize> Real for Dual<D> {
     fn asin(self) -> Self {
         self.chain(libm::asin(self.v), 1.0 / libm::sqrt(1.0 - self.v * self.v))
     }
-    /// Away from 0 the quotient `x / sin`; near it the series of
-    /// `g(x) = x / sin x` and of `g'(x)` (`sin` is `sin x` by contract).
+    /// `dg = ∂x·dx + ∂sin·d(sin)` with [`crate::scalar::x_over_sin_partials`]
+    /// (the series of `g'` near 0, where the quotient's rule loses digits).
     fn x_over_sin(self, sin: Self) -> Self {
-        let x = self.v;
-        let x2 = x * x;
-        if x2 < 1e-4 {
-            // g' = x/3 + 7x³/90 + 31x⁵/2520: error < 1e-16 for |x| < 1e-2
-            let dg = x * (1.0 / 3.0 + x2 * (7.0 / 90.0 + x2 * (31.0 / 2520.0)));
-            self.chain(crate::scalar::x_over_sin(x, sin.v), dg)
-        } else {
-            self / sin
+        let (gx, gs) = crate::scalar::x_over_sin_partials(self.v, sin.v);
+        Dual {
+            v: crate::scalar::x_over_sin(self.v, sin.v),
+            d: core::array::from_fn(|k| gx * self.d[k] + gs * sin.d[k]),
         }
     }
     /// 0, with no derivative, where `den` is 0 (as the `f64` form).

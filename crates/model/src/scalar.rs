@@ -145,6 +145,24 @@ pub fn x_over_sin(x: f64, sin: f64) -> f64 {
     }
 }
 
+/// `(∂/∂x, ∂/∂sin)` of [`x_over_sin`] as a function of its two arguments:
+/// `(1/sin, −x/sin²)` where it divides, `(g'(x), 0)` on its series, so that
+/// `dg = ∂x·dx + ∂sin·d(sin x)` has no 0/0 near 0.
+#[inline]
+pub fn x_over_sin_partials(x: f64, sin: f64) -> (f64, f64) {
+    let x2 = x * x;
+    if x2 < 1e-4 {
+        // g' = x/3 + 7x³/90 + 31x⁵/2520: error < 1e-16 for |x| < 1e-2
+        (
+            x * (1.0 / 3.0 + x2 * (7.0 / 90.0 + x2 * (31.0 / 2520.0))),
+            0.0,
+        )
+    } else {
+        let inv = 1.0 / sin;
+        (inv, -x * inv * inv)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

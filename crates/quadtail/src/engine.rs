@@ -77,6 +77,7 @@ pub trait Engine {
         u: &[f64],
     ) -> Result<ForwardDerivatives, ModelError> {
         self.check_state(q, qd)?;
+        check_inputs(self.model(), u)?;
         self.model()
             .forward_dynamics_derivatives(self.mode(), q, qd, u)
     }
@@ -90,6 +91,7 @@ pub trait Engine {
         u: &[f64],
     ) -> Result<Jacobian, ModelError> {
         self.check_state(q, qd)?;
+        check_inputs(self.model(), u)?;
         self.model()
             .forward_dynamics_parameter_derivatives(self.mode(), q, qd, u)
     }
@@ -130,6 +132,18 @@ pub fn default_tail_dynamics<E: Engine + ?Sized>(
     let tau = engine.actuation(q) * DVector::from_column_slice(u) - engine.bias(q, qd);
     let x = solve_spd(m, &tau.rows(6, n - 6).into_owned())?;
     qdd_tail.copy_from_slice(x.as_slice());
+    Ok(())
+}
+
+/// An input vector of the model's length, or the error that says so.
+pub(crate) fn check_inputs(model: &Model, u: &[f64]) -> Result<(), ModelError> {
+    if u.len() != model.n_inputs() {
+        return Err(ModelError::Dimension {
+            what: "inputs u",
+            got: u.len(),
+            expected: model.n_inputs(),
+        });
+    }
     Ok(())
 }
 

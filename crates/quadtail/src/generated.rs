@@ -14,6 +14,8 @@ use quadtail_generated::{Module, ParametricModule, MODULES};
 use quadtail_model::{BaseMode, Model, ModelError, ModelFile};
 
 use crate::engine::{diagnose_legs, solve_spd_augmented, Engine, Reference};
+use crate::qspace::{q_derivatives, TwistPartials};
+use quadtail_model::derivatives::{ForwardDerivatives, Jacobian};
 
 /// Why a model has no generated engine.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
@@ -340,6 +342,87 @@ impl Engine for Generated {
             .map_err(|e| diagnose_legs(&self.leg_angles(q)).unwrap_or(e))
     }
 
+    /// The generated `inverse_dynamics_derivatives`, mapped to q
+    /// ([`crate::qspace`]); the parametric flavour has no derivative code
+    /// and takes the model's duals.
+    fn inverse_dynamics_derivatives(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+    ) -> Result<(Jacobian, Jacobian), ModelError> {
+        self.check_state(q, qd)?;
+        if self.parametric.is_some() {
+            return Ok(self
+                .model
+                .inverse_dynamics_derivatives(self.mode, q, qd, qdd));
+        }
+        let n = self.module.n;
+        let t = self.twist_partials(q, qd, qdd);
+        let (dq, dqd) = q_derivatives(self.mode, q, qd, qdd, &t.borrow(n));
+        check_jacobians(&[&dq, &dqd], q, qd)?;
+        Ok((dq, dqd))
+    }
+
+    /// `∂q̈/∂x = M⁻¹ ∂r/∂x` of `r = A u − ID(q, q̇, q̈)` (zero along Eq. 79)
+    /// from the generated derivatives, mapped to q; `∂q̈/∂u = M⁻¹ A`. The
+    /// parametric flavour takes the model's duals.
+    fn forward_dynamics_derivatives(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+    ) -> Result<ForwardDerivatives, ModelError> {
+        self.check_state(q, qd)?;
+        if self.parametric.is_some() {
+            return self.model.forward_dynamics_derivatives(self.mode, q, qd, u);
+        }
+        let (n, c) = (self.module.n, self.module.n_inputs);
+        let mut qdd = vec![0.0; n];
+        self.forward_dynamics(q, qd, u, &mut qdd)?;
+        // r_ν = A_ν u − ID_ν: value and partials from those of ID_ν
+        let mut t = self.twist_partials(q, qd, &qdd);
+        let mut a = vec![0.0; n * c];
+        self.act(q, &mut a);
+        let mut dau = vec![0.0; n * n];
+        (self.module.actuation_derivatives)(q, u, &mut dau);
+        for i in 0..n {
+            let au: f64 = (0..c).map(|j| a[i * c + j] * u[j]).sum();
+            t.f[i] = au - t.f[i];
+        }
+        for (x, d) in t.jq.iter_mut().zip(&dau) {
+            *x = d - *x;
+        }
+        for x in t.jnu.iter_mut().chain(t.ja.iter_mut()) {
+            *x = -*x;
+        }
+        let (drq, drqd) = q_derivatives(self.mode, q, qd, &qdd, &t.borrow(n));
+        let m = self.mass_matrix(q);
+        let aq = self.actuation(q);
+        let chol = m.cholesky().ok_or_else(|| {
+            ModelError::Singular("the mass matrix is not positive definite".into())
+        })?;
+        let rhs = DMatrix::from_fn(n, 2 * n + c, |i, j| match j {
+            j if j < n => drq[i][j],
+            j if j < 2 * n => drqd[i][j - n],
+            j => aq[(i, j - 2 * n)],
+        });
+        let x = chol.solve(&rhs);
+        let block = |lo: usize, w: usize| -> Jacobian {
+            (0..n)
+                .map(|i| (lo..lo + w).map(|j| x[(i, j)]).collect())
+                .collect()
+        };
+        let d = ForwardDerivatives {
+            dqdd_dq: block(0, n),
+            dqdd_dqd: block(n, n),
+            dqdd_du: block(2 * n, c),
+            qdd,
+        };
+        check_jacobians(&[&d.dqdd_dq, &d.dqdd_dqd, &d.dqdd_du], q, qd)?;
+        Ok(d)
+    }
+
     /// As [`Engine::forward_dynamics`] on the tail block (rows and columns
     /// 6..n, which `B` leaves alone).
     fn tail_dynamics(
@@ -351,6 +434,59 @@ impl Engine for Generated {
     ) -> Result<(), ModelError> {
         self.check_state(q, qd)?;
         self.solve_q_system(q, qd, u, 6, qdd_tail)
+    }
+}
+
+/// `ID_ν` and its partials at one point, owned ([`TwistPartials`] borrows).
+struct OwnedPartials {
+    f: Vec<f64>,
+    jq: Vec<f64>,
+    jnu: Vec<f64>,
+    /// `∂ID_ν/∂ν̇ = M_ν` (Exact mode only; empty in Paper mode, unread there).
+    ja: Vec<f64>,
+}
+
+impl OwnedPartials {
+    fn borrow(&self, _n: usize) -> TwistPartials<'_> {
+        TwistPartials {
+            f: &self.f,
+            jq: &self.jq,
+            jnu: &self.jnu,
+            ja: &self.ja,
+        }
+    }
+}
+
+/// A Jacobian with NaN or an infinity is an error naming the state.
+fn check_jacobians(js: &[&Jacobian], q: &[f64], qd: &[f64]) -> Result<(), ModelError> {
+    for j in js {
+        crate::engine::check_result("derivative", &j.concat(), q, qd)?;
+    }
+    Ok(())
+}
+
+impl Generated {
+    /// `ID_ν(q, ν, ν̇)` with `ν, ν̇` of `(q, q̇, q̈)`, and its generated
+    /// partials (folded code).
+    fn twist_partials(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> OwnedPartials {
+        let n = self.module.n;
+        let (mut nu, mut nud) = (vec![0.0; n], vec![0.0; n]);
+        Model::to_twist_into(self.mode, q, qd, qdd, &mut nu, &mut nud);
+        let mut f = vec![0.0; n];
+        self.id(q, &nu, &nud, &mut f);
+        let mut d = vec![0.0; 2 * n * n];
+        (self.module.inverse_dynamics_derivatives)(q, &nu, &nud, &mut d);
+        let (mut jq, mut jnu) = (Vec::with_capacity(n * n), Vec::with_capacity(n * n));
+        for row in d.chunks_exact(2 * n) {
+            jq.extend_from_slice(&row[..n]);
+            jnu.extend_from_slice(&row[n..]);
+        }
+        let mut ja = Vec::new();
+        if self.mode == BaseMode::Exact {
+            ja.resize(n * n, 0.0);
+            self.mass(q, &mut ja);
+        }
+        OwnedPartials { f, jq, jnu, ja }
     }
 }
 

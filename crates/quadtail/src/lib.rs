@@ -6,6 +6,7 @@ pub mod control;
 pub mod engine;
 pub mod generated;
 pub mod ode;
+mod qspace;
 pub mod scenario;
 pub mod sim;
 pub mod statics;

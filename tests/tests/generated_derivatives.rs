@@ -1,0 +1,160 @@
+//! The generated derivatives (`inverse_dynamics_derivatives`,
+//! `actuation_derivatives`, mapped to q by the base mode) equal the dual
+//! reference (`quadtail_model::Dual` through the model's own code): ∂τ/∂q,
+//! ∂τ/∂q̇ to 1e-12 per entry (relative, absolute below 1), ∂q̈/∂q, ∂q̈/∂q̇,
+//! ∂q̈/∂u to 1e-12 of their row's scale, at 1 000 random states per tail
+//! and base mode, and at the USRT's joints at and near σ = 0 (the series
+//! branch of x / sin x); M·∂q̈/∂u = A to 1e-12.
+
+use quadtail::generated::Generated;
+use quadtail::{Engine, Reference};
+use quadtail_model::derivatives::Jacobian;
+use quadtail_model::{BaseMode, Model, TailKind};
+use quadtail_tests::{random_state, rng, TAILS};
+
+const STATES: usize = 1_000;
+const TOL: f64 = 1e-12;
+
+/// Largest `|a − b| / max(1, |b|)`.
+fn err(a: &Jacobian, b: &Jacobian) -> f64 {
+    (a.iter().flatten().zip(b.iter().flatten()))
+        .map(|(x, y)| (x - y).abs() / y.abs().max(1.0))
+        .fold(0.0, f64::max)
+}
+
+/// Largest `|a_ij − b_ij| / max(1, max_k |b_ik|)`: q̈'s rows reach 10⁵ on
+/// the USRT, and a solve with M rounds each entry to its row's scale.
+fn row_err(a: &Jacobian, b: &Jacobian) -> f64 {
+    (a.iter().zip(b))
+        .map(|(ra, rb)| {
+            let scale = rb.iter().fold(1.0f64, |m, y| m.max(y.abs()));
+            (ra.iter().zip(rb))
+                .map(|(x, y)| (x - y).abs() / scale)
+                .fold(0.0, f64::max)
+        })
+        .fold(0.0, f64::max)
+}
+
+fn engines(kind: TailKind, mode: BaseMode) -> (Generated, Reference) {
+    let model = Model::builtin(kind);
+    let g = Generated::new(model.clone(), mode).unwrap();
+    (g, Reference::new(model, mode))
+}
+
+/// The worst ID and FD errors of the generated engine at one state.
+fn compare(g: &Generated, r: &Reference, q: &[f64], qd: &[f64], qdd: &[f64]) -> (f64, f64) {
+    let (gq, gqd) = g.inverse_dynamics_derivatives(q, qd, qdd).unwrap();
+    let (rq, rqd) = r.inverse_dynamics_derivatives(q, qd, qdd).unwrap();
+    let id = err(&gq, &rq).max(err(&gqd, &rqd));
+    // inputs that hold about the static pose, varied per state
+    let u: Vec<f64> = (0..g.model().n_inputs())
+        .map(|j| qdd[j % qdd.len()] * 0.1)
+        .collect();
+    let gf = g.forward_dynamics_derivatives(q, qd, &u).unwrap();
+    let rf = r.forward_dynamics_derivatives(q, qd, &u).unwrap();
+    let fd = row_err(&gf.dqdd_dq, &rf.dqdd_dq)
+        .max(row_err(&gf.dqdd_dqd, &rf.dqdd_dqd))
+        .max(row_err(&gf.dqdd_du, &rf.dqdd_du))
+        .max(row_err(
+            &[gf.qdd.clone()].to_vec(),
+            &[rf.qdd.clone()].to_vec(),
+        ));
+    (id, fd)
+}
+
+fn random_states_agree(kind: TailKind, seed: u64) {
+    for mode in [BaseMode::Exact, BaseMode::Paper] {
+        let (g, r) = engines(kind, mode);
+        let mut rand = rng(seed);
+        let (mut worst_id, mut worst_fd) = (0.0f64, 0.0f64);
+        for _ in 0..STATES {
+            let (q, qd, qdd) = random_state(&r.model, &mut rand);
+            let (id, fd) = compare(&g, &r, &q, &qd, &qdd);
+            assert!(
+                id <= TOL,
+                "{kind} {mode}: ∂τ error {id:.2e} at q = {q:?}, q̇ = {qd:?}"
+            );
+            assert!(
+                fd <= TOL,
+                "{kind} {mode}: ∂q̈ error {fd:.2e} at q = {q:?}, q̇ = {qd:?}"
+            );
+            worst_id = worst_id.max(id);
+            worst_fd = worst_fd.max(fd);
+        }
+        println!("{kind} {mode}: worst ∂τ {worst_id:.2e}, ∂q̈ {worst_fd:.2e} ({STATES} states)");
+    }
+}
+
+#[test]
+fn generated_derivatives_equal_the_duals_pendulum() {
+    random_states_agree(TailKind::Pendulum, 900);
+}
+
+#[test]
+fn generated_derivatives_equal_the_duals_r3() {
+    random_states_agree(TailKind::R3, 901);
+}
+
+#[test]
+fn generated_derivatives_equal_the_duals_usrt() {
+    random_states_agree(TailKind::Usrt, 902);
+}
+
+#[test]
+fn generated_derivatives_equal_the_duals_near_usrt_sigma_zero() {
+    for mode in [BaseMode::Exact, BaseMode::Paper] {
+        let (g, r) = engines(TailKind::Usrt, mode);
+        let mut rand = rng(903);
+        for i in 0..200 {
+            let (mut q, qd, qdd) = random_state(&r.model, &mut rand);
+            // joints at 0, ±1e-9, 1e-3 (inside the series), or left random
+            for (k, x) in q[6..].iter_mut().enumerate() {
+                *x = match (k + i) % 5 {
+                    0 => 0.0,
+                    1 => 1e-9,
+                    2 => -1e-9,
+                    3 => 3e-3,
+                    _ => *x,
+                };
+            }
+            let (id, fd) = compare(&g, &r, &q, &qd, &qdd);
+            assert!(
+                id <= TOL && fd <= TOL,
+                "{mode}: errors {id:.2e}, {fd:.2e} at q = {q:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_input_jacobian_times_m_is_the_actuation() {
+    for kind in TAILS {
+        for mode in [BaseMode::Exact, BaseMode::Paper] {
+            let (g, r) = engines(kind, mode);
+            let mut rand = rng(904);
+            for _ in 0..50 {
+                let (q, qd, _) = random_state(&r.model, &mut rand);
+                let u = vec![0.3; g.model().n_inputs()];
+                let d = g.forward_dynamics_derivatives(&q, &qd, &u).unwrap();
+                let m = g.mass_matrix(&q);
+                let a = g.actuation(&q);
+                let n = q.len();
+                let du = nalgebra::DMatrix::from_fn(n, u.len(), |i, j| d.dqdd_du[i][j]);
+                let e = (&m * du - &a).amax() / a.amax().max(1.0);
+                assert!(e <= TOL, "{kind} {mode}: |M ∂q̈/∂u − A| = {e:.2e}");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_generated_engine_refuses_a_bad_state_for_derivatives() {
+    let (g, _) = engines(TailKind::Pendulum, BaseMode::Exact);
+    let n = g.model().n();
+    let mut q = g.model().initial_q(&[0.0, 0.0]);
+    q[0] = f64::NAN;
+    let e = g.inverse_dynamics_derivatives(&q, &vec![0.0; n], &vec![0.0; n]);
+    assert!(e.is_err(), "NaN in q must be an error");
+    let short = g.forward_dynamics_derivatives(&q[..3], &vec![0.0; n], &[0.0]);
+    assert!(short.is_err(), "a short q must be an error");
+}
