@@ -143,7 +143,12 @@ fn bodies(f: &Function, profile: &Profile, has_angles: bool) -> Vec<Body> {
                 target,
                 name: ident(&format!("{}_{}", f.name, target.suffix())),
                 attrs: quote!(#cfg_attr #attrs),
-                part_attrs: quote!(#cfg_attr #features #[inline(never)] #[allow(dead_code)]),
+                // with debug info (debug_assertions as its proxy) the parts
+                // stay apart; optimized, they inline as the body's own
+                part_attrs: quote!(
+                    #cfg_attr #features #[cfg_attr(debug_assertions, inline(never))]
+                    #[cfg_attr(not(debug_assertions), inline)] #[allow(dead_code)]
+                ),
                 cfg,
             }
         })

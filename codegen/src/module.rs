@@ -5,7 +5,7 @@
 use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
-use crate::backend::{Profile, Scalar, Sse2, Target};
+use crate::backend::{Avx2Fma, Profile, Scalar, Sse2, Target};
 use crate::emit::{emit_module, EmitOptions, HEADER};
 use crate::error::CodegenError;
 use crate::topology::ModelCode;
@@ -24,15 +24,21 @@ pub struct ModuleOptions {
     /// Also emit the parametric flavour ([`emit_parametric_module`]).
     pub parametric: bool,
     /// The bodies of the derivative functions: ten times the operations of
-    /// the others, so by default the baseline alone (compile time grows
-    /// with every body; docs/codegen.md, "Derivatives").
+    /// the others, so by default without the kernel-only copy
+    /// ([`derivative_profile`]; docs/codegen.md, "Derivatives").
     pub derivative_profile: Profile,
 }
 
-/// [`ModuleOptions::derivative_profile`]'s default: SSE2 on x86-64, scalar
-/// elsewhere.
+/// [`ModuleOptions::derivative_profile`]'s default: AVX2 with FMA, the
+/// SSE2 baseline, scalar elsewhere (no kernel-only copy: sines and cosines
+/// are a small share of these functions, their compile time is not).
 pub fn derivative_profile() -> Profile {
-    Profile::new(vec![Target::new(&Sse2), Target::new(&Scalar)]).expect("a valid profile")
+    Profile::new(vec![
+        Target::new(&Avx2Fma),
+        Target::new(&Sse2),
+        Target::new(&Scalar),
+    ])
+    .expect("a valid profile")
 }
 
 impl Default for ModuleOptions {
