@@ -5,6 +5,7 @@
 pub mod control;
 pub mod engine;
 pub mod generated;
+pub mod lqr;
 pub mod ode;
 pub mod scenario;
 pub mod sim;
