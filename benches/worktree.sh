@@ -1,4 +1,4 @@
-# Sourced by ab.sh, mca.sh, pinocchio.sh and ratio.sh: `loop_calls` of a revision, built in
+# Sourced by ab.sh, mca.sh, peers/pinocchio.sh and ratio.sh: `loop_calls` of a revision, built in
 # a fresh git worktree. Its files are newer than any build in a shared target
 # dir, so cargo rebuilds them (it keys a workspace's crates by their paths
 # inside the workspace and would take an older build of another checkout for

@@ -8,10 +8,15 @@
 //! dynamics on the fixed-size path, as criterion's
 //! `forward_dynamics/<tail>/generated_fixed`: the generated `mass_matrix` and
 //! `bias` over fixed-size arrays, nalgebra's fixed-size Cholesky, and
-//! `M ν̇ = τ − bias` with τ = 0.5 (`benches/pinocchio.sh` runs it against
+//! `M ν̇ = τ − bias` with τ = 0.5 (`benches/peers/pinocchio.sh` runs it against
 //! Pinocchio's ABA). `param_id` is the parametric flavour's ID at the
 //! shipped parameter values (`benches/ratio.sh` sets it against `id`).
-//! `loop_calls TAIL id|m|bias|fs|fd|ref_id|ref_twist|param_id [CALLS]`.
+//! `id_derivatives` is `(∂τ/∂q, ∂τ/∂q̇)` and `fd_derivatives` `q̈` with
+//! `∂q̈/∂(q, q̇, u)`, in q-space on the generated engine (exact base mode),
+//! as [`id_derivatives`] and [`fd_derivatives`] call them
+//! (`benches/peers/pinocchio.sh` runs them against Pinocchio's
+//! computeRNEADerivatives and computeABADerivatives).
+//! `loop_calls TAIL id|m|bias|fs|fd|ref_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]`.
 
 use std::hint::black_box;
 use std::process::ExitCode;
@@ -19,7 +24,8 @@ use std::time::Duration;
 
 use nalgebra::{SMatrix, SVector};
 
-use quadtail::generated::EngineKind;
+use quadtail::generated::{EngineKind, Generated};
+use quadtail::Engine;
 use quadtail_generated as g;
 use quadtail_model::{BaseMode, Model, TailKind};
 
@@ -55,10 +61,32 @@ fn time_fd<const N: usize>(
     start.elapsed()
 }
 
+/// One `id_derivatives` call: `(∂τ/∂q, ∂τ/∂q̇)` at `(q, q̇, q̈)`. Today the
+/// engine's trait method (the model's duals unless the generated engine
+/// overrides it); the one place to swap for the generated fixed-size
+/// functions.
+#[inline(never)]
+fn id_derivatives(e: &Generated, q: &[f64], qd: &[f64], qdd: &[f64]) {
+    black_box(
+        e.inverse_dynamics_derivatives(q, qd, qdd)
+            .expect("the bench states are valid"),
+    );
+}
+
+/// One `fd_derivatives` call: `q̈` and `∂q̈/∂q`, `∂q̈/∂q̇`, `∂q̈/∂u` at
+/// `(q, q̇, u)`, as [`id_derivatives`].
+#[inline(never)]
+fn fd_derivatives(e: &Generated, q: &[f64], qd: &[f64], u: &[f64]) {
+    black_box(
+        e.forward_dynamics_derivatives(q, qd, u)
+            .expect("the bench states are valid"),
+    );
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
     let usage =
-        "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|fd|ref_id|ref_twist|param_id [CALLS]";
+        "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|fd|ref_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]";
     let (Some(tail), Some(which)) = (args.get(1), args.get(2)) else {
         eprintln!("{usage}");
         return ExitCode::from(2);
@@ -87,6 +115,8 @@ fn main() -> ExitCode {
         "ref_id",
         "ref_twist",
         "param_id",
+        "id_derivatives",
+        "fd_derivatives",
     ];
     if !known.contains(&which.as_str()) {
         eprintln!("unknown function `{which}`\n{usage}");
@@ -124,12 +154,29 @@ fn main() -> ExitCode {
         return ExitCode::SUCCESS;
     }
     let n = xs[0].0.len();
-    let reference = (which == "ref_id")
-        .then(|| quadtail_benches::engine(EngineKind::Reference, tail, BaseMode::Exact));
     let model = Model::builtin(tail);
     let u: Vec<f64> = (0..model.n_inputs())
         .map(|k| 0.1 * (k + 1) as f64)
         .collect();
+    if which.ends_with("_derivatives") {
+        let e =
+            Generated::new(model, BaseMode::Exact).expect("built-in models have generated code");
+        let start = std::time::Instant::now();
+        for i in 0..calls {
+            let (q, v, a) = &xs[i % 64];
+            let (q, v) = (black_box(&q[..]), black_box(&v[..]));
+            if which == "id_derivatives" {
+                id_derivatives(&e, q, v, black_box(a));
+            } else {
+                fd_derivatives(&e, q, v, black_box(&u));
+            }
+        }
+        let ns = start.elapsed().as_nanos() as f64 / calls as f64;
+        println!("{tail} {which}: {ns:.1} ns/call");
+        return ExitCode::SUCCESS;
+    }
+    let reference = (which == "ref_id")
+        .then(|| quadtail_benches::engine(EngineKind::Reference, tail, BaseMode::Exact));
     let mut out = vec![0.0; n * (n + 1)];
     let param = g::MODULES
         .iter()

@@ -1,10 +1,16 @@
-// Pinocchio's rnea, crba and aba on the open-tree equivalent of quadtail's
-// models, for benches/pinocchio.sh (side by side with `loop_calls`): a
+// Pinocchio's rnea, crba and aba, and the derivatives of rnea and aba, on
+// the open-tree equivalent of quadtail's models, for
+// benches/peers/pinocchio.sh (side by side with `loop_calls`): a
 // free-flyer torso, four legs of three revolute joints, and the tail; the
 // feet are free (quadtail pins them, a closed chain Pinocchio's plain
 // algorithms do not solve). Prints the mean ns per call, as loop_calls does.
 //
-// usage: pin_bench pendulum|usrt rnea|crba|aba CALLS
+// usage: pin_bench pendulum|usrt rnea|crba|aba|rnea_derivatives|aba_derivatives CALLS
+//
+// rnea_derivatives is computeRNEADerivatives(model, data, q, v, a, ∂τ/∂q,
+// ∂τ/∂v, ∂τ/∂a) and aba_derivatives computeABADerivatives(model, data, q, v,
+// τ, ∂q̈/∂q, ∂q̈/∂v, ∂q̈/∂τ), into matrices allocated once (Pinocchio 4.x;
+// ∂τ/∂a = M and ∂q̈/∂τ = M⁻¹ come with them, upper triangles only).
 //
 // Built header-only, as CMake's pinocchio::pinocchio_headers target: without
 // PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION (which pinocchio::pinocchio_default
@@ -13,15 +19,18 @@
 // is instantiated here, with this file's -march=native; the binary links no
 // Pinocchio library.
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
 #include <vector>
 
+#include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/rnea-derivatives.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
 
@@ -34,6 +43,7 @@ using pinocchio::JointIndex;
 using pinocchio::Model;
 using pinocchio::SE3;
 using Eigen::Matrix3d;
+using Eigen::MatrixXd;
 using Eigen::Vector3d;
 using Eigen::VectorXd;
 
@@ -133,7 +143,8 @@ double time(long calls, F call) {
 }
 
 int usage() {
-  std::fprintf(stderr, "usage: pin_bench pendulum|usrt rnea|crba|aba CALLS\n");
+  std::fprintf(stderr,
+               "usage: pin_bench pendulum|usrt rnea|crba|aba|rnea_derivatives|aba_derivatives CALLS\n");
   return 2;
 }
 
@@ -144,8 +155,10 @@ int main(int argc, char ** argv) {
   const std::string tail = argv[1], fn = argv[2];
   char * end = nullptr;
   const long calls = std::strtol(argv[3], &end, 10);
-  if ((tail != "pendulum" && tail != "usrt") || (fn != "rnea" && fn != "crba" && fn != "aba") ||
-      *end != '\0' || end == argv[3] || calls <= 0)
+  const bool known = fn == "rnea" || fn == "crba" || fn == "aba" || fn == "rnea_derivatives" ||
+                     fn == "aba_derivatives";
+  if ((tail != "pendulum" && tail != "usrt") || !known || *end != '\0' || end == argv[3] ||
+      calls <= 0)
     return usage();
   const Model model = build(tail == "usrt");
   // 6 (torso) + 12 (legs) + 2 (PT) or 12 (USRT); quadtail's own n is 8 or 18
@@ -182,8 +195,47 @@ int main(int argc, char ** argv) {
     }
   }
 
+  // and of the derivatives, by central differences in v (where the tangent
+  // and the coordinates agree): ∂τ/∂v of rnea, ∂q̈/∂v of aba
+  MatrixXd d_q = MatrixXd::Zero(model.nv, model.nv), d_v = d_q, d_a = d_q;
+  {
+    pinocchio::computeRNEADerivatives(model, data, q[0], v[0], a[0], d_q, d_v, d_a);
+    MatrixXd e_q = MatrixXd::Zero(model.nv, model.nv), e_v = e_q, e_t = e_q;
+    pinocchio::computeABADerivatives(model, data, q[0], v[0], tau[0], e_q, e_v, e_t);
+    const double h = 1e-6;
+    double worst = 0;
+    for (int j = 0; j < model.nv; ++j) {
+      VectorXd vp = v[0], vm = v[0];
+      vp[j] += h, vm[j] -= h;
+      // copies: rnea and aba return references into `data`
+      const VectorXd rp = pinocchio::rnea(model, data, q[0], vp, a[0]);
+      const VectorXd rm = pinocchio::rnea(model, data, q[0], vm, a[0]);
+      const VectorXd ap = pinocchio::aba(model, data, q[0], vp, tau[0]);
+      const VectorXd am = pinocchio::aba(model, data, q[0], vm, tau[0]);
+      const VectorXd fd_rnea = (rp - rm) / (2 * h), fd_aba = (ap - am) / (2 * h);
+      worst = std::max(worst, (fd_rnea - d_v.col(j)).norm() / (1 + fd_rnea.norm()));
+      worst = std::max(worst, (fd_aba - e_v.col(j)).norm() / (1 + fd_aba.norm()));
+    }
+    if (!(worst < 1e-5)) {
+      std::fprintf(stderr, "pin_bench: the derivatives differ from central differences by %g\n", worst);
+      return 1;
+    }
+  }
+
   double ns;
-  if (fn == "rnea")
+  if (fn == "rnea_derivatives")
+    ns = time(calls, [&](int k) {
+      escape(q[k].data()), escape(v[k].data()), escape(a[k].data());
+      pinocchio::computeRNEADerivatives(model, data, q[k], v[k], a[k], d_q, d_v, d_a);
+      escape(d_q.data()), escape(d_v.data()), escape(d_a.data());
+    });
+  else if (fn == "aba_derivatives")
+    ns = time(calls, [&](int k) {
+      escape(q[k].data()), escape(v[k].data()), escape(tau[k].data());
+      pinocchio::computeABADerivatives(model, data, q[k], v[k], tau[k], d_q, d_v, d_a);
+      escape(d_q.data()), escape(d_v.data()), escape(d_a.data());
+    });
+  else if (fn == "rnea")
     ns = time(calls, [&](int k) {
       escape(q[k].data()), escape(v[k].data()), escape(a[k].data());
       escape(pinocchio::rnea(model, data, q[k], v[k], a[k]).data());

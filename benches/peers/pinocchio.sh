@@ -1,24 +1,35 @@
 #!/usr/bin/env bash
-# quadtail's generated code against Pinocchio (C++), measured at the same
-# time on this machine: builds the working tree's `loop_calls` and
-# benches/pinocchio/bench.cpp (Pinocchio 4.1 from PyPI in a pinned venv under
-# target/, every algorithm compiled into the binary with -O3 -march=native),
-# then runs one of each pair side by side, one per core, swapping cores every
-# round, and prints per pair the median of Pinocchio ÷ quadtail per round:
-# the generated ID against RNEA, M against CRBA (upper triangle only, as
-# Pinocchio ≥ 3 fills it), and the fixed-size forward dynamics (M, bias,
-# Cholesky) against ABA.
+# quadtail against Pinocchio (C++), measured at the same time on this
+# machine; a peer benchmark, not part of CI. It builds the working tree's
+# `loop_calls` and benches/peers/pinocchio/bench.cpp (Pinocchio 4.1 from
+# PyPI in a pinned venv under target/, every algorithm compiled into the
+# binary with -O3 -march=native), then runs one of each pair side by side,
+# one per core, swapping cores every round, and prints per pair the median
+# of Pinocchio ÷ quadtail per round:
+#   id:rnea           the generated ID against RNEA;
+#   m:crba            M against CRBA (upper triangle only, as Pinocchio ≥ 3
+#                     fills it);
+#   fd:aba            the fixed-size forward dynamics (M, bias, Cholesky)
+#                     against ABA;
+#   id_derivatives:rnea_derivatives  ∂τ/∂(q, q̇) against
+#                     computeRNEADerivatives (which also gives ∂τ/∂a = M);
+#   fd_derivatives:aba_derivatives   q̈ and ∂q̈/∂(q, q̇, u) against
+#                     computeABADerivatives (which also gives ∂q̈/∂τ = M⁻¹).
+# quadtail's derivatives are `Engine::*_derivatives` on the generated engine
+# (see loop_calls.rs for which code that runs).
 #
 # Pinocchio solves the open-tree equivalent: a free-flyer torso, 4 legs × 3
 # revolute joints and the tail chain, feet free (nv = 20 for the PT, 30 for
 # the USRT). That is a simpler problem than quadtail's closed chain with the
 # feet pinned (n = 8 and 18, the legs' constraint solved inside).
 #
-# usage: benches/pinocchio.sh [pendulum|usrt] [ROUNDS]
-#   CALLS (default 200000) Pinocchio calls per run; quadtail makes a multiple
-#   of it, so that both runs take about as long.
+# usage: benches/peers/pinocchio.sh [pendulum|usrt] [ROUNDS]
+#   CALLS (default 200000) Pinocchio calls per run; quadtail makes CALLS
+#   times a factor near the speed ratio, so that both runs take about as
+#   long. PAIRS (default all five, as above, by quadtail's name: "id m fd
+#   id_derivatives fd_derivatives") picks the pairs.
 set -euo pipefail
-usage="usage: benches/pinocchio.sh [pendulum|usrt] [ROUNDS]"
+usage="usage: benches/peers/pinocchio.sh [pendulum|usrt] [ROUNDS]"
 tail=${1:-usrt} rounds=${2:-40} calls=${CALLS:-200000}
 case "$tail" in pendulum | usrt) ;; *) echo "unknown tail \`$tail\`; $usage" >&2; exit 2 ;; esac
 case "$rounds" in '' | *[!0-9]* | 0) echo "ROUNDS must be a positive count; $usage" >&2; exit 2 ;; esac
@@ -28,7 +39,7 @@ command -v g++ > /dev/null || { echo "pinocchio.sh needs g++" >&2; exit 2; }
 command -v python3 > /dev/null || { echo "pinocchio.sh needs python3 (with venv)" >&2; exit 2; }
 [ "$(nproc)" -ge 2 ] || { echo "pinocchio.sh needs two cores" >&2; exit 2; }
 root=$(git rev-parse --show-toplevel)
-. "$(dirname "$0")/worktree.sh"
+. "$(dirname "$0")/../worktree.sh"
 
 # Pinocchio's headers (with Eigen's and Boost's) from its PyPI wheels, pinned;
 # the stamp names the pins, so changing them rebuilds the venv.
@@ -49,7 +60,7 @@ prefix=$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["p
 # PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION, which would declare the
 # algorithms `extern template` and take them precompiled from
 # libpinocchio_default (bench.cpp refuses to build with it).
-src=$root/benches/pinocchio/bench.cpp
+src=$root/benches/peers/pinocchio/bench.cpp
 bin=$root/target/pinocchio/pin_bench
 cxx=(g++ -O3 -march=native -DNDEBUG -std=c++17
     -DBOOST_MPL_LIMIT_LIST_SIZE=30 -DBOOST_MPL_LIMIT_VECTOR_SIZE=30
@@ -68,10 +79,26 @@ trap 'rm -rf "$work"' EXIT
 cp "$root/target/release/loop_calls" "$work/quadtail"
 cp "$bin" "$work/pinocchio"
 
-# quadtail's calls per run = CALLS × its multiple, near the speed ratio
-pairs="id:rnea m:crba fd:aba"
-if [ "$tail" = usrt ]; then mult="id:10 m:5 fd:2"; else mult="id:20 m:10 fd:8"; fi
-our_calls() { for x in $mult; do [ "${x%%:*}" = "$1" ] && echo $((calls * ${x#*:})); done; }
+# quadtail's calls per run = CALLS × its factor (num/den), near the speed
+# ratio; the derivatives through the dual reference are the slow side today
+all="id:rnea m:crba fd:aba id_derivatives:rnea_derivatives fd_derivatives:aba_derivatives"
+pairs=
+for want in ${PAIRS:-id m fd id_derivatives fd_derivatives}; do
+    found=
+    for p in $all; do [ "${p%%:*}" = "$want" ] && pairs="$pairs $p" found=1; done
+    [ -n "$found" ] || { echo "unknown pair \`$want\` in PAIRS (expected some of: id m fd id_derivatives fd_derivatives)" >&2; exit 2; }
+done
+if [ "$tail" = usrt ]; then
+    mult="id:10/1 m:5/1 fd:2/1 id_derivatives:1/15 fd_derivatives:1/40"
+else
+    mult="id:20/1 m:10/1 fd:8/1 id_derivatives:1/6 fd_derivatives:1/10"
+fi
+our_calls() {
+    for x in $mult; do
+        f=${x#*:}
+        [ "${x%%:*}" = "$1" ] && echo $(((calls * ${f%/*} + ${f#*/} - 1) / ${f#*/}))
+    done
+}
 for p in $pairs; do : > "$work/$p"; done
 for i in $(seq "$rounds"); do
     for p in $pairs; do
@@ -80,8 +107,14 @@ for i in $(seq "$rounds"); do
     done
 done
 for p in $pairs; do
-    case ${p%%:*} in id) ours=ID ;; m) ours=M ;; *) ours="forward dynamics (fixed-size)" ;; esac
+    case ${p%%:*} in
+        id) ours=ID ;;
+        m) ours=M ;;
+        fd) ours="forward dynamics (fixed-size)" ;;
+        id_derivatives) ours="∂τ/∂(q, q̇)" ;;
+        *) ours="∂q̈/∂(q, q̇, u)" ;;
+    esac
     read -r med lo hi n qt pin < <(median_round "$work/$p")
-    printf '%s %s / %s, Pinocchio ÷ quadtail: median %.2f× (quartiles %.2f–%.2f, %d rounds); in the median round %.0f ns against %.0f ns\n' \
-        "$tail" "$ours" "$(echo "${p#*:}" | tr a-z A-Z)" "$med" "$lo" "$hi" "$n" "$qt" "$pin"
+    printf '%s %s / %s, Pinocchio ÷ quadtail: median %.3f× (quartiles %.3f–%.3f, %d rounds); in the median round %.0f ns against %.0f ns\n' \
+        "$tail" "$ours" "${p#*:}" "$med" "$lo" "$hi" "$n" "$qt" "$pin"
 done
