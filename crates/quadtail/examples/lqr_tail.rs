@@ -62,16 +62,14 @@ fn run(tail: TailKind) -> Result<(), String> {
             &q0[6..]
         );
     }
+    let (a, b) = StaticLqr::linearize(e, &eq).map_err(|e| e.to_string())?;
+    println!("open loop: {}", lqr_eigs(&a));
     let mut designs = Vec::new();
     for channels in [Channels::Tail, Channels::Legs, Channels::All] {
         let w = Weights::standard(&model, channels);
         match StaticLqr::design(e, &eq, channels, &w) {
             Ok(l) => {
-                let open = lqr_eigs(&l.a);
                 let closed = max_real_eigenvalue(&l.closed_loop()).unwrap_or(f64::NAN);
-                if designs.is_empty() {
-                    println!("open loop: {open}");
-                }
                 let res = care_residual(&l.a, &l.b_driven(), &l.q, &l.r, &l.p);
                 println!(
                     "LQR on {channels}: CARE residual {res:.1e} (relative), slowest closed-loop eigenvalue {closed:+.3} 1/s"
@@ -80,12 +78,9 @@ fn run(tail: TailKind) -> Result<(), String> {
             }
             Err(err) => {
                 // why: how nearly uncontrollable the modes that must move are
-                let margin = StaticLqr::linearize(e, &eq).ok().and_then(|(a, b)| {
-                    let idx = channels.indices(model.n_inputs());
-                    let b_c =
-                        nalgebra::DMatrix::from_fn(b.nrows(), idx.len(), |i, j| b[(i, idx[j])]);
-                    stabilizability_margin(&a, &b_c)
-                });
+                let idx = channels.indices(model.n_inputs());
+                let b_c = nalgebra::DMatrix::from_fn(b.nrows(), idx.len(), |i, j| b[(i, idx[j])]);
+                let margin = stabilizability_margin(&a, &b_c);
                 println!(
                     "LQR on {channels}: {err} (stabilizability margin {})",
                     margin.map_or("—".into(), |m| format!("{m:.1e}"))
@@ -96,6 +91,24 @@ fn run(tail: TailKind) -> Result<(), String> {
     let Some((_, w, best)) = designs.iter().find(|(c, ..)| *c == Channels::All) else {
         return Err("no design on legs and tail".into());
     };
+    // the tail's share: its inputs' feedback on the torso's tilt
+    let names = model.input_names();
+    let tilt: Vec<String> = (best.inputs.iter().enumerate())
+        .filter(|(_, &c)| c >= 12)
+        .map(|(j, &c)| {
+            let (name, unit) = names[c].split_once(' ').unwrap_or((&names[c], ""));
+            format!(
+                "{name} {:+.1}, {:+.1} {}/rad",
+                -best.k[(j, 3)],
+                -best.k[(j, 4)],
+                unit.trim_matches(|c| c == '[' || c == ']')
+            )
+        })
+        .collect();
+    println!(
+        "tail feedback on the torso's pitch and roll (∂u/∂φx, ∂u/∂φy): {}",
+        tilt.join("; ")
+    );
     let qs = perturbed(&q0);
     let dx = nalgebra::DVector::from_iterator(
         2 * n,
@@ -156,7 +169,7 @@ fn run(tail: TailKind) -> Result<(), String> {
         closed.error[0]
     );
     // the claim the example makes: the closed loop returns to the pose
-    if !(shrink >= 100.0) {
+    if shrink.is_nan() || shrink < 100.0 {
         return Err(format!(
             "the closed loop did not converge (error ÷{shrink:.2} in {t} s)"
         ));

@@ -108,6 +108,10 @@ pub fn care_residual(
     r: &DMatrix<f64>,
     p: &DMatrix<f64>,
 ) -> f64 {
+    let (n, m) = b.shape();
+    if a.shape() != (n, n) || q.shape() != (n, n) || r.shape() != (m, m) || p.shape() != (n, n) {
+        return f64::INFINITY;
+    }
     let Some(r_inv) = r.clone().try_inverse() else {
         return f64::INFINITY;
     };
@@ -151,8 +155,9 @@ pub fn care(
         .clone()
         .cholesky()
         .ok_or_else(|| LqrError::Shape("R must be symmetric positive definite".into()))?;
-    let g = b * r_chol.solve(&b.transpose()); // B R⁻¹ Bᵀ
-                                              // Hamiltonian [A −G; −Q −Aᵀ]; its stable subspace is span [I; P]
+    // G = B R⁻¹ Bᵀ; the Hamiltonian [A −G; −Q −Aᵀ], whose stable invariant
+    // subspace is span [I; P]
+    let g = b * r_chol.solve(&b.transpose());
     let mut h = DMatrix::zeros(2 * n, 2 * n);
     h.view_mut((0, 0), (n, n)).copy_from(a);
     h.view_mut((0, n), (n, n)).copy_from(&(-&g));
@@ -183,12 +188,12 @@ pub fn care(
             break;
         };
         let r_x = care_residual(a, b, q, r, &x);
-        if !(r_x < res) {
+        if r_x.is_nan() || r_x >= res {
             break;
         }
         (p, res) = (x, r_x);
     }
-    if !(res <= 1e-8) {
+    if res.is_nan() || res > 1e-8 {
         return Err(LqrError::NoSolution(format!(
             "the relative residual is {res:.1e}"
         )));
@@ -197,7 +202,7 @@ pub fn care(
     let worst = max_real_eigenvalue(&closed).ok_or_else(|| {
         LqrError::NoSolution("the closed loop's eigenvalues did not converge".into())
     })?;
-    if !(worst < 0.0) {
+    if worst.is_nan() || worst >= 0.0 {
         return Err(LqrError::NoSolution(format!(
             "the closed loop has an eigenvalue with real part {worst:.3e} ≥ 0"
         )));
@@ -312,6 +317,10 @@ impl Equilibrium {
 pub fn stabilizability_margin(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<f64> {
     use nalgebra::Complex;
     let (n, m) = b.shape();
+    // (nalgebra's SVD would not return on a NaN)
+    if a.shape() != (n, n) || b.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
     let mut ab = DMatrix::zeros(n, n + m);
     ab.view_mut((0, 0), (n, n)).copy_from(a);
     ab.view_mut((0, n), (n, m)).copy_from(b);
@@ -446,8 +455,15 @@ impl StaticLqr {
             )));
         }
         let d = engine.forward_dynamics_derivatives(&eq.q, &vec![0.0; n], eq.u.as_slice())?;
-        let rest = d.qdd.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        if !(rest <= 1e-8) {
+        // (f64::max would drop a NaN: a non-finite q̈ counts as infinite)
+        let rest = d.qdd.iter().fold(0.0f64, |m, x| {
+            if x.is_finite() {
+                m.max(x.abs())
+            } else {
+                f64::INFINITY
+            }
+        });
+        if rest > 1e-8 {
             return Err(LqrError::NotStatic(format!(
                 "‖q̈‖∞ = {rest:.3e} at the pose under its inputs"
             )));
@@ -513,7 +529,7 @@ impl StaticLqr {
                 }
             })
             .collect();
-        if let Some(k) = (0..c).find(|&k| !(u0[k] >= lower[k])) {
+        if let Some(k) = (0..c).find(|&k| u0[k].is_nan() || u0[k] < lower[k]) {
             return Err(LqrError::NotStatic(format!(
                 "input {k} ({}) is {} at the pose, below its least {}",
                 model.input_names()[k],
@@ -560,6 +576,7 @@ impl StaticLqr {
             lower: self.lower.clone(),
             clipped: 0,
             dx: DVector::zeros(self.x0.len()),
+            kdx: DVector::zeros(self.inputs.len()),
         }
     }
 }
@@ -576,8 +593,9 @@ pub struct LqrLaw {
     lower: Vec<f64>,
     /// how many input values were clipped so far
     pub clipped: usize,
-    /// scratch for `x − x₀`
+    /// scratch for `x − x₀` and `K (x − x₀)`
     dx: DVector<f64>,
+    kdx: DVector<f64>,
 }
 
 impl InputLaw for LqrLaw {
@@ -587,9 +605,11 @@ impl InputLaw for LqrLaw {
             self.dx[i] = q[i] - self.x0[i];
             self.dx[n + i] = qd[i] - self.x0[n + i];
         }
+        // K δx into scratch, no allocation per right-hand side
+        self.kdx.gemv(1.0, &self.k, &self.dx, 0.0);
         u.copy_from_slice(&self.u0);
         for (j, &c) in self.inputs.iter().enumerate() {
-            let v = u[c] - self.k.row(j).dot(&self.dx.transpose());
+            let v = u[c] - self.kdx[j];
             // a NaN stays NaN (the integrator reports it), never clipped away
             u[c] = if v < self.lower[c] {
                 self.clipped += 1;
@@ -603,13 +623,15 @@ impl InputLaw for LqrLaw {
 
 /// `‖x − x₀‖` with each state divided by its excursion (the weights'
 /// `x_max`): 1 is "one acceptable excursion" away, whatever the units.
+/// NaN if the lengths of `x0`, `scale` and `[q; q̇]` disagree.
 pub fn scaled_error(x0: &DVector<f64>, scale: &[f64], q: &[f64], qd: &[f64]) -> f64 {
-    let n = q.len();
-    (0..2 * n)
-        .map(|i| {
-            let x = if i < n { q[i] } else { qd[i - n] };
-            ((x - x0[i]) / scale[i]).powi(2)
-        })
+    if x0.len() != q.len() + qd.len() || scale.len() != x0.len() {
+        return f64::NAN;
+    }
+    q.iter()
+        .chain(qd)
+        .zip(x0.iter().zip(scale))
+        .map(|(x, (x0, s))| ((x - x0) / s).powi(2))
         .sum::<f64>()
         .sqrt()
 }
@@ -698,6 +720,29 @@ mod tests {
         let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
         let (q, r) = (DMatrix::identity(2, 2), DMatrix::identity(1, 1));
         assert!(matches!(care(&a, &b, &q, &r), Err(LqrError::NoSolution(_))));
+    }
+
+    /// u = u₀ − K δx, clipped at the least value and counted; a NaN state
+    /// gives a NaN input, not the bound.
+    #[test]
+    fn the_law_feeds_back_clips_and_keeps_nans() {
+        let mut law = LqrLaw {
+            x0: DVector::from_vec(vec![1.0, 0.0]),
+            u0: vec![5.0, 2.0],
+            inputs: vec![1],
+            k: DMatrix::from_row_slice(1, 2, &[3.0, 1.0]),
+            lower: vec![f64::NEG_INFINITY, 0.0],
+            clipped: 0,
+            dx: DVector::zeros(2),
+            kdx: DVector::zeros(1),
+        };
+        let mut u = [0.0; 2];
+        law.inputs(0.0, &[1.5], &[-1.0], &mut u);
+        assert_eq!(u, [5.0, 2.0 - (3.0 * 0.5 - 1.0)]);
+        law.inputs(0.0, &[3.0], &[0.0], &mut u);
+        assert_eq!((u, law.clipped), ([5.0, 0.0], 1));
+        law.inputs(0.0, &[f64::NAN], &[0.0], &mut u);
+        assert!(u[1].is_nan());
     }
 
     #[test]
