@@ -34,6 +34,14 @@ tail=${1:-usrt} rounds=${2:-40} calls=${CALLS:-200000}
 case "$tail" in pendulum | usrt) ;; *) echo "unknown tail \`$tail\`; $usage" >&2; exit 2 ;; esac
 case "$rounds" in '' | *[!0-9]* | 0) echo "ROUNDS must be a positive count; $usage" >&2; exit 2 ;; esac
 case "$calls" in '' | *[!0-9]* | 0) echo "CALLS must be a positive count; $usage" >&2; exit 2 ;; esac
+# the pairs, by quadtail's name (checked before anything is built)
+all="id:rnea m:crba fd:aba id_derivatives:rnea_derivatives fd_derivatives:aba_derivatives"
+pairs=
+for want in ${PAIRS:-id m fd id_derivatives fd_derivatives}; do
+    found=
+    for p in $all; do [ "${p%%:*}" = "$want" ] && pairs="$pairs $p" found=1; done
+    [ -n "$found" ] || { echo "unknown pair \`$want\` in PAIRS (expected some of: id m fd id_derivatives fd_derivatives)" >&2; exit 2; }
+done
 command -v taskset > /dev/null || { echo "pinocchio.sh needs taskset (util-linux)" >&2; exit 2; }
 command -v g++ > /dev/null || { echo "pinocchio.sh needs g++" >&2; exit 2; }
 command -v python3 > /dev/null || { echo "pinocchio.sh needs python3 (with venv)" >&2; exit 2; }
@@ -81,13 +89,6 @@ cp "$bin" "$work/pinocchio"
 
 # quadtail's calls per run = CALLS × its factor (num/den), near the speed
 # ratio; the derivatives through the dual reference are the slow side today
-all="id:rnea m:crba fd:aba id_derivatives:rnea_derivatives fd_derivatives:aba_derivatives"
-pairs=
-for want in ${PAIRS:-id m fd id_derivatives fd_derivatives}; do
-    found=
-    for p in $all; do [ "${p%%:*}" = "$want" ] && pairs="$pairs $p" found=1; done
-    [ -n "$found" ] || { echo "unknown pair \`$want\` in PAIRS (expected some of: id m fd id_derivatives fd_derivatives)" >&2; exit 2; }
-done
 if [ "$tail" = usrt ]; then
     mult="id:10/1 m:5/1 fd:2/1 id_derivatives:1/15 fd_derivatives:1/40"
 else
