@@ -4,9 +4,10 @@
 //! algebraic Riccati equation (CARE), and the state-feedback law
 //! `u = u₀ − K (x − x₀)` as an [`InputLaw`] for the nonlinear simulation.
 //!
-//! No maintained, light CARE solver works on nalgebra matrices (the Rust
-//! crates that have one bring their own array types or a whole scientific
-//! stack), so it is here: the matrix sign function of the Hamiltonian
+//! The Rust crates found with a CARE solver (scirs2-linalg,
+//! deimos_numerics, oxictl) bring array types or a scientific stack of their
+//! own, or march the Riccati ODE by explicit steps; none is a light one on
+//! nalgebra's matrices. So it is here: the matrix sign function of the Hamiltonian
 //! (Byers, with determinant scaling) for a first P, then Newton–Kleinman
 //! steps, each a Lyapunov solve by the same sign iteration (Roberts), which
 //! bring the residual to round-off. Every result is checked: a residual that
