@@ -4,10 +4,10 @@
 //! algebraic Riccati equation (CARE), and the state-feedback law
 //! `u = u₀ − K (x − x₀)` as an [`InputLaw`] for the nonlinear simulation.
 //!
-//! The Rust crates found with a CARE solver (scirs2-linalg,
-//! deimos_numerics, oxictl) bring array types or a scientific stack of their
-//! own, or march the Riccati ODE by explicit steps; none is a light one on
-//! nalgebra's matrices. So it is here: the matrix sign function of the Hamiltonian
+//! The Rust crates found with a CARE solver are not light ones on nalgebra
+//! (scirs2-linalg is on ndarray within a scientific stack, deimos_numerics a
+//! whole numerics library, oxictl has its own matrices and marches the
+//! Riccati ODE by explicit steps), so it is here: the matrix sign function of the Hamiltonian
 //! (Byers, with determinant scaling) for a first P, then Newton–Kleinman
 //! steps, each a Lyapunov solve by the same sign iteration (Roberts), which
 //! bring the residual to round-off. Every result is checked: a residual that
