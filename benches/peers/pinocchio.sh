@@ -15,8 +15,8 @@
 #                     computeRNEADerivatives (which also gives ∂τ/∂a = M);
 #   fd_derivatives:aba_derivatives   q̈ and ∂q̈/∂(q, q̇, u) against
 #                     computeABADerivatives (which also gives ∂q̈/∂τ = M⁻¹).
-# quadtail's derivatives are `Engine::*_derivatives` on the generated engine
-# (see loop_calls.rs for which code that runs).
+# quadtail's ∂τ is the generated fixed-size function, its ∂q̈ the generated
+# engine's `forward_dynamics_derivatives` (see loop_calls.rs).
 #
 # Pinocchio solves the open-tree equivalent: a free-flyer torso, 4 legs × 3
 # revolute joints and the tail chain, feet free (nv = 20 for the PT, 30 for
@@ -88,11 +88,11 @@ cp "$root/target/release/loop_calls" "$work/quadtail"
 cp "$bin" "$work/pinocchio"
 
 # quadtail's calls per run = CALLS × its factor (num/den), near the speed
-# ratio; the derivatives through the dual reference are the slow side today
+# ratio
 if [ "$tail" = usrt ]; then
-    mult="id:10/1 m:5/1 fd:2/1 id_derivatives:1/15 fd_derivatives:1/40"
+    mult="id:10/1 m:5/1 fd:2/1 id_derivatives:1/1 fd_derivatives:1/3"
 else
-    mult="id:20/1 m:10/1 fd:8/1 id_derivatives:1/6 fd_derivatives:1/10"
+    mult="id:20/1 m:10/1 fd:8/1 id_derivatives:2/1 fd_derivatives:1/1"
 fi
 our_calls() {
     for x in $mult; do

@@ -11,9 +11,10 @@
 //! `M ν̇ = τ − bias` with τ = 0.5 (`benches/peers/pinocchio.sh` runs it against
 //! Pinocchio's ABA). `param_id` is the parametric flavour's ID at the
 //! shipped parameter values (`benches/ratio.sh` sets it against `id`).
-//! `id_derivatives` is `(∂τ/∂q, ∂τ/∂q̇)` and `fd_derivatives` `q̈` with
-//! `∂q̈/∂(q, q̇, u)`, in q-space on the generated engine (exact base mode),
-//! as [`id_derivatives`] and [`fd_derivatives`] call them
+//! `id_derivatives` is the generated `[∂τ/∂q | ∂τ/∂ν]` (fixed-size, twist
+//! coordinates) and `fd_derivatives` `q̈` with `∂q̈/∂(q, q̇, u)` in q on the
+//! generated engine (exact base mode), as [`id_derivatives`] and
+//! [`fd_derivatives`] call them
 //! (`benches/peers/pinocchio.sh` runs them against Pinocchio's
 //! computeRNEADerivatives and computeABADerivatives).
 //! `loop_calls TAIL id|m|bias|fs|fd|ref_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]`.
@@ -61,20 +62,18 @@ fn time_fd<const N: usize>(
     start.elapsed()
 }
 
-/// One `id_derivatives` call: `(∂τ/∂q, ∂τ/∂q̇)` at `(q, q̇, q̈)`. Today the
-/// engine's trait method (the model's duals unless the generated engine
-/// overrides it); the one place to swap for the generated fixed-size
-/// functions.
+/// One `id_derivatives` call: the generated `inverse_dynamics_derivatives`
+/// (`[∂τ/∂q | ∂τ/∂ν]` in twist coordinates, as Pinocchio's are in its
+/// tangent space; `q̈`'s twist rate taken as given), into `out` (n × 2n).
 #[inline(never)]
-fn id_derivatives(e: &Generated, q: &[f64], qd: &[f64], qdd: &[f64]) {
-    black_box(
-        e.inverse_dynamics_derivatives(q, qd, qdd)
-            .expect("the bench states are valid"),
-    );
+fn id_derivatives(e: &Generated, q: &[f64], qd: &[f64], qdd: &[f64], out: &mut [f64]) {
+    (e.module().inverse_dynamics_derivatives)(q, qd, qdd, out);
+    black_box(out);
 }
 
 /// One `fd_derivatives` call: `q̈` and `∂q̈/∂q`, `∂q̈/∂q̇`, `∂q̈/∂u` at
-/// `(q, q̇, u)`, as [`id_derivatives`].
+/// `(q, q̇, u)` through the generated engine (its derivative code, the
+/// chain rule to q and one Cholesky solve for every column).
 #[inline(never)]
 fn fd_derivatives(e: &Generated, q: &[f64], qd: &[f64], u: &[f64]) {
     black_box(
@@ -161,12 +160,13 @@ fn main() -> ExitCode {
     if which.ends_with("_derivatives") {
         let e =
             Generated::new(model, BaseMode::Exact).expect("built-in models have generated code");
+        let mut out = vec![0.0; 2 * n * n];
         let start = std::time::Instant::now();
         for i in 0..calls {
             let (q, v, a) = &xs[i % 64];
             let (q, v) = (black_box(&q[..]), black_box(&v[..]));
             if which == "id_derivatives" {
-                id_derivatives(&e, q, v, black_box(a));
+                id_derivatives(&e, q, v, black_box(a), &mut out);
             } else {
                 fd_derivatives(&e, q, v, black_box(&u));
             }

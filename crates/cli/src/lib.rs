@@ -70,7 +70,7 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// The continuous-time linearization δẋ = A δx + B δu of the dynamics, x = [q; q̇], about a state and input (default: the initial pose at rest under its static inputs, an equilibrium).
+    /// The continuous-time linearization δẋ = A δx + B δu of the dynamics, x = [q; q̇], about a state and input (default: the initial pose at rest under its minimum-norm static inputs; an equilibrium where those hold the tail, which the printed q̈ shows).
     Linearize {
         #[command(flatten)]
         model: ModelArgs,
