@@ -146,6 +146,26 @@ enum Command {
         #[arg(long, value_parser = clap::value_parser!(u16).range(1..=4096))]
         jobs: Option<u16>,
     },
+    /// Maximises a space's stabilisation metric over its continuous parameters (L-BFGS, gradients by forward sensitivities); prints each iteration and the optimum.
+    Optimize {
+        /// The design-space file (TOML) of `sweep`: its [[parameter]] ranges are the box.
+        space: PathBuf,
+        /// Output folder for result.toml and optimum.toml (the best design's model file): new, empty, or written by optimize before.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Starting values of the varied parameters, in the space's order, comma-separated (default: the middle of each range).
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        start: Option<Vec<f64>>,
+        /// The most L-BFGS iterations.
+        #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..=10_000))]
+        max_iters: u64,
+        /// The experiment (its name, e.g. e2_40) of a space that runs several.
+        #[arg(long)]
+        experiment: Option<String>,
+        /// What is maximised: net_rotation_deg (|(Δφx, Δφy, Δφz)|) or net_rotation_per_kg_deg (over the tail mass).
+        #[arg(long, default_value = "net_rotation_deg")]
+        objective: quadtail_study::optimize::Objective,
+    },
     /// Merges the folders of a sweep's shards into one, with its results.csv.
     SweepMerge {
         /// The shard folders (`sweep --out` of each).
@@ -442,6 +462,21 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
             writeln!(out, "summary: {}", dir.join("summary.md").display())?;
             Ok(())
         }
+        Command::Optimize {
+            space,
+            out: dir,
+            start,
+            max_iters,
+            experiment,
+            objective,
+        } => optimize_cmd(
+            &space,
+            dir.as_deref(),
+            quadtail_study::optimize::Settings { start, max_iters },
+            experiment.as_deref(),
+            objective,
+            out,
+        ),
         Command::SweepMerge { dirs, out: dir } => {
             let s = sweep::merge(&dirs, &dir)?;
             writeln!(
@@ -487,6 +522,77 @@ fn sweep_cmd(
         s.tally(),
         dir.join("results.csv").display()
     )?;
+    Ok(())
+}
+
+fn optimize_cmd(
+    path: &Path,
+    dir: Option<&Path>,
+    settings: quadtail_study::optimize::Settings,
+    experiment: Option<&str>,
+    objective: quadtail_study::optimize::Objective,
+    out: &mut dyn Write,
+) -> Res {
+    use quadtail_study::optimize::{optimize, write, Design};
+    let space = Space::read(path)?;
+    let design = Design::new(&space, experiment, objective)?;
+    if let Some(d) = dir {
+        // a folder that cannot take the result is refused before the work
+        quadtail_study::optimize::claim(d)?;
+    }
+    let paths: Vec<&str> = design.free.iter().map(|f| f.path.as_str()).collect();
+    writeln!(
+        out,
+        "maximising {} of {} ({}) over {}",
+        objective.name(),
+        design.experiment,
+        path.display(),
+        paths.join(", ")
+    )?;
+    let unit = objective.unit();
+    // the first write error (a closed pipe) is kept and returned after the run
+    let mut failed: Option<std::io::Error> = None;
+    let outcome = optimize(&design, &settings, &mut |it| {
+        if failed.is_some() {
+            return;
+        }
+        let p: Vec<String> = (paths.iter().zip(&it.eval.p))
+            .map(|(n, v)| format!("{n} = {v:.6}"))
+            .collect();
+        if let Err(e) = writeln!(
+            out,
+            "iter {:>3}  J = {:.6}{unit}  |∇J| = {:.3e}  |∇J| in the box = {:.3e}  {}",
+            it.iter,
+            it.eval.j,
+            it.grad_norm,
+            it.projected_norm,
+            p.join(", ")
+        ) {
+            failed = Some(e);
+        }
+    })?;
+    if let Some(e) = failed {
+        return Err(e.into());
+    }
+    let best: Vec<String> = (paths.iter().zip(&outcome.best.p))
+        .map(|(n, v)| format!("{n} = {v:.6}"))
+        .collect();
+    writeln!(
+        out,
+        "optimum: {}; J = {:.6}{unit} (start {:.6}{unit}); {} iterations, {} designs simulated, {:.1} s; {}",
+        best.join(", "),
+        outcome.best.j,
+        outcome.start.j,
+        outcome.iterations.len().saturating_sub(1),
+        outcome.evaluations,
+        outcome.seconds,
+        outcome.termination
+    )?;
+    if let Some(d) = dir {
+        let written = write(&design, &outcome, d)?;
+        let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+        writeln!(out, "wrote {}", names.join(", "))?;
+    }
     Ok(())
 }
 

@@ -9,6 +9,7 @@ use quadtail::statics::{passive_equilibrium, static_inputs};
 use quadtail::trajectory::{
     arc_angle, cubic, pendulum_direction, pendulum_for_roll, r3_for_direction, sine,
 };
+use quadtail_model::file::Control;
 use quadtail_model::model::Skeleton;
 use quadtail_model::{BaseMode, Model, TailKind, TailParams};
 use std::f64::consts::FRAC_PI_2;
@@ -371,8 +372,21 @@ pub fn curvatures(model: &Model, qt: &[f64]) -> Vec<f64> {
     }
 }
 
-/// Runs one experiment on `engine` (whose model must be the variant's tail).
-pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
+/// How a run starts: its plan, initial state and static inputs, and the
+/// controller's gains.
+pub struct Start {
+    pub plan: Plan,
+    pub q0: Vec<f64>,
+    pub qd0: Vec<f64>,
+    /// the static inputs at `q0`, legs first, which the tail law adds to
+    pub u0: Vec<f64>,
+    pub gains: Control,
+}
+
+/// The start of run `spec` on `engine` (whose model must be the variant's
+/// tail), as [`run`] sets it up: the tail law is then
+/// `tail_law(engine, u0, &plan)`, integrated with `OdeOptions::default()`.
+pub fn start(spec: &RunSpec, engine: &dyn Engine) -> Result<Start, String> {
     let model = engine.model();
     if model.tail().kind() != spec.variant.tail() {
         return Err(format!(
@@ -382,7 +396,7 @@ pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
             model.name()
         ));
     }
-    let ctl = model.file.control.clone().ok_or_else(|| {
+    let gains = model.file.control.clone().ok_or_else(|| {
         format!(
             "model `{}` has no [control] gains (see models/*.toml)",
             model.name()
@@ -401,6 +415,25 @@ pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
         .iter()
         .copied()
         .collect();
+    Ok(Start {
+        plan,
+        q0,
+        qd0,
+        u0,
+        gains,
+    })
+}
+
+/// Runs one experiment on `engine` (whose model must be the variant's tail).
+pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
+    let model = engine.model();
+    let Start {
+        plan,
+        q0,
+        qd0,
+        u0,
+        gains: ctl,
+    } = start(spec, engine)?;
     let times = sample_times(spec.duration, 0.002);
     let opts = OdeOptions::default();
     let mut law = tail_law(engine, u0, &plan)?;

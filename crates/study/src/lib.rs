@@ -4,6 +4,7 @@
 //! A controller that depends on `quadtail` alone builds none of this.
 
 pub mod experiments;
+pub mod optimize;
 pub mod pareto;
 pub mod plots;
 pub mod report;

@@ -480,27 +480,38 @@ pub struct Report {
 
 /// Claims `out` for pareto output: new, empty, or written by pareto before.
 fn claim(out: &Path) -> Result<(), String> {
+    claim_folder(out, MARKER, "pareto")
+}
+
+/// Claims `out` for the output of `command`: a new or empty folder gets the
+/// `marker`, a folder with it is written again, anything else is refused,
+/// so no command writes among a user's own files.
+pub(crate) fn claim_folder(out: &Path, marker: &str, command: &str) -> Result<(), String> {
     if let Some(e) = folder_problem(out, "--out") {
         return Err(e);
     }
-    if out.is_dir() && !out.join(MARKER).is_file() {
+    if out.is_dir() && !out.join(marker).is_file() {
         let empty = std::fs::read_dir(out)
             .map_err(|e| format!("{}: cannot read: {e}", out.display()))?
             .next()
             .is_none();
         if !empty {
             return Err(format!(
-                "{}: is neither empty nor a pareto folder (no {MARKER}); give a new or empty folder (--out)",
-                out.display()
+                "{}: is neither empty nor a{} {command} folder (no {marker}); give a new or empty folder (--out)",
+                out.display(),
+                if command.starts_with(['a', 'e', 'i', 'o', 'u']) { "n" } else { "" }
             ));
         }
     }
     std::fs::create_dir_all(out)
         .map_err(|e| format!("{}: cannot create the folder: {e}", out.display()))?;
-    let m = out.join(MARKER);
+    let m = out.join(marker);
     write_atomic(
         &m,
-        b"# written by `quadtail pareto`; its files here are rewritten by the next run\n",
+        format!(
+            "# written by `quadtail {command}`; its files here are rewritten by the next run\n"
+        )
+        .as_bytes(),
     )
     .map_err(|e| format!("{}: cannot write: {e}", m.display()))
 }

@@ -221,6 +221,14 @@ impl Shard {
     }
 }
 
+impl Parameter {
+    /// Whether the base file has an integer there (a count), which only
+    /// takes whole values.
+    pub fn is_integer(&self) -> bool {
+        self.integer
+    }
+}
+
 /// The first 16 hex digits of SHA-256: stable across Rust versions and
 /// machines (std's hasher is not).
 pub fn hash16(text: &str) -> String {
@@ -907,7 +915,10 @@ fn combine(rows: &[(&str, Row)]) -> (Row, Vec<Option<f64>>) {
 /// The engine a design runs on: the generated code (folded for a shipped
 /// model file, parametric for one of a shipped topology), else the generic
 /// code.
-fn design_engine(model: Model, mode: BaseMode) -> Result<Box<dyn Engine + Send + Sync>, String> {
+pub fn design_engine(
+    model: Model,
+    mode: BaseMode,
+) -> Result<Box<dyn Engine + Send + Sync>, String> {
     match EngineKind::Generated.build(model.clone(), mode) {
         Ok(e) => Ok(e),
         Err(_) => EngineKind::Reference
