@@ -785,6 +785,111 @@ fn sweep_arguments_and_space_files() {
 }
 
 #[test]
+fn optimize_arguments_and_space_files() {
+    let d = dir("optimize");
+    let out = d.join("out");
+    let out = out.to_str().unwrap();
+    let good = space(
+        &d,
+        "good.toml",
+        "[[parameter]]\npath = \"tail.length\"\nrange = [0.3, 0.6]\ncount = 4\n",
+    );
+    // usage errors: no space, --max-iters 0, an unknown objective
+    for args in [
+        vec!["optimize"],
+        vec!["optimize", &good, "--max-iters", "0"],
+        vec!["optimize", &good, "--objective", "speed"],
+        vec!["optimize", &good, "--start", "x"],
+    ] {
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+    }
+    // spaces it cannot optimise, each named with what is wrong
+    let fixed = space(
+        &d,
+        "fixed.toml",
+        "[[parameter]]\npath = \"tail.length\"\nvalues = [0.4]\n",
+    );
+    let e = error(&["optimize", &fixed, "--out", out]);
+    assert!(
+        e.contains("fixed.toml: no continuous parameter to vary"),
+        "{e}"
+    );
+    let r3 = root().join("models/r3.toml");
+    let ints = d.join("ints.toml");
+    std::fs::write(
+        &ints,
+        format!(
+            "model = \"{}\"\n[[parameter]]\npath = \"tail.links_per_segment\"\nvalues = [4, 6]\n\
+             [[parameter]]\npath = \"tail.link.mass\"\nrange = [0.02, 0.08]\ncount = 2\n\
+             [experiment]\nkind = \"e2\"\nangle_deg = 40.0\n",
+            r3.display()
+        ),
+    )
+    .unwrap();
+    let e = error(&["optimize", s(&ints)]);
+    assert!(
+        e.contains("parameter[0] tail.links_per_segment is an integer (a count)"),
+        "{e}"
+    );
+    let scenario = d.join("scenario.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "model = \"{}\"\n[[parameter]]\npath = \"tail.mass\"\nrange = [0.5, 2.0]\ncount = 2\n\
+             [experiment]\nscenario = \"{}\"\n",
+            root().join("models/pendulum.toml").display(),
+            root().join("scenarios/pendulum-yaw.toml").display()
+        ),
+    )
+    .unwrap();
+    let e = error(&["optimize", s(&scenario)]);
+    assert!(
+        e.contains("runs the scenario file") && e.contains("optimize runs E1–E4"),
+        "{e}"
+    );
+    let e = error(&["optimize", &good, "--experiment", "e1_40"]);
+    assert!(
+        e.contains("--experiment e1_40: no such experiment") && e.contains("(it has e2_40)"),
+        "{e}"
+    );
+    let e = error(&["optimize", &good, "--start", "0.7"]);
+    assert!(
+        e.contains("--start: tail.length = 0.7 is outside its range [0.3, 0.6]"),
+        "{e}"
+    );
+    // a folder of the user's files is refused before any work
+    std::fs::write(d.join("mine.txt"), "keep").unwrap();
+    let e = error(&["optimize", &good, "--out", s(&d)]);
+    assert!(e.contains("neither empty nor an optimize folder"), "{e}");
+    assert_eq!(std::fs::read_to_string(d.join("mine.txt")).unwrap(), "keep");
+    assert!(!Path::new(out).exists(), "a refused run wrote output");
+
+    // a run: each iteration, the optimum, the result file and the optimum's model file
+    let (code, o, err) = run(&["optimize", &good, "--out", out, "--max-iters", "3"]);
+    assert_eq!(code, 0, "{o}{err}");
+    assert!(
+        o.contains("iter   0  J = ") && o.contains("optimum: tail.length = "),
+        "{o}"
+    );
+    let result: toml::Table =
+        toml::from_str(&std::fs::read_to_string(Path::new(out).join("result.toml")).unwrap())
+            .unwrap();
+    assert_eq!(result["parameters"][0].as_str(), Some("tail.length"));
+    let j = result["j"].as_float().unwrap();
+    assert!(
+        j.is_finite() && j >= result["j_start"].as_float().unwrap(),
+        "{result}"
+    );
+    let optimum = Path::new(out).join("optimum.toml");
+    let (code, o, err) = run(&["statics", "--model", s(&optimum)]);
+    assert_eq!(code, 0, "the optimum's model file: {o}{err}");
+    // written by optimize: a second run may write there again
+    let (code, o, err) = run(&["optimize", &good, "--out", out, "--max-iters", "1"]);
+    assert_eq!(code, 0, "{o}{err}");
+}
+
+#[test]
 fn pareto_of_a_tiny_sweep() {
     let d = dir("pareto");
     // a sampled length × mass, with the shipped length and mass as an extra grid point

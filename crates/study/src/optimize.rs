@@ -281,6 +281,16 @@ impl<'a> Design<'a> {
 
     /// `J(p)` and `∂J/∂p` by forward sensitivities (see the module's notes).
     pub fn evaluate(&self, p: &[f64]) -> Result<Evaluation, String> {
+        self.run(p, true)
+    }
+
+    /// `J(p)` alone: the same integration without the sensitivities (the
+    /// same steps, so the same J); its `grad` is empty.
+    pub fn value(&self, p: &[f64]) -> Result<Evaluation, String> {
+        self.run(p, false)
+    }
+
+    fn run(&self, p: &[f64], gradient: bool) -> Result<Evaluation, String> {
         self.check(p, "design")?;
         let at = |e: String| format!("{}: {e}", self.label(p));
         let model = self.model(p).map_err(at)?;
@@ -288,7 +298,7 @@ impl<'a> Design<'a> {
         let nominal = start(&self.spec, engine.as_ref()).map_err(at)?;
         // the designs p ± h·range of each free parameter
         let mut sides = Vec::new();
-        for (k, f) in self.free.iter().enumerate() {
+        for (k, f) in self.free.iter().enumerate().filter(|_| gradient) {
             let side = |sign: f64| -> Result<Side, String> {
                 let mut ps = p.to_vec();
                 ps[k] = p[k] + sign * H_UNIT * f.range();
@@ -336,7 +346,7 @@ impl<'a> Design<'a> {
             let dh = (plus.value - minus.value) / f.range();
             perturbed.push((minus.law().map_err(at)?, plus.law().map_err(at)?, dh));
         }
-        let np = self.free.len();
+        let np = perturbed.len();
         // blocks of 2n: the state and the sensitivities, padded to a power of 4
         let blocks = (1 + np).next_power_of_two();
         let blocks = if blocks.trailing_zeros() % 2 == 1 {
@@ -490,6 +500,9 @@ impl OdeSystem for Augmented<'_> {
         dy[..n].copy_from_slice(qd);
         self.engine
             .forward_dynamics(q, qd, &self.u, &mut dy[n..2 * n])?;
+        if self.np == 0 {
+            return Ok(());
+        }
         dy[2 * n * (1 + self.np)..].fill(0.0);
         let d = self.engine.forward_dynamics_derivatives(q, qd, &self.u)?;
         let dp = if self.forcing.iter().any(Option::is_some) {
