@@ -153,7 +153,7 @@ enum Command {
         /// Output folder for result.toml and optimum.toml (the best design's model file): new, empty, or written by optimize before.
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Starting values of the varied parameters, in the space's order, comma-separated (default: the middle of each range).
+        /// Starting values of the varied parameters, in the space's order, comma-separated (default: the middle of each range; a value on a bound starts 0.1 % of the range inside it).
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         start: Option<Vec<f64>>,
         /// The most L-BFGS iterations.

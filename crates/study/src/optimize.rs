@@ -723,11 +723,11 @@ impl Observe<St> for Report {
         Ok(())
     }
     fn observe_iter(&mut self, state: &St, _: &KV) -> Result<(), argmin::core::Error> {
-        // after iteration k the state holds iterate k + 1
-        let _ = self.0.send((
-            state.get_iter() + 1,
-            state.get_param().cloned().unwrap_or_default(),
-        ));
+        // after iteration k the state holds iterate k + 1 (none when the
+        // line search failed: the best so far stays argmin's result)
+        if let Some(z) = state.get_param() {
+            let _ = self.0.send((state.get_iter() + 1, z.clone()));
+        }
         Ok(())
     }
 }

@@ -145,12 +145,9 @@ fn j_is_the_sweeps_metric_with_or_without_sensitivities() {
         // the sensitivities ride along without moving a step: the same bits
         assert_eq!(e.j, v.j, "at {p:?}");
         assert_eq!(e.rhs_evals, v.rhs_evals, "at {p:?}");
-        // the sweep rounds nothing but prints the three angles, summed here again
-        assert!(
-            (e.j - sweep).abs() <= 1e-13 * sweep,
-            "at {p:?}: J = {} vs the sweep's {sweep}",
-            e.j
-        );
+        // the sweep prints the three angles exactly (shortest round trip):
+        // the same steps give the same bits
+        assert_eq!(e.j, sweep, "at {p:?}: J vs the sweep's row");
     }
 }
 
