@@ -331,8 +331,7 @@ impl<'a> Design<'a> {
                 .map(|(a, b)| (a - b) / dh)
                 .collect();
             forcing.push(dpar.iter().any(|&d| d != 0.0).then_some(dpar));
-            let x = |s: &Start| -> Vec<f64> { s.start_state() };
-            let (xp, xm) = (x(&plus.start), x(&minus.start));
+            let (xp, xm) = (plus.start.start_state(), minus.start.start_state());
             s0.push(
                 (xp.iter().zip(&xm))
                     .map(|(a, b)| (a - b) / dh)
@@ -469,12 +468,16 @@ impl Start {
     }
 }
 
+/// The laws of the designs `p − h` and `p + h` of one parameter, and the
+/// unit-scale step between them.
+type Perturbed<'a> = (Box<dyn InputLaw + 'a>, Box<dyn InputLaw + 'a>, f64);
+
 /// `[x; 2⁻¹⁰⁰·S_1; …; 2⁻¹⁰⁰·S_np; 0…]`, each block 2n long.
 struct Augmented<'a> {
     engine: &'a dyn Engine,
     law: Box<dyn InputLaw + 'a>,
-    /// per free parameter: the laws of `p − h`, `p + h` and the unit-scale step between them
-    perturbed: Vec<(Box<dyn InputLaw + 'a>, Box<dyn InputLaw + 'a>, f64)>,
+    /// per free parameter
+    perturbed: Vec<Perturbed<'a>>,
     /// per free parameter: `∂P/∂p̂` over the model-file parameters (None: it is none of them)
     forcing: Vec<Option<Vec<f64>>>,
     n: usize,
@@ -513,10 +516,10 @@ impl OdeSystem for Augmented<'_> {
         } else {
             None
         };
-        // ∂u/∂x by central differences of the law
-        let mut du_dx = vec![vec![0.0; 2 * n]; m];
+        // ∂u/∂x by central differences of the law, by columns
+        let mut du_dx = vec![vec![0.0; m]; 2 * n];
         self.x.copy_from_slice(&y[..2 * n]);
-        for c in 0..2 * n {
+        for (c, col) in du_dx.iter_mut().enumerate() {
             let x0 = self.x[c];
             let h = 1e-6 * x0.abs().max(1.0);
             self.x[c] = x0 + h;
@@ -528,8 +531,8 @@ impl OdeSystem for Augmented<'_> {
             self.law.inputs(t, xq, xqd, &mut self.um);
             let step = hp - self.x[c];
             self.x[c] = x0;
-            for r in 0..m {
-                du_dx[r][c] = (self.up[r] - self.um[r]) / step;
+            for (v, (a, b)) in col.iter_mut().zip(self.up.iter().zip(&self.um)) {
+                *v = (a - b) / step;
             }
         }
         // C = [∂q̈/∂q ∂q̈/∂q̇] + ∂q̈/∂u·∂u/∂x, n × 2n
@@ -537,13 +540,12 @@ impl OdeSystem for Augmented<'_> {
         for (i, row) in cm.iter_mut().enumerate() {
             row[..n].copy_from_slice(&d.dqdd_dq[i]);
             row[n..].copy_from_slice(&d.dqdd_dqd[i]);
-            for (r, du) in du_dx.iter().enumerate() {
-                let b = d.dqdd_du[i][r];
-                if b != 0.0 {
-                    for (c, v) in row.iter_mut().enumerate() {
-                        *v += b * du[c];
-                    }
-                }
+            for (v, col) in row.iter_mut().zip(&du_dx) {
+                *v += d.dqdd_du[i]
+                    .iter()
+                    .zip(col)
+                    .map(|(b, k)| b * k)
+                    .sum::<f64>();
             }
         }
         for j in 0..self.np {

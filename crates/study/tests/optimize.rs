@@ -256,3 +256,23 @@ fn bad_spaces_and_starts_are_refused_with_what_is_wrong() {
     let e = optimize(&d, &start, &mut |_| {}).err().unwrap();
     assert!(e.contains("--start: 2 values for 1 parameters"), "{e}");
 }
+
+#[test]
+fn the_example_space_is_the_documented_box() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/spaces");
+    let s = Space::read(&root.join("pt_optimize.toml")).unwrap();
+    assert_eq!(s.len(), 63);
+    let d = Design::new(&s, None, Objective::NetRotation).unwrap();
+    let boxes: Vec<(&str, f64, f64)> = d
+        .free
+        .iter()
+        .map(|f| (f.path.as_str(), f.lo, f.hi))
+        .collect();
+    assert_eq!(
+        boxes,
+        [
+            ("tail.length", 0.3, 0.6),
+            ("quadruped.tail_base.2", -0.1, 0.1)
+        ]
+    );
+}
