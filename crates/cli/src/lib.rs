@@ -571,6 +571,11 @@ fn optimize_cmd(
             failed = Some(e);
         }
     })?;
+    // the files first: a closed stdout must not lose the result
+    let written = match dir {
+        Some(d) => write(&design, &outcome, d)?,
+        None => vec![],
+    };
     if let Some(e) = failed {
         return Err(e.into());
     }
@@ -588,8 +593,7 @@ fn optimize_cmd(
         outcome.seconds,
         outcome.termination
     )?;
-    if let Some(d) = dir {
-        let written = write(&design, &outcome, d)?;
+    if !written.is_empty() {
         let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
         writeln!(out, "wrote {}", names.join(", "))?;
     }
