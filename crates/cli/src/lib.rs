@@ -549,6 +549,19 @@ fn optimize_cmd(
         path.display(),
         paths.join(", ")
     )?;
+    if let Some(given) = &settings.start {
+        let p0 = design.start_point(Some(given))?;
+        for ((n, g), s) in paths.iter().zip(given).zip(&p0) {
+            if g != s {
+                writeln!(
+                    out,
+                    "note: --start {n} = {} is within 0.1 % of its range from a bound, where the transformed gradient vanishes; starting at {}",
+                    quadtail_model::file::num(*g),
+                    quadtail_model::file::num(*s)
+                )?;
+            }
+        }
+    }
     let unit = objective.unit();
     // the first write error (a closed pipe) is kept and returned after the run
     let mut failed: Option<std::io::Error> = None;

@@ -884,9 +884,24 @@ fn optimize_arguments_and_space_files() {
     let optimum = Path::new(out).join("optimum.toml");
     let (code, o, err) = run(&["statics", "--model", s(&optimum)]);
     assert_eq!(code, 0, "the optimum's model file: {o}{err}");
-    // written by optimize: a second run may write there again
-    let (code, o, err) = run(&["optimize", &good, "--out", out, "--max-iters", "1"]);
+    // written by optimize: a second run may write there again; a start on
+    // a bound, where the transformed gradient is 0, is moved inside and says so
+    let (code, o, err) = run(&[
+        "optimize",
+        &good,
+        "--out",
+        out,
+        "--max-iters",
+        "1",
+        "--start",
+        "0.3",
+    ]);
     assert_eq!(code, 0, "{o}{err}");
+    assert!(
+        o.contains("note: --start tail.length = 0.3 is within 0.1 % of its range from a bound")
+            && o.contains("starting at 0.3003"),
+        "{o}"
+    );
 }
 
 #[test]

@@ -254,6 +254,26 @@ impl<'a> Design<'a> {
         Ok(Model::new(file))
     }
 
+    /// Where the optimiser starts: `start` (checked against the box) or the
+    /// middle of the box, each value at least [`START_INSET`] of its range
+    /// inside.
+    pub fn start_point(&self, start: Option<&[f64]>) -> Result<Vec<f64>, String> {
+        let mut p0 = match start {
+            Some(p) => {
+                self.check(p, "--start")?;
+                p.to_vec()
+            }
+            None => self.free.iter().map(|f| 0.5 * (f.lo + f.hi)).collect(),
+        };
+        for (x, f) in p0.iter_mut().zip(&self.free) {
+            *x = x.clamp(
+                f.lo + START_INSET * f.range(),
+                f.hi - START_INSET * f.range(),
+            );
+        }
+        Ok(p0)
+    }
+
     /// Checks `p` against the box: as many values as free parameters, each finite and within its range.
     pub fn check(&self, p: &[f64], what: &str) -> Result<(), String> {
         if p.len() != self.free.len() {
@@ -640,8 +660,8 @@ fn iteration(design: &Design, iter: u64, eval: Evaluation) -> Iteration {
             let u = (x - f.lo) / f.range();
             !((u >= 1.0 - ON_BOUND && g > 0.0) || (u <= ON_BOUND && g < 0.0))
         })
-        .map(|(_, g)| g * g)
-        .sum::<f64>()
+        // fold from +0: an empty f64 sum is −0, printed "-0.000e0"
+        .fold(0.0, |a, (_, g)| a + g * g)
         .sqrt();
     Iteration {
         iter,
@@ -745,19 +765,7 @@ pub fn optimize(
     progress: &mut dyn FnMut(&Iteration),
 ) -> Result<Outcome, String> {
     let clock = std::time::Instant::now();
-    let mut p0 = match &settings.start {
-        Some(p) => {
-            design.check(p, "--start")?;
-            p.clone()
-        }
-        None => design.free.iter().map(|f| 0.5 * (f.lo + f.hi)).collect(),
-    };
-    for (x, f) in p0.iter_mut().zip(&design.free) {
-        *x = x.clamp(
-            f.lo + START_INSET * f.range(),
-            f.hi - START_INSET * f.range(),
-        );
-    }
+    let p0 = design.start_point(settings.start.as_deref())?;
     let first = design.evaluate(&p0)?;
     let z0 = to_z(&design.free, &p0);
     let cache: Cache = Arc::new(Mutex::new(vec![(bits(&z0), Ok(first.clone()))]));
