@@ -3,7 +3,8 @@
 //! tension-only cable law with the switching μ_j (Eq. 74).
 
 use crate::engine::Engine;
-use crate::sim::InputLaw;
+use crate::sim::{difference_step, InputLaw};
+use nalgebra::DMatrix;
 use quadtail_model::TailParams;
 use std::ops::Range;
 
@@ -43,6 +44,32 @@ impl InputLaw for TailPd<'_> {
             u[12 + k] += self.kp[k] * (qt[k] - q[6 + k]) + self.kd[k] * (rt[k] - qd[6 + k]);
         }
     }
+    /// Exact in q and q̇ (−Kp, −Kd on the diagonal of the tail block); in t,
+    /// `Kp·q̇_d + Kd·q̈_d` with q̈_d by a central difference of the rate.
+    fn input_jacobian(
+        &mut self,
+        t: f64,
+        _q: &[f64],
+        _qd: &[f64],
+        du_dq: &mut DMatrix<f64>,
+        du_dqd: &mut DMatrix<f64>,
+        du_dt: &mut [f64],
+    ) {
+        du_dq.fill(0.0);
+        du_dqd.fill(0.0);
+        du_dt.fill(0.0);
+        let h = difference_step(t);
+        let (rt, rp, rm) = (
+            self.target.rate(t),
+            self.target.rate(t + h),
+            self.target.rate(t - h),
+        );
+        for k in 0..rt.len() {
+            du_dq[(12 + k, 6 + k)] = -self.kp[k];
+            du_dqd[(12 + k, 6 + k)] = -self.kd[k];
+            du_dt[12 + k] = self.kp[k] * rt[k] + self.kd[k] * (rp[k] - rm[k]) / (2.0 * h);
+        }
+    }
 }
 
 /// The USRT's cable law. Each segment's pitch bending `b_s = Σ_{i∈s} φ_i` is
@@ -70,12 +97,20 @@ impl UsrtCableLaw<'_> {
     }
 }
 
-impl InputLaw for UsrtCableLaw<'_> {
-    fn inputs(&mut self, t: f64, q: &[f64], qd: &[f64], u: &mut [f64]) {
+impl UsrtCableLaw<'_> {
+    /// The law at a state with its plan values `(qt, rt)` and actuation
+    /// matrix `a` (of `q`) given, so that differences can reuse them.
+    fn tensions(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        qt: &[f64],
+        rt: &[f64],
+        a: &DMatrix<f64>,
+        u: &mut [f64],
+    ) {
         u.fill(0.0);
         u[..12].copy_from_slice(&self.legs);
-        let (qt, rt) = (self.target.at(t), self.target.rate(t));
-        let a = self.engine.actuation(q);
         // m(s, j): the moment of cable j per newton on segment s's bending
         let m = |s: usize, j: usize| -> f64 {
             self.segments[s]
@@ -84,8 +119,8 @@ impl InputLaw for UsrtCableLaw<'_> {
                 .sum()
         };
         for s in (0..self.segments.len()).rev() {
-            let e = self.bending(s, &qt) - self.bending(s, &q[6..]);
-            let ed = self.bending(s, &rt) - self.bending(s, &qd[6..]);
+            let e = self.bending(s, qt) - self.bending(s, &q[6..]);
+            let ed = self.bending(s, rt) - self.bending(s, &qd[6..]);
             let mut want = self.kp[s] * e + self.kd[s] * ed;
             for (j, &tj) in u[12..].iter().enumerate() {
                 if tj > 0.0 {
@@ -105,6 +140,64 @@ impl InputLaw for UsrtCableLaw<'_> {
                     u[12 + j] = tension;
                 }
             }
+        }
+    }
+}
+
+impl InputLaw for UsrtCableLaw<'_> {
+    fn inputs(&mut self, t: f64, q: &[f64], qd: &[f64], u: &mut [f64]) {
+        let (qt, rt) = (self.target.at(t), self.target.rate(t));
+        let a = self.engine.actuation(q);
+        self.tensions(q, qd, &qt, &rt, &a, u);
+    }
+    /// Central differences of the law (it switches cables on and off, so
+    /// it has no derivative in closed form), with the plan and the
+    /// actuation matrix evaluated once per perturbed time or q rather than
+    /// per perturbation.
+    fn input_jacobian(
+        &mut self,
+        t: f64,
+        q: &[f64],
+        qd: &[f64],
+        du_dq: &mut DMatrix<f64>,
+        du_dqd: &mut DMatrix<f64>,
+        du_dt: &mut [f64],
+    ) {
+        let p = du_dt.len();
+        let (mut up, mut um) = (vec![0.0; p], vec![0.0; p]);
+        let (qt, rt) = (self.target.at(t), self.target.rate(t));
+        let a = self.engine.actuation(q);
+        let mut x = q.to_vec();
+        for j in 0..q.len() {
+            let h = difference_step(q[j]);
+            x[j] = q[j] + h;
+            self.tensions(&x, qd, &qt, &rt, &self.engine.actuation(&x), &mut up);
+            x[j] = q[j] - h;
+            self.tensions(&x, qd, &qt, &rt, &self.engine.actuation(&x), &mut um);
+            x[j] = q[j];
+            for i in 0..p {
+                du_dq[(i, j)] = (up[i] - um[i]) / (2.0 * h);
+            }
+        }
+        let mut v = qd.to_vec();
+        for j in 0..qd.len() {
+            let h = difference_step(qd[j]);
+            v[j] = qd[j] + h;
+            self.tensions(q, &v, &qt, &rt, &a, &mut up);
+            v[j] = qd[j] - h;
+            self.tensions(q, &v, &qt, &rt, &a, &mut um);
+            v[j] = qd[j];
+            for i in 0..p {
+                du_dqd[(i, j)] = (up[i] - um[i]) / (2.0 * h);
+            }
+        }
+        let h = difference_step(t);
+        let (qp, rp) = (self.target.at(t + h), self.target.rate(t + h));
+        let (qm, rm) = (self.target.at(t - h), self.target.rate(t - h));
+        self.tensions(q, qd, &qp, &rp, &a, &mut up);
+        self.tensions(q, qd, &qm, &rm, &a, &mut um);
+        for i in 0..p {
+            du_dt[i] = (up[i] - um[i]) / (2.0 * h);
         }
     }
 }

@@ -9,6 +9,7 @@ pub mod ode;
 pub mod scenario;
 pub mod sim;
 pub mod statics;
+pub mod stiff;
 pub mod trajectory;
 
 pub use engine::{Engine, Reference};

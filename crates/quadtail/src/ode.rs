@@ -82,6 +82,55 @@ pub struct OdeOptions {
     pub h_min: f64,
     /// Maximum number of step attempts (accepted + rejected). Default `1_000_000`.
     pub max_steps: usize,
+    /// The method [`crate::sim`] and [`crate::stiff::solve_with`] use.
+    /// [`solve`] itself is always DOPRI5 (a Rosenbrock method needs the
+    /// Jacobian, which a plain [`OdeSystem`] does not give). Default DOPRI5.
+    pub integrator: Integrator,
+}
+
+/// Which integration method to use (scenario key `integrator`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Integrator {
+    /// Dormand–Prince 4(5), explicit (this module).
+    #[default]
+    Dopri5,
+    /// RODAS4, a linearly implicit Rosenbrock 4(3) method for stiff systems
+    /// ([`crate::stiff`]).
+    Rodas4,
+}
+
+impl Integrator {
+    /// Every method, in the order error messages list them.
+    pub const ALL: [Integrator; 2] = [Integrator::Dopri5, Integrator::Rodas4];
+    /// The name scenario files use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Dopri5 => "dopri5",
+            Integrator::Rodas4 => "rodas4",
+        }
+    }
+}
+
+impl std::fmt::Display for Integrator {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Integrator {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Integrator::ALL
+            .into_iter()
+            .find(|i| i.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<String> = Integrator::ALL
+                    .iter()
+                    .map(|i| format!("\"{}\"", i.name()))
+                    .collect();
+                format!("must be one of {}", names.join(", "))
+            })
+    }
 }
 
 impl Default for OdeOptions {
@@ -93,6 +142,7 @@ impl Default for OdeOptions {
             h_max: f64::INFINITY,
             h_min: 0.0,
             max_steps: 1_000_000,
+            integrator: Integrator::Dopri5,
         }
     }
 }
@@ -108,6 +158,11 @@ pub struct Stats {
     pub accepted_steps: usize,
     /// Rejected step attempts (error too large or non-finite trial state).
     pub rejected_steps: usize,
+    /// Jacobian evaluations `∂f/∂y`, `∂f/∂t` (0 for DOPRI5; the stiff
+    /// integrator takes one per accepted step, see [`crate::stiff`]).
+    pub jacobian_evals: usize,
+    /// LU factorizations of the iteration matrix (0 for DOPRI5).
+    pub lu_decompositions: usize,
 }
 
 /// States at the requested output times.
@@ -240,6 +295,27 @@ pub enum OdeError<E> {
         /// The rejected step size.
         h: f64,
     },
+    /// The stiff integrator's iteration matrix `I/(hγ) − J` stayed singular
+    /// after halving the step five times.
+    #[error("singular iteration matrix at t = {t}: h = {h}")]
+    SingularMatrix {
+        /// Last accepted time.
+        t: f64,
+        /// The last step size tried.
+        h: f64,
+    },
+    /// The Jacobian had a NaN or infinity (stiff integrator).
+    #[error("Jacobian entry ({row}, {col}) = {value} is not finite at t = {t}")]
+    NonFiniteJacobian {
+        /// Time of the evaluation.
+        t: f64,
+        /// Output (row) index.
+        row: usize,
+        /// State (column) index.
+        col: usize,
+        /// Its value.
+        value: f64,
+    },
     /// `max_steps` step attempts were made before reaching the end time.
     #[error("maximum number of steps ({max_steps}) reached at t = {t}")]
     TooManySteps {
@@ -300,7 +376,7 @@ const FAC_MAX: f64 = 10.0;
 const BETA: f64 = 0.04;
 const EXPO1: f64 = 0.2 - 0.75 * BETA;
 /// A step shorter than this many ulp of `t` counts as underflow.
-const UNDERFLOW_ULPS: f64 = 16.0;
+pub(crate) const UNDERFLOW_ULPS: f64 = 16.0;
 
 /// Integrate `y' = f(t, y)`, `y(t0) = y0`, from `t0` to the last of `t_out`
 /// and return the states at the times `t_out` (non-decreasing, all `>= t0`;
@@ -353,24 +429,8 @@ fn solve_inner<S: OdeSystem + ?Sized>(
     opts: &OdeOptions,
     sol: &mut Solution,
 ) -> Result<(), OdeError<S::Error>> {
-    validate_options(opts)?;
+    check_problem(sys.dim(), t0, y0, t_out, opts)?;
     let n = sys.dim();
-    if n == 0 {
-        return Err(OdeError::ZeroDimension);
-    }
-    if y0.len() != n {
-        return Err(OdeError::DimensionMismatch {
-            expected: n,
-            got: y0.len(),
-        });
-    }
-    if !t0.is_finite() {
-        return Err(OdeError::NonFiniteStartTime { t0 });
-    }
-    if let Some((index, &value)) = y0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(OdeError::NonFiniteInitialState { index, value });
-    }
-    validate_output_times(t0, t_out)?;
     let m = t_out.len();
     let t_end = t_out[m - 1];
 
@@ -543,8 +603,36 @@ fn solve_inner<S: OdeSystem + ?Sized>(
     }
 }
 
+/// The checks every solver makes before its first evaluation: options,
+/// dimensions, finite start, sorted output times not before `t0`.
+pub(crate) fn check_problem<E>(
+    n: usize,
+    t0: f64,
+    y0: &[f64],
+    t_out: &[f64],
+    opts: &OdeOptions,
+) -> Result<(), OdeError<E>> {
+    validate_options(opts)?;
+    if n == 0 {
+        return Err(OdeError::ZeroDimension);
+    }
+    if y0.len() != n {
+        return Err(OdeError::DimensionMismatch {
+            expected: n,
+            got: y0.len(),
+        });
+    }
+    if !t0.is_finite() {
+        return Err(OdeError::NonFiniteStartTime { t0 });
+    }
+    if let Some((index, &value)) = y0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(OdeError::NonFiniteInitialState { index, value });
+    }
+    validate_output_times(t0, t_out)
+}
+
 /// Evaluate the RHS, count it, and turn failures and non-finite output into errors.
-fn eval<S: OdeSystem + ?Sized>(
+pub(crate) fn eval<S: OdeSystem + ?Sized>(
     sys: &mut S,
     stats: &mut Stats,
     t: f64,
@@ -564,7 +652,7 @@ fn eval<S: OdeSystem + ?Sized>(
 /// make the explicit Euler step's local error ~0.01 in the tolerance norm,
 /// then refine with a finite-difference estimate of the second derivative.
 #[allow(clippy::too_many_arguments)]
-fn initial_step<S: OdeSystem + ?Sized>(
+pub(crate) fn initial_step<S: OdeSystem + ?Sized>(
     sys: &mut S,
     stats: &mut Stats,
     t0: f64,

@@ -22,6 +22,7 @@ struct ScenarioFile {
     sample: f64,
     rtol: Option<f64>,
     atol: Option<f64>,
+    integrator: Option<String>,
     tail_initial_deg: Option<Vec<f64>>,
     #[serde(default)]
     inputs: InputsFile,
@@ -167,6 +168,7 @@ pub struct Scenario {
     pub mode: BaseMode,
     pub duration: f64,
     pub sample: f64,
+    /// Tolerances, step limit and the integrator (`integrator`, default DOPRI5).
     pub opts: OdeOptions,
     /// Tail coordinates at t = 0 (rad).
     pub tail_initial: Vec<f64>,
@@ -239,6 +241,11 @@ impl Scenario {
         if let Some(a) = f.atol {
             c.within("atol", a, limits::TOLERANCE)?;
             opts.atol = a;
+        }
+        if let Some(name) = &f.integrator {
+            opts.integrator = name
+                .parse()
+                .map_err(|why: String| c.invalid("integrator", format!("\"{name}\""), &why))?;
         }
         let m = model.n() - 6;
         let tail_initial = match f.tail_initial_deg {

@@ -371,8 +371,19 @@ pub fn curvatures(model: &Model, qt: &[f64]) -> Vec<f64> {
     }
 }
 
-/// Runs one experiment on `engine` (whose model must be the variant's tail).
+/// Runs one experiment on `engine` (whose model must be the variant's tail),
+/// with the paper's integrator: DOPRI5, rtol 1e-6, atol 1e-8.
 pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
+    run_with(spec, engine, &OdeOptions::default())
+}
+
+/// As [`run`] with other integrator options: tolerances, or
+/// `integrator = Rodas4` for the stiff USRT runs of E4.
+pub fn run_with(
+    spec: &RunSpec,
+    engine: &dyn Engine,
+    opts: &OdeOptions,
+) -> Result<RunResult, String> {
     let model = engine.model();
     if model.tail().kind() != spec.variant.tail() {
         return Err(format!(
@@ -402,12 +413,11 @@ pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
         .copied()
         .collect();
     let times = sample_times(spec.duration, 0.002);
-    let opts = OdeOptions::default();
     let mut law = tail_law(engine, u0, &plan)?;
     let out = if spec.fixed_torso {
-        simulate_fixed_torso(engine, &q0, &qd0, law.as_mut(), &times, &opts)
+        simulate_fixed_torso(engine, &q0, &qd0, law.as_mut(), &times, opts)
     } else {
-        simulate(engine, &q0, &qd0, law.as_mut(), &times, &opts)
+        simulate(engine, &q0, &qd0, law.as_mut(), &times, opts)
     };
     let (tr, failure): (Trajectory, Option<String>) = match out {
         Ok(tr) => (tr, None),
