@@ -44,6 +44,25 @@ fn integrators(c: &mut Criterion) {
             q.iter().chain(qd).copied().collect()
         };
         let x = end(&tight);
+        let dev = |r: &quadtail_study::experiments::RunResult| {
+            end(r)
+                .iter()
+                .zip(&x)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        };
+        // the accuracy-work trade-off (not timed)
+        for rtol in [1e-7, 1e-6, 1e-5, 1e-4] {
+            for integrator in Integrator::ALL {
+                let r = run_with(&s, e.as_ref(), &opts(integrator, rtol, rtol * 1e-2)).unwrap();
+                eprintln!(
+                    "{} {integrator} rtol {rtol:e}: final state within {:.2e} of rtol 1e-10; {:?}",
+                    s.id(),
+                    dev(&r),
+                    r.stats
+                );
+            }
+        }
         let mut grp = c.benchmark_group(format!("stiff/{}", s.id()));
         grp.sample_size(10)
             .measurement_time(Duration::from_secs(10))
@@ -51,16 +70,14 @@ fn integrators(c: &mut Criterion) {
         for (name, o) in [
             ("dopri5", OdeOptions::default()),
             ("rodas4", opts(Integrator::Rodas4, 1e-6, 1e-8)),
+            ("rodas4_rtol1e-5", opts(Integrator::Rodas4, 1e-5, 1e-7)),
+            ("rodas4_rtol1e-4", opts(Integrator::Rodas4, 1e-4, 1e-6)),
         ] {
             let r = run_with(&s, e.as_ref(), &o).unwrap();
-            let dev = end(&r)
-                .iter()
-                .zip(&x)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
             eprintln!(
-                "{} {name}: final state within {dev:.2e} of rtol 1e-10; {:?}",
+                "{} {name} (timed): final state within {:.2e} of rtol 1e-10; {:?}",
                 s.id(),
+                dev(&r),
                 r.stats
             );
             grp.bench_function(name, |b| b.iter(|| run_with(&s, e.as_ref(), &o).unwrap()));

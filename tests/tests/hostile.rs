@@ -434,11 +434,12 @@ fn model_files(cases: u32) -> Tally {
     tally.into_inner()
 }
 
-const SCENARIOS: [&str; 4] = [
+const SCENARIOS: [&str; 5] = [
     "pendulum-yaw.toml",
     "pendulum-track.toml",
     "r3-roll.toml",
     "usrt-cables.toml",
+    "usrt-track.toml",
 ];
 
 /// Mutated scenario files: parsed, their inputs resolved, and the first

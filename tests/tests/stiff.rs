@@ -9,6 +9,7 @@ use quadtail::stiff::{self, from_fns};
 use quadtail_model::{BaseMode, Model};
 use quadtail_study::experiments::{run_with, Experiment, RunResult, RunSpec, Variant};
 use std::convert::Infallible;
+use std::path::Path;
 
 fn opts(integrator: Integrator, rtol: f64, atol: f64) -> OdeOptions {
     OdeOptions {
@@ -299,5 +300,81 @@ fn e4_usrt_held_torso_rodas4_matches_a_tight_run() {
         rodas.stats
     );
     assert!(max_abs_diff(&r, &x) < 1e-6);
+    assert!(5 * work(&rodas.stats, 3) < dopri.stats.rhs_evals);
+}
+
+#[test]
+fn scenario_integrator_key_is_parsed_and_checked() {
+    use quadtail::scenario::Scenario;
+    let base = "tail = \"pendulum\"\nduration = 0.3\nsample = 0.01\n";
+    let p = Path::new("runs/s.toml");
+    let default = Scenario::parse(base, p).unwrap();
+    assert_eq!(default.opts.integrator, Integrator::Dopri5);
+    for (word, want) in [
+        ("dopri5", Integrator::Dopri5),
+        ("rodas4", Integrator::Rodas4),
+    ] {
+        let sc = Scenario::parse(&format!("{base}integrator = \"{word}\"\n"), p).unwrap();
+        assert_eq!(sc.opts.integrator, want);
+    }
+    let err = |text: String| Scenario::parse(&text, p).unwrap_err().to_string();
+    let e = err(format!("{base}integrator = \"rk4\"\n"));
+    assert_eq!(
+        e,
+        "runs/s.toml: integrator = \"rk4\": must be one of \"dopri5\", \"rodas4\""
+    );
+    // names are exact: no case folding, no padding
+    assert!(err(format!("{base}integrator = \"RODAS4\"\n")).contains("integrator = \"RODAS4\""));
+    assert!(err(format!("{base}integrator = \"\"\n")).contains("must be one of"));
+    let e = err(format!("{base}integrator = 4\n"));
+    assert!(
+        e.starts_with("runs/s.toml: ") && e.contains("integrator"),
+        "{e}"
+    );
+    assert_eq!(e.lines().count(), 1, "{e}");
+}
+
+#[test]
+fn usrt_track_scenario_runs_on_rodas4_and_matches_a_tight_dopri5_run() {
+    use quadtail::control::tail_law;
+    use quadtail::scenario::Scenario;
+    use quadtail::sim::{sample_times, simulate};
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/usrt-track.toml");
+    let sc = Scenario::read(&path).unwrap();
+    assert_eq!(sc.opts.integrator, Integrator::Rodas4);
+    let e = EngineKind::Generated
+        .build(sc.model.clone(), sc.mode)
+        .unwrap();
+    let u = sc.constant_inputs(e.as_ref()).unwrap();
+    let q0 = sc.q0();
+    let qd0 = vec![0.0; q0.len()];
+    let times = sample_times(sc.duration, sc.sample);
+    let go = |o: &OdeOptions| {
+        let track = sc.track.as_ref().unwrap();
+        let mut law = tail_law(e.as_ref(), u.clone(), track).unwrap();
+        simulate(e.as_ref(), &q0, &qd0, law.as_mut(), &times, o).unwrap()
+    };
+    let rodas = go(&sc.opts);
+    let tight = go(&OdeOptions {
+        rtol: 1e-10,
+        atol: 1e-12,
+        ..OdeOptions::default()
+    });
+    let dopri = go(&OdeOptions::default());
+    let end = |tr: &quadtail::sim::Trajectory| -> Vec<f64> {
+        tr.q.last()
+            .unwrap()
+            .iter()
+            .chain(tr.qd.last().unwrap())
+            .copied()
+            .collect()
+    };
+    let dev = max_abs_diff(&end(&rodas), &end(&tight));
+    eprintln!(
+        "usrt-track.toml: |rodas4 − tight| = {dev:e}; rodas4 {:?}; dopri5 {:?}",
+        rodas.stats, dopri.stats
+    );
+    assert!(rodas.stats.jacobian_evals > 0, "the key reached the solver");
+    assert!(dev < 1e-6, "{dev:e}");
     assert!(5 * work(&rodas.stats, 3) < dopri.stats.rhs_evals);
 }
