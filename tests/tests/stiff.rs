@@ -378,3 +378,48 @@ fn usrt_track_scenario_runs_on_rodas4_and_matches_a_tight_dopri5_run() {
     assert!(dev < 1e-6, "{dev:e}");
     assert!(5 * work(&rodas.stats, 3) < dopri.stats.rhs_evals);
 }
+
+#[test]
+fn usrt_cable_law_jacobian_equals_central_differences_over_every_coordinate() {
+    // the law's own Jacobian skips the torso columns and is one-sided in q
+    // (see UsrtCableLaw::input_jacobian); here against central differences
+    // of `inputs` over all of (q, q̇, t), at states along E4's run, both modes
+    use quadtail::control::tail_law;
+    use quadtail::sim::input_differences;
+    use quadtail::statics::{passive_equilibrium, static_inputs};
+    use quadtail_study::experiments::Plan;
+    for mode in [BaseMode::Exact, BaseMode::Paper] {
+        let spec = RunSpec { mode, ..e4(false) };
+        let e = EngineKind::Generated
+            .build(Model::builtin(spec.variant.tail()), mode)
+            .unwrap();
+        let model = e.model();
+        let plan = Plan::new(&spec, model).unwrap();
+        let q0 =
+            passive_equilibrium(e.as_ref(), &model.initial_q(&vec![0.0; model.n() - 6])).unwrap();
+        let u0: Vec<f64> = static_inputs(e.as_ref(), &q0)
+            .unwrap()
+            .iter()
+            .copied()
+            .collect();
+        let mut law = tail_law(e.as_ref(), u0, &plan).unwrap();
+        let r = run_with(&spec, e.as_ref(), &OdeOptions::default()).unwrap();
+        let (n, p) = (model.n(), model.n_inputs());
+        let mut worst: f64 = 0.0;
+        for k in (5..r.t.len()).step_by(10) {
+            let (t, q, qd) = (r.t[k], &r.q[k], &r.qd[k]);
+            let mut a = (DMatrix::zeros(p, n), DMatrix::zeros(p, n), vec![0.0; p]);
+            let mut b = a.clone();
+            law.input_jacobian(t, q, qd, &mut a.0, &mut a.1, &mut a.2);
+            input_differences(law.as_mut(), t, q, qd, &mut b.0, &mut b.1, &mut b.2);
+            for (x, y) in [(&a.0, &b.0), (&a.1, &b.1)] {
+                let scale = y.amax().max(1.0);
+                worst = worst.max((x - y).amax() / scale);
+            }
+            let scale = b.2.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            worst = worst.max(max_abs_diff(&a.2, &b.2) / scale);
+        }
+        eprintln!("{mode}: cable law Jacobian vs central differences: {worst:e}");
+        assert!(worst < 1e-6, "{mode}: {worst:e}");
+    }
+}

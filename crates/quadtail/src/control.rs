@@ -150,10 +150,15 @@ impl InputLaw for UsrtCableLaw<'_> {
         let a = self.engine.actuation(q);
         self.tensions(q, qd, &qt, &rt, &a, u);
     }
-    /// Central differences of the law (it switches cables on and off, so
-    /// it has no derivative in closed form), with the plan and the
-    /// actuation matrix evaluated once per perturbed time or q rather than
-    /// per perturbation.
+    /// Differences of the law (it switches cables on and off, so it has no
+    /// derivative in closed form), with the plan evaluated once per time
+    /// and the actuation matrix once per q. A perturbed q costs an
+    /// actuation matrix, the bulk of this Jacobian, so q gets one-sided
+    /// differences (error ~ √ε, harmless in the integrator's Jacobian) and
+    /// only over the tail coordinates: the law reads the torso pose nowhere
+    /// (the bending is of tail joints, the moment arms are tail rows of the
+    /// cable columns), which `tests/tests/stiff.rs` checks against central
+    /// differences over every coordinate. q̇ and t are central (cheap).
     fn input_jacobian(
         &mut self,
         t: f64,
@@ -164,19 +169,19 @@ impl InputLaw for UsrtCableLaw<'_> {
         du_dt: &mut [f64],
     ) {
         let p = du_dt.len();
-        let (mut up, mut um) = (vec![0.0; p], vec![0.0; p]);
+        let (mut up, mut um, mut u0) = (vec![0.0; p], vec![0.0; p], vec![0.0; p]);
         let (qt, rt) = (self.target.at(t), self.target.rate(t));
         let a = self.engine.actuation(q);
+        self.tensions(q, qd, &qt, &rt, &a, &mut u0);
+        du_dq.fill(0.0);
         let mut x = q.to_vec();
-        for j in 0..q.len() {
-            let h = difference_step(q[j]);
+        for j in 6..q.len() {
+            let h = f64::EPSILON.sqrt() * q[j].abs().max(1.0);
             x[j] = q[j] + h;
             self.tensions(&x, qd, &qt, &rt, &self.engine.actuation(&x), &mut up);
-            x[j] = q[j] - h;
-            self.tensions(&x, qd, &qt, &rt, &self.engine.actuation(&x), &mut um);
             x[j] = q[j];
             for i in 0..p {
-                du_dq[(i, j)] = (up[i] - um[i]) / (2.0 * h);
+                du_dq[(i, j)] = (up[i] - u0[i]) / h;
             }
         }
         let mut v = qd.to_vec();
