@@ -150,9 +150,10 @@ impl Default for OdeOptions {
 /// Work counters of one solve.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Stats {
-    /// RHS evaluations. Exactly `6 * (accepted_steps + rejected_steps) + 1`,
-    /// plus 1 if the initial step was selected automatically (0 if no
-    /// integration was needed because every output time equals `t0`).
+    /// RHS evaluations. DOPRI5: exactly `6 * (accepted_steps +
+    /// rejected_steps) + 1`, plus 1 if the initial step was selected
+    /// automatically (0 if no integration was needed because every output
+    /// time equals `t0`); RODAS4: see [`crate::stiff`].
     pub rhs_evals: usize,
     /// Accepted steps.
     pub accepted_steps: usize,

@@ -19,6 +19,12 @@
 //! Output between step ends is the cubic Hermite interpolant of the two end
 //! states and their derivatives; the end derivative is the next step's first
 //! stage, so it costs nothing except after the last step.
+//!
+//! Work per solve ([`Stats`]): `f(t0)`, one more for the automatic first
+//! step, five right-hand sides per step attempt and one at each accepted
+//! step's end (not after the last, unless a sample lies inside it); one
+//! Jacobian per accepted step (a rejected step keeps it) and one LU per
+//! attempt.
 
 use crate::ode::{self, OdeError, OdeOptions, OdeSystem, Solution, Stats};
 use nalgebra::{DMatrix, DVector};
