@@ -199,14 +199,13 @@ fn robertson_matches_a_tight_dopri5_reference_with_far_less_work() {
         &opts(Integrator::Rodas4, 1e-8, 1e-14),
     )
     .unwrap();
-    for k in 0..t_out.len() {
+    for (k, t) in t_out.iter().enumerate() {
         let (a, b) = (sol.state(k).unwrap(), reference.state(k).unwrap());
         for i in 0..3 {
             let rel = (a[i] - b[i]).abs() / b[i].abs();
             assert!(
                 rel < 1e-5,
-                "t = {}, y{}: {} vs {} (rel {rel:e})",
-                t_out[k],
+                "t = {t}, y{}: {} vs {} (rel {rel:e})",
                 i + 1,
                 a[i],
                 b[i]

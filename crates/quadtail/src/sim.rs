@@ -217,6 +217,9 @@ impl JacobianSystem for Dynamics<'_> {
     }
 }
 
+/// `(∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂u)` as matrices.
+type Blocks = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
+
 /// `∂q̈_t/∂(q, q̇, u)` with the torso held (q̇ of the torso 0), from the full
 /// derivatives `D_x = ∂q̈/∂x` at the same state. The held tail solves
 /// `ID(q, q̇, [0; q̈_t])_t = (A u)_t`; the full q̈* solves `ID(q, q̇, q̈*) = A u`,
@@ -234,7 +237,7 @@ fn held_torso_derivatives(
     dq: &DMatrix<f64>,
     dqd: &DMatrix<f64>,
     du: &DMatrix<f64>,
-) -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>), ModelError> {
+) -> Result<Blocks, ModelError> {
     let n = q.len();
     let k = n - 6;
     let mut g = vec![0.0; k];

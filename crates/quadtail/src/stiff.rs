@@ -7,11 +7,12 @@
 //! damped mode much faster than the step (the USRT's tail) costs nothing in
 //! step size; DOPRI5 has to resolve it. Coefficients: Hairer and Wanner's
 //! RODAS (`rodas.f`, METH = 1), E. Hairer, G. Wanner, *Solving Ordinary
-//! Differential Equations II*, 2nd ed., Springer 1996, Sect. IV.7 (Table 7.2
-//! and the text around it), here in the transformed form
+//! Differential Equations II*, 2nd ed., Springer 1996, Sect. IV.7 (the
+//! coefficients as printed in `rodas.f`), here in the transformed form
 //! `(I/(hγ) − J) K_i = f(t + α_i h, y + Σ a_ij K_j) + Σ (c_ij/h) K_j + h γ_i f_t`,
-//! `y₁ = y + Σ m_j K_j`, error estimate `K_6`, as in A. Sandu et al., *Atmos.
-//! Environ.* 31 (1997) 3459 (the KPP/FATODE `Rodas4`).
+//! `y₁ = y + Σ m_j K_j`, error estimate `K_6`, as in A. Sandu et al.,
+//! "Benchmarking stiff ODE solvers for atmospheric chemistry problems II:
+//! Rosenbrock solvers", *Atmos. Environ.* 31 (1997) 3459 (KPP's `Rodas4`).
 //!
 //! The error norm, the tolerances and the options are DOPRI5's
 //! ([`crate::ode::OdeOptions`]). Step control is `rodas.f`'s: `h_new/h` in
