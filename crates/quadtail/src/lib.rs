@@ -11,6 +11,7 @@ mod qspace;
 pub mod scenario;
 pub mod sim;
 pub mod statics;
+pub mod stiff;
 pub mod trajectory;
 
 pub use engine::{Engine, Reference};
