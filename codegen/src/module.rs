@@ -29,6 +29,9 @@ pub struct ModuleOptions {
     pub derivative_profile: Profile,
 }
 
+/// Statements per part of a derivative function at most.
+const DERIVATIVE_PART: usize = 500;
+
 /// [`ModuleOptions::derivative_profile`]'s default: AVX2 with FMA, the
 /// SSE2 baseline, scalar elsewhere (no kernel-only copy: sines and cosines
 /// are a small share of these functions, their compile time is not).
@@ -67,8 +70,15 @@ pub fn emit_model_module(
     let table = table_path(opts)?;
     let mut fns = emit_module(&code.functions, &opts.emit)?;
     if !code.derivatives.is_empty() {
+        // shorter parts: with debug info LLVM recurses once per nested
+        // `let` and per inlined call in it, and these bodies inline more
+        let max = match opts.emit.max_statements {
+            0 => 0,
+            m => m.min(DERIVATIVE_PART),
+        };
         let emit = EmitOptions {
             profile: opts.derivative_profile.clone(),
+            max_statements: max,
             ..opts.emit.clone()
         };
         let d = emit_module(&code.derivatives, &emit)?;
