@@ -402,15 +402,20 @@ impl Engine for Generated {
         let chol = m.cholesky().ok_or_else(|| {
             ModelError::Singular("the mass matrix is not positive definite".into())
         })?;
-        let rhs = DMatrix::from_fn(n, 2 * n + c, |i, j| match j {
-            j if j < n => drq[i][j],
-            j if j < 2 * n => drqd[i][j - n],
-            j => aq[(i, j - 2 * n)],
-        });
-        let x = chol.solve(&rhs);
+        // [∂r/∂q | ∂r/∂q̇ | A] by rows, solved in place
+        let k = 2 * n + c;
+        let mut x = vec![0.0; n * k];
+        for (i, row) in x.chunks_exact_mut(k).enumerate() {
+            row[..n].copy_from_slice(&drq[i]);
+            row[n..2 * n].copy_from_slice(&drqd[i]);
+            for (j, v) in row[2 * n..].iter_mut().enumerate() {
+                *v = aq[(i, j)];
+            }
+        }
+        solve_cholesky_rows(chol.l_dirty(), &mut x, k);
         let block = |lo: usize, w: usize| -> Jacobian {
-            (0..n)
-                .map(|i| (lo..lo + w).map(|j| x[(i, j)]).collect())
+            (x.chunks_exact(k))
+                .map(|row| row[lo..lo + w].to_vec())
                 .collect()
         };
         let d = ForwardDerivatives {
@@ -454,6 +459,38 @@ impl OwnedPartials {
             jnu: &self.jnu,
             ja: &self.ja,
         }
+    }
+}
+
+/// `L Lᵀ X = B` in place for B's k columns, row-major in `x` (n × k), with
+/// `l`'s lower triangle: each step an update of a whole row, so the k
+/// columns run side by side (a column at a time takes 10× longer).
+fn solve_cholesky_rows(l: &DMatrix<f64>, x: &mut [f64], k: usize) {
+    let n = l.nrows();
+    for i in 0..n {
+        let (done, rest) = x.split_at_mut(i * k);
+        let xi = &mut rest[..k];
+        for j in 0..i {
+            let lij = l[(i, j)];
+            for (a, b) in xi.iter_mut().zip(&done[j * k..(j + 1) * k]) {
+                *a -= lij * b;
+            }
+        }
+        let inv = 1.0 / l[(i, i)];
+        xi.iter_mut().for_each(|a| *a *= inv);
+    }
+    for i in (0..n).rev() {
+        let (head, tail) = x.split_at_mut((i + 1) * k);
+        let xi = &mut head[i * k..];
+        for j in i + 1..n {
+            let lji = l[(j, i)];
+            let xj = &tail[(j - i - 1) * k..(j - i) * k];
+            for (a, b) in xi.iter_mut().zip(xj) {
+                *a -= lji * b;
+            }
+        }
+        let inv = 1.0 / l[(i, i)];
+        xi.iter_mut().for_each(|a| *a *= inv);
     }
 }
 
