@@ -357,9 +357,8 @@ impl Engine for Generated {
                 .model
                 .inverse_dynamics_derivatives(self.mode, q, qd, qdd));
         }
-        let n = self.module.n;
         let t = self.twist_partials(q, qd, qdd);
-        let (dq, dqd) = q_derivatives(self.mode, q, qd, qdd, &t.borrow(n));
+        let (dq, dqd) = q_derivatives(self.mode, q, qd, qdd, &t.borrow());
         check_jacobians(&[&dq, &dqd], q, qd)?;
         Ok((dq, dqd))
     }
@@ -396,7 +395,7 @@ impl Engine for Generated {
         for x in t.jnu.iter_mut().chain(t.ja.iter_mut()) {
             *x = -*x;
         }
-        let (drq, drqd) = q_derivatives(self.mode, q, qd, &qdd, &t.borrow(n));
+        let (drq, drqd) = q_derivatives(self.mode, q, qd, &qdd, &t.borrow());
         let m = self.mass_matrix(q);
         let aq = self.actuation(q);
         let chol = m.cholesky().ok_or_else(|| {
@@ -452,7 +451,7 @@ struct OwnedPartials {
 }
 
 impl OwnedPartials {
-    fn borrow(&self, _n: usize) -> TwistPartials<'_> {
+    fn borrow(&self) -> TwistPartials<'_> {
         TwistPartials {
             f: &self.f,
             jq: &self.jq,

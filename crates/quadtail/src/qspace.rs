@@ -45,7 +45,7 @@ pub(crate) fn q_derivatives(
     let (e, edot) = Model::base_map(mode, &seed(q, 0), &seed(qd, 3));
     let c = |v: f64| Dual::<6>::constant(v);
     let w = e * Vector3::new(c(qd[3]), c(qd[4]), c(qd[5]));
-    // E φ̇ with φ̇ seeded too: (∂/∂φ) from e, (∂/∂φ̇) = E
+    // ∂ω/∂φ from e's duals (φ̇ held in ω), ∂ω/∂φ̇ = E
     let wd = |k: usize, j: usize| -> f64 {
         if j < 3 {
             w[k].d[j]
