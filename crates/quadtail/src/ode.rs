@@ -430,21 +430,9 @@ fn solve_inner<S: OdeSystem + ?Sized>(
     opts: &OdeOptions,
     sol: &mut Solution,
 ) -> Result<(), OdeError<S::Error>> {
-    check_problem(sys.dim(), t0, y0, t_out, opts)?;
-    let n = sys.dim();
-    let m = t_out.len();
-    let t_end = t_out[m - 1];
-
-    sol.y.reserve(n * m);
-    sol.stats = Stats::default();
-    let mut next = 0;
-    while next < m && t_out[next] <= t0 {
-        sol.y.extend_from_slice(y0);
-        next += 1;
-    }
-    if next == m {
+    let Some((n, m, t_end, mut next)) = begin(sys.dim(), t0, y0, t_out, opts, sol)? else {
         return Ok(());
-    }
+    };
 
     let stats = &mut sol.stats;
     let mut y = y0.to_vec();
@@ -602,6 +590,29 @@ fn solve_inner<S: OdeSystem + ?Sized>(
             h = h_step / (fac11 / SAFETY).min(1.0 / FAC_MIN);
         }
     }
+}
+
+/// What both integrators do first: the problem checked, the output
+/// reserved, the samples at `t ≤ t0` written. `None`: nothing is left to
+/// integrate; else `(dim, samples, t_end, next sample)`.
+pub(crate) fn begin<E>(
+    n: usize,
+    t0: f64,
+    y0: &[f64],
+    t_out: &[f64],
+    opts: &OdeOptions,
+    sol: &mut Solution,
+) -> Result<Option<(usize, usize, f64, usize)>, OdeError<E>> {
+    check_problem(n, t0, y0, t_out, opts)?;
+    let m = t_out.len();
+    sol.y.reserve(n * m);
+    sol.stats = Stats::default();
+    let mut next = 0;
+    while next < m && t_out[next] <= t0 {
+        sol.y.extend_from_slice(y0);
+        next += 1;
+    }
+    Ok((next < m).then(|| (n, m, t_out[m - 1], next)))
 }
 
 /// The checks every solver makes before its first evaluation: options,

@@ -261,21 +261,9 @@ fn solve_inner<S: JacobianSystem + ?Sized>(
     opts: &OdeOptions,
     sol: &mut Solution,
 ) -> Result<(), OdeError<S::Error>> {
-    ode::check_problem(sys.dim(), t0, y0, t_out, opts)?;
-    let n = sys.dim();
-    let m = t_out.len();
-    let t_end = t_out[m - 1];
-
-    sol.y.reserve(n * m);
-    sol.stats = Stats::default();
-    let mut next = 0;
-    while next < m && t_out[next] <= t0 {
-        sol.y.extend_from_slice(y0);
-        next += 1;
-    }
-    if next == m {
+    let Some((n, m, t_end, mut next)) = ode::begin(sys.dim(), t0, y0, t_out, opts, sol)? else {
         return Ok(());
-    }
+    };
 
     let stats = &mut sol.stats;
     let mut y = y0.to_vec();
