@@ -373,6 +373,7 @@ impl Engine for Generated {
         u: &[f64],
     ) -> Result<ForwardDerivatives, ModelError> {
         self.check_state(q, qd)?;
+        crate::engine::check_inputs(&self.model, u)?;
         if self.parametric.is_some() {
             return self.model.forward_dynamics_derivatives(self.mode, q, qd, u);
         }
