@@ -158,3 +158,44 @@ fn the_generated_engine_refuses_a_bad_state_for_derivatives() {
     let short = g.forward_dynamics_derivatives(&q[..3], &vec![0.0; n], &[0.0]);
     assert!(short.is_err(), "a short q must be an error");
 }
+
+#[test]
+fn the_buffer_form_lays_out_the_same_derivatives_and_checks_its_buffers() {
+    for kind in TAILS {
+        let (g, r) = engines(kind, BaseMode::Exact);
+        let (n, c) = (g.model().n(), g.model().n_inputs());
+        let mut rand = rng(77);
+        let (q, qd, _) = random_state(&r.model, &mut rand);
+        let u = vec![0.2; c];
+        let want = r.forward_dynamics_derivatives(&q, &qd, &u).unwrap();
+        for e in [&g as &dyn Engine, &r] {
+            let (mut qdd, mut jac) = (vec![0.0; n], vec![f64::NAN; n * (2 * n + c)]);
+            e.forward_dynamics_derivatives_into(&q, &qd, &u, &mut qdd, &mut jac)
+                .unwrap();
+            let rows = |lo: usize, w: usize| -> Jacobian {
+                (jac.chunks_exact(2 * n + c))
+                    .map(|row| row[lo..lo + w].to_vec())
+                    .collect()
+            };
+            let worst = row_err(&rows(0, n), &want.dqdd_dq)
+                .max(row_err(&rows(n, n), &want.dqdd_dqd))
+                .max(row_err(&rows(2 * n, c), &want.dqdd_du))
+                .max(row_err(
+                    &[qdd.clone()].to_vec(),
+                    &[want.qdd.clone()].to_vec(),
+                ));
+            assert!(worst <= TOL, "{kind} {}: {worst:.2e}", e.name());
+            let mut short = vec![0.0; n * (2 * n + c) - 1];
+            let msg = e
+                .forward_dynamics_derivatives_into(&q, &qd, &u, &mut qdd, &mut short)
+                .unwrap_err()
+                .to_string();
+            assert!(msg.contains("Jacobian buffer"), "{kind}: {msg}");
+            let msg = e
+                .forward_dynamics_derivatives_into(&q, &qd, &u, &mut qdd[..n - 1], &mut jac)
+                .unwrap_err()
+                .to_string();
+            assert!(msg.contains("q̈ buffer"), "{kind}: {msg}");
+        }
+    }
+}

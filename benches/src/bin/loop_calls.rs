@@ -73,13 +73,20 @@ fn id_derivatives(e: &Generated, q: &[f64], qd: &[f64], qdd: &[f64], out: &mut [
 
 /// One `fd_derivatives` call: `q̈` and `∂q̈/∂q`, `∂q̈/∂q̇`, `∂q̈/∂u` at
 /// `(q, q̇, u)` through the generated engine (its derivative code, the
-/// chain rule to q and one Cholesky solve for every column).
+/// chain rule to q and one Cholesky solve for every column), into
+/// preallocated buffers as Pinocchio's are.
 #[inline(never)]
-fn fd_derivatives(e: &Generated, q: &[f64], qd: &[f64], u: &[f64]) {
-    black_box(
-        e.forward_dynamics_derivatives(q, qd, u)
-            .expect("the bench states are valid"),
-    );
+fn fd_derivatives(
+    e: &Generated,
+    q: &[f64],
+    qd: &[f64],
+    u: &[f64],
+    qdd: &mut [f64],
+    jac: &mut [f64],
+) {
+    e.forward_dynamics_derivatives_into(q, qd, u, qdd, jac)
+        .expect("the bench states are valid");
+    black_box((qdd, jac));
 }
 
 fn main() -> ExitCode {
@@ -161,6 +168,7 @@ fn main() -> ExitCode {
         let e =
             Generated::new(model, BaseMode::Exact).expect("built-in models have generated code");
         let mut out = vec![0.0; 2 * n * n];
+        let (mut qdd, mut jac) = (vec![0.0; n], vec![0.0; n * (2 * n + u.len())]);
         let start = std::time::Instant::now();
         for i in 0..calls {
             let (q, v, a) = &xs[i % 64];
@@ -168,7 +176,7 @@ fn main() -> ExitCode {
             if which == "id_derivatives" {
                 id_derivatives(&e, q, v, black_box(a), &mut out);
             } else {
-                fd_derivatives(&e, q, v, black_box(&u));
+                fd_derivatives(&e, q, v, black_box(&u), &mut qdd, &mut jac);
             }
         }
         let ns = start.elapsed().as_nanos() as f64 / calls as f64;

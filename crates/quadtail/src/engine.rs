@@ -81,6 +81,24 @@ pub trait Engine {
         self.model()
             .forward_dynamics_derivatives(self.mode(), q, qd, u)
     }
+    /// [`Engine::forward_dynamics_derivatives`] into caller's buffers: `q̈`
+    /// into `qdd` (n) and `jac`, row-major n × (2n + c), row i being
+    /// `[∂q̈_i/∂q | ∂q̈_i/∂q̇ | ∂q̈_i/∂u]`. Buffers of another length are an
+    /// error. Default: from [`Engine::forward_dynamics_derivatives`]; the
+    /// generated engine allocates nothing.
+    fn forward_dynamics_derivatives_into(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+        qdd: &mut [f64],
+        jac: &mut [f64],
+    ) -> Result<(), ModelError> {
+        check_derivative_buffers(self.model(), qdd, jac)?;
+        let d = self.forward_dynamics_derivatives(q, qd, u)?;
+        copy_forward_derivatives(&d, qdd, jac);
+        Ok(())
+    }
     /// `∂q̈/∂p` w.r.t. the model file's parameters
     /// ([`quadtail_model::ModelFile::parameters_mut`] order), n × P.
     /// Default: the model's duals.
@@ -132,6 +150,47 @@ pub fn default_tail_dynamics<E: Engine + ?Sized>(
     let tau = engine.actuation(q) * DVector::from_column_slice(u) - engine.bias(q, qd);
     let x = solve_spd(m, &tau.rows(6, n - 6).into_owned())?;
     qdd_tail.copy_from_slice(x.as_slice());
+    Ok(())
+}
+
+/// `d` into the buffers of [`Engine::forward_dynamics_derivatives_into`],
+/// of checked lengths.
+pub(crate) fn copy_forward_derivatives(d: &ForwardDerivatives, qdd: &mut [f64], jac: &mut [f64]) {
+    qdd.copy_from_slice(&d.qdd);
+    let k = jac.len() / qdd.len().max(1);
+    for (i, row) in jac.chunks_exact_mut(k).enumerate() {
+        let mut at = 0;
+        for b in [&d.dqdd_dq[i], &d.dqdd_dqd[i], &d.dqdd_du[i]] {
+            row[at..at + b.len()].copy_from_slice(b);
+            at += b.len();
+        }
+    }
+}
+
+/// Output buffers of [`Engine::forward_dynamics_derivatives_into`]'s
+/// lengths, or the error that names the wrong one.
+pub(crate) fn check_derivative_buffers(
+    model: &Model,
+    qdd: &[f64],
+    jac: &[f64],
+) -> Result<(), ModelError> {
+    let (n, c) = (model.n(), model.n_inputs());
+    for (what, got, expected) in [
+        ("entries in the q̈ buffer", qdd.len(), n),
+        (
+            "entries in the Jacobian buffer (n × (2n + inputs))",
+            jac.len(),
+            n * (2 * n + c),
+        ),
+    ] {
+        if got != expected {
+            return Err(ModelError::Dimension {
+                what,
+                got,
+                expected,
+            });
+        }
+    }
     Ok(())
 }
 

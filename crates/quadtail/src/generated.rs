@@ -14,7 +14,7 @@ use quadtail_generated::{Module, ParametricModule, MODULES};
 use quadtail_model::{BaseMode, Model, ModelError, ModelFile};
 
 use crate::engine::{diagnose_legs, solve_spd_augmented, Engine, Reference};
-use crate::qspace::{q_derivatives, TwistPartials};
+use crate::qspace::{q_derivatives, q_derivatives_into, TwistPartials};
 use quadtail_model::derivatives::{ForwardDerivatives, Jacobian};
 
 /// Why a model has no generated engine.
@@ -372,60 +372,98 @@ impl Engine for Generated {
         qd: &[f64],
         u: &[f64],
     ) -> Result<ForwardDerivatives, ModelError> {
-        self.check_state(q, qd)?;
-        crate::engine::check_inputs(&self.model, u)?;
-        if self.parametric.is_some() {
-            return self.model.forward_dynamics_derivatives(self.mode, q, qd, u);
-        }
         let (n, c) = (self.module.n, self.module.n_inputs);
-        let mut qdd = vec![0.0; n];
-        self.forward_dynamics(q, qd, u, &mut qdd)?;
-        // r_ν = A_ν u − ID_ν: value and partials from those of ID_ν
-        let mut t = self.twist_partials(q, qd, &qdd);
-        let mut a = vec![0.0; n * c];
-        self.act(q, &mut a);
-        let mut dau = vec![0.0; n * n];
-        (self.module.actuation_derivatives)(q, u, &mut dau);
-        for i in 0..n {
-            let au: f64 = (0..c).map(|j| a[i * c + j] * u[j]).sum();
-            t.f[i] = au - t.f[i];
-        }
-        for (x, d) in t.jq.iter_mut().zip(&dau) {
-            *x = d - *x;
-        }
-        for x in t.jnu.iter_mut().chain(t.ja.iter_mut()) {
-            *x = -*x;
-        }
-        let (drq, drqd) = q_derivatives(self.mode, q, qd, &qdd, &t.borrow());
-        let m = self.mass_matrix(q);
-        let aq = self.actuation(q);
-        let chol = m.cholesky().ok_or_else(|| {
-            ModelError::Singular("the mass matrix is not positive definite".into())
-        })?;
-        // [∂r/∂q | ∂r/∂q̇ | A] by rows, solved in place
         let k = 2 * n + c;
-        let mut x = vec![0.0; n * k];
-        for (i, row) in x.chunks_exact_mut(k).enumerate() {
-            row[..n].copy_from_slice(&drq[i]);
-            row[n..2 * n].copy_from_slice(&drqd[i]);
-            for (j, v) in row[2 * n..].iter_mut().enumerate() {
-                *v = aq[(i, j)];
-            }
-        }
-        solve_cholesky_rows(chol.l_dirty(), &mut x, k);
+        let (mut qdd, mut jac) = (vec![0.0; n], vec![0.0; n * k]);
+        self.forward_dynamics_derivatives_into(q, qd, u, &mut qdd, &mut jac)?;
         let block = |lo: usize, w: usize| -> Jacobian {
-            (x.chunks_exact(k))
+            (jac.chunks_exact(k))
                 .map(|row| row[lo..lo + w].to_vec())
                 .collect()
         };
-        let d = ForwardDerivatives {
+        Ok(ForwardDerivatives {
             dqdd_dq: block(0, n),
             dqdd_dqd: block(n, n),
             dqdd_du: block(2 * n, c),
             qdd,
-        };
-        check_jacobians(&[&d.dqdd_dq, &d.dqdd_dqd, &d.dqdd_du], q, qd)?;
-        Ok(d)
+        })
+    }
+
+    /// One kinematics-free pass over the generated pieces in this thread's
+    /// scratch: `[M | A u − bias]` factored once for q̈ and reused for
+    /// `∂q̈/∂x = M⁻¹ ∂(Bᵀ r)/∂x`, `r = A u − ID` (Eq. 79).
+    fn forward_dynamics_derivatives_into(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+        qdd: &mut [f64],
+        jac: &mut [f64],
+    ) -> Result<(), ModelError> {
+        self.check_state(q, qd)?;
+        crate::engine::check_inputs(&self.model, u)?;
+        crate::engine::check_derivative_buffers(&self.model, qdd, jac)?;
+        if self.parametric.is_some() {
+            let d = self
+                .model
+                .forward_dynamics_derivatives(self.mode, q, qd, u)?;
+            crate::engine::copy_forward_derivatives(&d, qdd, jac);
+            return Ok(());
+        }
+        let (n, c) = (self.module.n, self.module.n_inputs);
+        let k = 2 * n + c;
+        let sizes = [
+            n * (n + 2),
+            n,
+            n,
+            2 * n * n,
+            n * c,
+            n * n,
+            n * n,
+            n * n,
+            n * n,
+            n,
+        ];
+        with_scratch(sizes.iter().sum(), |s| {
+            let mut parts = sizes.iter().scan(s, |rest, &len| {
+                let (head, tail) = std::mem::take(rest).split_at_mut(len);
+                *rest = tail;
+                Some(head)
+            });
+            let mut next = || parts.next().expect("one part per size");
+            let (sys, nu, nud, d, a) = (next(), next(), next(), next(), next());
+            let (dau, jq, jnu, ja, f) = (next(), next(), next(), next(), next());
+            self.q_system(q, qd, u, sys, true);
+            let (l, inv) = sys.split_at_mut(n * (n + 1));
+            solve_spd_augmented(l, n + 1, 0, n, n, qdd, inv)
+                .map_err(|e| diagnose_legs(&self.leg_angles(q)).unwrap_or(e))?;
+            Model::to_twist_into(self.mode, q, qd, qdd, nu, nud);
+            (self.module.inverse_dynamics_derivatives)(q, nu, nud, d);
+            self.act(q, a);
+            (self.module.actuation_derivatives)(q, u, dau);
+            // partials of r_ν = A_ν u − ID_ν; r itself is zero at this q̈,
+            // so the ∂(Bᵀ)/∂φ · r term of the chain rule drops out
+            for (i, row) in d.chunks_exact(2 * n).enumerate() {
+                for j in 0..n {
+                    jq[i * n + j] = dau[i * n + j] - row[j];
+                    jnu[i * n + j] = -row[n + j];
+                }
+            }
+            if self.mode == BaseMode::Exact {
+                self.mass(q, ja);
+                ja.iter_mut().for_each(|x| *x = -*x);
+            }
+            f.fill(0.0);
+            let t = TwistPartials { f, jq, jnu, ja };
+            q_derivatives_into(self.mode, q, qd, qdd, &t, jac, k);
+            // ∂q̈/∂u = M⁻¹ Bᵀ A
+            Model::force_to_q(&self.e(q), a, c);
+            for (row, ar) in jac.chunks_exact_mut(k).zip(a.chunks_exact(c)) {
+                row[2 * n..].copy_from_slice(ar);
+            }
+            solve_cholesky_rows(l, n + 1, inv, jac, k);
+            crate::engine::check_result("derivative", jac, q, qd)
+        })
     }
 
     /// As [`Engine::forward_dynamics`] on the tail block (rows and columns
@@ -463,34 +501,51 @@ impl OwnedPartials {
 }
 
 /// `L Lᵀ X = B` in place for B's k columns, row-major in `x` (n × k), with
-/// `l`'s lower triangle: each step an update of a whole row, so the k
-/// columns run side by side (a column at a time takes 10× longer).
-fn solve_cholesky_rows(l: &DMatrix<f64>, x: &mut [f64], k: usize) {
-    let n = l.nrows();
-    for i in 0..n {
-        let (done, rest) = x.split_at_mut(i * k);
-        let xi = &mut rest[..k];
-        for j in 0..i {
-            let lij = l[(i, j)];
-            for (a, b) in xi.iter_mut().zip(&done[j * k..(j + 1) * k]) {
+/// L the lower triangle of `l` (row stride `stride`) and `inv` its inverted
+/// pivots, as [`solve_spd_augmented`] leaves them. Eight columns at a time,
+/// their partial sums held in registers (a column at a time is 10× slower,
+/// a whole row at a time is bound by loads and stores of the row).
+fn solve_cholesky_rows(l: &[f64], stride: usize, inv: &[f64], x: &mut [f64], k: usize) {
+    let mut c = 0;
+    while c + 8 <= k {
+        solve_columns::<8>(l, stride, inv, x, k, c);
+        c += 8;
+    }
+    for c in c..k {
+        solve_columns::<1>(l, stride, inv, x, k, c);
+    }
+}
+
+/// [`solve_cholesky_rows`] on columns `c..c + W`.
+fn solve_columns<const W: usize>(
+    l: &[f64],
+    stride: usize,
+    inv: &[f64],
+    x: &mut [f64],
+    k: usize,
+    c: usize,
+) {
+    let n = inv.len();
+    // row i's columns c..c + W less Σ_j L[at + j·by] · row j's, over its pivot
+    let step = |x: &mut [f64], i: usize, js: std::ops::Range<usize>, at: usize, by: usize| {
+        let row = |i: usize| i * k + c..i * k + c + W;
+        let mut acc: [f64; W] = x[row(i)].try_into().expect("W columns");
+        for j in js {
+            let lij = l[at + j * by];
+            for (a, b) in acc.iter_mut().zip(&x[row(j)]) {
                 *a -= lij * b;
             }
         }
-        let inv = 1.0 / l[(i, i)];
-        xi.iter_mut().for_each(|a| *a *= inv);
+        for (y, a) in x[row(i)].iter_mut().zip(acc) {
+            *y = a * inv[i];
+        }
+    };
+    // L y = b, then Lᵀ x = y
+    for i in 0..n {
+        step(x, i, 0..i, i * stride, 1);
     }
     for i in (0..n).rev() {
-        let (head, tail) = x.split_at_mut((i + 1) * k);
-        let xi = &mut head[i * k..];
-        for j in i + 1..n {
-            let lji = l[(j, i)];
-            let xj = &tail[(j - i - 1) * k..(j - i) * k];
-            for (a, b) in xi.iter_mut().zip(xj) {
-                *a -= lji * b;
-            }
-        }
-        let inv = 1.0 / l[(i, i)];
-        xi.iter_mut().for_each(|a| *a *= inv);
+        step(x, i, i + 1..n, i, stride);
     }
 }
 

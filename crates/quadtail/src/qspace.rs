@@ -19,7 +19,7 @@ pub(crate) struct TwistPartials<'a> {
     pub ja: &'a [f64],
 }
 
-/// `(∂g/∂q, ∂g/∂q̇)` of `g(q, q̇, q̈) = Bᵀ f(q, B q̇, B q̈ + Ḃ q̇)`.
+/// `(∂g/∂q, ∂g/∂q̇)` of `g(q, q̇, q̈) = Bᵀ f(q, B q̇, B q̈ + Ḃ q̇)`, by rows.
 pub(crate) fn q_derivatives(
     mode: BaseMode,
     q: &[f64],
@@ -28,19 +28,41 @@ pub(crate) fn q_derivatives(
     t: &TwistPartials,
 ) -> (Jacobian, Jacobian) {
     let n = q.len();
-    let rows = |j: &[f64]| -> Jacobian { j.chunks(n).map(<[f64]>::to_vec).collect() };
-    let (mut dq, mut dqd) = (rows(t.jq), rows(t.jnu));
+    let mut out = vec![0.0; 2 * n * n];
+    q_derivatives_into(mode, q, qd, qdd, t, &mut out, 2 * n);
+    let block = |lo: usize| -> Jacobian {
+        (out.chunks_exact(2 * n))
+            .map(|r| r[lo..lo + n].to_vec())
+            .collect()
+    };
+    (block(0), block(n))
+}
+
+/// [`q_derivatives`] into the rows of `out` (row i at `i·stride`): columns
+/// `0..n` are `∂g/∂q`, `n..2n` are `∂g/∂q̇`; nothing is allocated.
+pub(crate) fn q_derivatives_into(
+    mode: BaseMode,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    t: &TwistPartials,
+    out: &mut [f64],
+    stride: usize,
+) {
+    let n = q.len();
+    for (i, row) in out.chunks_mut(stride).take(n).enumerate() {
+        row[..n].copy_from_slice(&t.jq[i * n..(i + 1) * n]);
+        row[n..2 * n].copy_from_slice(&t.jnu[i * n..(i + 1) * n]);
+    }
     if mode == BaseMode::Paper {
-        return (dq, dqd); // B = I
+        return; // B = I
     }
     // φ (directions 0..3) and φ̇ (3..6) seeded; ω = E φ̇, ω̇ = E φ̈ + Ė φ̇, Eᵀ f_ω
-    let seed = |x: &[f64], off: usize| -> Vec<Dual<6>> {
-        (x.iter().enumerate())
-            .map(|(i, &v)| match i {
-                3..=5 => Dual::var(v, off + i - 3),
-                _ => Dual::constant(v),
-            })
-            .collect()
+    let seed = |x: &[f64], off: usize| -> [Dual<6>; 6] {
+        std::array::from_fn(|i| match i {
+            3..=5 => Dual::var(x[i], off + i - 3),
+            _ => Dual::constant(x[i]),
+        })
     };
     let (e, edot) = Model::base_map(mode, &seed(q, 0), &seed(qd, 3));
     let c = |v: f64| Dual::<6>::constant(v);
@@ -59,30 +81,28 @@ pub(crate) fn q_derivatives(
     // twist totals: columns of φ and φ̇ through ω and ω̇
     for i in 0..n {
         let (jnu, ja) = (&t.jnu[i * n..(i + 1) * n], &t.ja[i * n..(i + 1) * n]);
+        let row = &mut out[i * stride..];
         for j in 0..3 {
             let through = |j: usize| -> f64 {
                 (0..3)
                     .map(|k| jnu[3 + k] * wd(k, j) + ja[3 + k] * a[k].d[j])
                     .sum()
             };
-            dq[i][3 + j] += through(j);
-            dqd[i][3 + j] = through(3 + j);
+            row[3 + j] += through(j);
+            row[n + 3 + j] = through(3 + j);
         }
     }
     // rows of ω: Bᵀ, and ∂(Eᵀ)/∂φ · f_ω
     let ev = e.map(|x| x.v);
-    for d in [&mut dq, &mut dqd] {
-        let old: Vec<Vec<f64>> = d[3..6].to_vec();
+    for j in 0..2 * n {
+        let old = [3, 4, 5].map(|r| out[r * stride + j]);
         for k in 0..3 {
-            for j in 0..n {
-                d[3 + k][j] = (0..3).map(|l| ev[(l, k)] * old[l][j]).sum();
-            }
+            out[(3 + k) * stride + j] = (0..3).map(|l| ev[(l, k)] * old[l]).sum();
         }
     }
     for k in 0..3 {
         for j in 0..3 {
-            dq[3 + k][3 + j] += h[k].d[j];
+            out[(3 + k) * stride + 3 + j] += h[k].d[j];
         }
     }
-    (dq, dqd)
 }
