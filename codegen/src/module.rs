@@ -68,6 +68,27 @@ pub fn emit_model_module(
     opts: &ModuleOptions,
 ) -> Result<String, CodegenError> {
     let table = table_path(opts)?;
+    let fns = emit_functions(code, opts)?;
+    let mut out = HEADER.to_owned();
+    out.push_str(&unparse(constants(name, model_text, code))?);
+    let entry = match parametric {
+        Some(path) => {
+            let path: TokenStream = path
+                .parse()
+                .map_err(|_| CodegenError::BadMathPath(path.to_owned()))?;
+            quote!(Some(&#path::MODULE))
+        }
+        None => quote!(None),
+    };
+    out.push_str(&unparse(quote! {
+        /// The parametric flavour's entry, if this model has one.
+        pub const PARAMETRIC: Option<&#table::ParametricModule> = #entry;
+    })?);
+    assemble(out, &fns, wrappers(&table, false))
+}
+
+/// The functions of `code`, the derivatives with their own profile.
+fn emit_functions(code: &ModelCode, opts: &ModuleOptions) -> Result<String, CodegenError> {
     let mut fns = emit_module(&code.functions, &opts.emit)?;
     if !code.derivatives.is_empty() {
         // shorter parts: with debug info LLVM recurses once per nested
@@ -85,22 +106,7 @@ pub fn emit_model_module(
         fns.push('\n');
         fns.push_str(d.strip_prefix(HEADER).unwrap_or(&d));
     }
-    let mut out = HEADER.to_owned();
-    out.push_str(&unparse(constants(name, model_text, code))?);
-    let entry = match parametric {
-        Some(path) => {
-            let path: TokenStream = path
-                .parse()
-                .map_err(|_| CodegenError::BadMathPath(path.to_owned()))?;
-            quote!(Some(&#path::MODULE))
-        }
-        None => quote!(None),
-    };
-    out.push_str(&unparse(quote! {
-        /// The parametric flavour's entry, if this model has one.
-        pub const PARAMETRIC: Option<&#table::ParametricModule> = #entry;
-    })?);
-    assemble(out, &fns, wrappers(&table, false))
+    Ok(fns)
 }
 
 /// `head`, then the functions `fns` (an emitted module), then `tail`.
@@ -120,7 +126,7 @@ pub fn emit_parametric_module(
     opts: &ModuleOptions,
 ) -> Result<String, CodegenError> {
     let table = table_path(opts)?;
-    let fns = emit_module(&code.functions, &opts.emit)?;
+    let fns = emit_functions(code, opts)?;
     let p = Literal::usize_unsuffixed(code.parameters.len());
     let paths = code.parameters.iter().map(|(path, _, _)| path);
     let units = code.parameters.iter().map(|(_, unit, _)| unit);
@@ -247,7 +253,7 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
     ]
     .map(|s| format_ident!("{s}"));
     let [ids, ms, bs, acts, ls, fss] = &names;
-    // the six slice functions, the same fields in both tables
+    // the slice functions, the same fields in both tables
     let fns = quote! {
         inverse_dynamics: #ids,
         mass_matrix: #ms,
@@ -255,23 +261,25 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
         actuation: #acts,
         leg_angles: #ls,
         forward_system: #fss,
+        inverse_dynamics_derivatives: inverse_dynamics_derivatives_slice,
+        actuation_derivatives: actuation_derivatives_slice,
     };
-    let derivatives = (!parametric).then(|| {
+    let derivatives = {
         let (did, dad) = (
             doc("inverse_dynamics_derivatives"),
             doc("actuation_derivatives"),
         );
         quote! {
             #did
-            pub fn inverse_dynamics_derivatives_slice(q: &[f64], nu: &[f64], nud: &[f64], out: &mut [f64]) {
-                out.copy_from_slice(inverse_dynamics_derivatives(#arr(q), #arr(nu), #arr(nud)).as_flattened());
+            pub fn inverse_dynamics_derivatives_slice(#pp q: &[f64], nu: &[f64], nud: &[f64], out: &mut [f64]) {
+                out.copy_from_slice(inverse_dynamics_derivatives(#pa #arr(q), #arr(nu), #arr(nud)).as_flattened());
             }
             #dad
-            pub fn actuation_derivatives_slice(q: &[f64], u: &[f64], out: &mut [f64]) {
-                out.copy_from_slice(actuation_derivatives(#arr(q), #arr(u)).as_flattened());
+            pub fn actuation_derivatives_slice(#pp q: &[f64], u: &[f64], out: &mut [f64]) {
+                out.copy_from_slice(actuation_derivatives(#pa #arr(q), #arr(u)).as_flattened());
             }
         }
-    });
+    };
     let entry = if parametric {
         quote! {
             /// This flavour's entry of its model's table entry.
@@ -294,8 +302,6 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
                 inputs: &INPUTS,
                 report: REPORT,
                 #fns
-                inverse_dynamics_derivatives: inverse_dynamics_derivatives_slice,
-                actuation_derivatives: actuation_derivatives_slice,
                 parametric: PARAMETRIC,
             };
         }

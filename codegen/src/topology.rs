@@ -23,7 +23,7 @@ pub const FUNCTION_NAMES: [&str; 6] = [
     "forward_system",
 ];
 
-/// Names of the derivative functions of the folded code, in the order of
+/// Names of the derivative functions (both flavours), in the order of
 /// [`ModelCode::derivatives`].
 pub const DERIVATIVE_NAMES: [&str; 2] = ["inverse_dynamics_derivatives", "actuation_derivatives"];
 
@@ -41,7 +41,7 @@ pub struct ModelCode {
     pub parameters: Vec<(String, &'static str, f64)>,
     /// In the order of [`FUNCTION_NAMES`].
     pub functions: Vec<Function>,
-    /// The derivative functions ([`DERIVATIVE_NAMES`]; folded code only),
+    /// The derivative functions ([`DERIVATIVE_NAMES`]),
     /// emitted with their own profile.
     pub derivatives: Vec<Function>,
 }
@@ -208,9 +208,7 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
         ),
     ];
     // the derivatives, by the sweep with fewer operations (docs/codegen.md)
-    let derivative_specs = if parametric {
-        Vec::new()
-    } else {
+    let derivative_specs = {
         let x: Vec<Sym> = q.iter().chain(&nu).copied().collect();
         let did = t.jacobian(&id, &x, Sweep::Smaller);
         let au: Vec<Sym> = (0..n)
@@ -247,18 +245,16 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
     if let Some(p) = t.unread_parameters().into_iter().next() {
         return Err(CodegenError::UnreadParameter { variable: p });
     }
-    let functions: Vec<Function> = specs
-        .into_iter()
-        .map(|mut s| {
-            if parametric {
-                s.inputs.insert(0, "p".to_owned());
-            }
-            t.function(s)
-        })
-        .collect::<Result<_, _>>()?;
+    let with_p = |mut s: FnSpec| {
+        if parametric {
+            s.inputs.insert(0, "p".to_owned());
+        }
+        t.function(s)
+    };
+    let functions: Vec<Function> = specs.into_iter().map(with_p).collect::<Result<_, _>>()?;
     let derivatives: Vec<Function> = derivative_specs
         .into_iter()
-        .map(|s| t.function(s))
+        .map(with_p)
         .collect::<Result<_, _>>()?;
     if let Some((f, v)) =
         (functions.iter().chain(&derivatives)).find_map(|f| Some((f, f.non_finite_constant()?)))

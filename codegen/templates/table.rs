@@ -79,6 +79,8 @@ pub struct ParametricModule {
     pub actuation: ParamOfQFn,
     pub leg_angles: ParamOfQFn,
     pub forward_system: ParamForwardSystemFn,
+    pub inverse_dynamics_derivatives: ParamInverseDynamicsFn,
+    pub actuation_derivatives: ParamBiasFn,
 }
 
 /// `x` as a fixed-size array reference.

@@ -4,7 +4,8 @@
 //! ∂τ/∂q̇ to 1e-12 per entry (relative, absolute below 1), ∂q̈/∂q, ∂q̈/∂q̇,
 //! ∂q̈/∂u to 1e-12 of their row's scale, at 1 000 random states per tail
 //! and base mode, and at the USRT's joints at and near σ = 0 (the series
-//! branch of x / sin x); M·∂q̈/∂u = A to 1e-12.
+//! branch of x / sin x), and on 200 designs per tail within ±50 % of the
+//! shipped parameters (the parametric flavour); M·∂q̈/∂u = A to 1e-12.
 
 use quadtail::generated::Generated;
 use quadtail::{Engine, Reference};
@@ -123,6 +124,44 @@ fn generated_derivatives_equal_the_duals_near_usrt_sigma_zero() {
                 "{mode}: errors {id:.2e}, {fd:.2e} at q = {q:?}"
             );
         }
+    }
+}
+
+/// The parametric flavour's derivatives on designs within ±50 % of the
+/// shipped parameters equal the duals of the same design.
+#[test]
+fn parametric_derivatives_equal_the_duals_of_the_design() {
+    use quadtail::generated::Flavour;
+    use rand::RngExt;
+    const DESIGNS: usize = 200;
+    for (t, kind) in TAILS.into_iter().enumerate() {
+        let base = Model::builtin(kind);
+        let shipped = base.file.parameter_values();
+        let mut rand = rng(910 + t as u64);
+        let (mut worst, mut done) = (0.0f64, 0);
+        while done < DESIGNS {
+            let mut file = base.file.clone();
+            let p: Vec<f64> = (shipped.iter())
+                .map(|v| v * rand.random_range(0.5..1.5))
+                .collect();
+            assert!(file.set_parameters(&p));
+            let model = Model::new(file);
+            let Some((q, qd, qdd)) = quadtail_tests::try_random_state(&model, &mut rand, 20) else {
+                continue; // a design whose pose is out of reach: redraw
+            };
+            let mode = [BaseMode::Exact, BaseMode::Paper][done % 2];
+            let g = Generated::new(model.clone(), mode).unwrap();
+            assert_eq!(g.flavour(), Flavour::Parametric);
+            let r = Reference::new(model, mode);
+            let (id, fd) = compare(&g, &r, &q, &qd, &qdd);
+            assert!(
+                id <= TOL && fd <= TOL,
+                "{kind} {mode}: errors ∂τ {id:.2e}, ∂q̈ {fd:.2e} at p = {p:?}, q = {q:?}"
+            );
+            worst = worst.max(id).max(fd);
+            done += 1;
+        }
+        println!("{kind} parametric: worst {worst:.2e} ({DESIGNS} designs)");
     }
 }
 

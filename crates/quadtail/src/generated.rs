@@ -213,6 +213,18 @@ impl Generated {
             Some(c) => (c.module.leg_angles)(&c.p, q, out),
         }
     }
+    fn id_derivatives(&self, q: &[f64], nu: &[f64], nud: &[f64], out: &mut [f64]) {
+        match &self.parametric {
+            None => (self.module.inverse_dynamics_derivatives)(q, nu, nud, out),
+            Some(c) => (c.module.inverse_dynamics_derivatives)(&c.p, q, nu, nud, out),
+        }
+    }
+    fn act_derivatives(&self, q: &[f64], u: &[f64], out: &mut [f64]) {
+        match &self.parametric {
+            None => (self.module.actuation_derivatives)(q, u, out),
+            Some(c) => (c.module.actuation_derivatives)(&c.p, q, u, out),
+        }
+    }
     fn system(&self, q: &[f64], nu: &[f64], u: &[f64], out: &mut [f64]) {
         match &self.parametric {
             None => (self.module.forward_system)(q, nu, u, out),
@@ -342,9 +354,8 @@ impl Engine for Generated {
             .map_err(|e| diagnose_legs(&self.leg_angles(q)).unwrap_or(e))
     }
 
-    /// The generated `inverse_dynamics_derivatives`, mapped to q
-    /// ([`crate::qspace`]); the parametric flavour has no derivative code
-    /// and takes the model's duals.
+    /// The generated `inverse_dynamics_derivatives` (either flavour), mapped
+    /// to q ([`crate::qspace`]).
     fn inverse_dynamics_derivatives(
         &self,
         q: &[f64],
@@ -352,11 +363,6 @@ impl Engine for Generated {
         qdd: &[f64],
     ) -> Result<(Jacobian, Jacobian), ModelError> {
         self.check_state(q, qd)?;
-        if self.parametric.is_some() {
-            return Ok(self
-                .model
-                .inverse_dynamics_derivatives(self.mode, q, qd, qdd));
-        }
         let t = self.twist_partials(q, qd, qdd);
         let (dq, dqd) = q_derivatives(self.mode, q, qd, qdd, &t.borrow());
         check_jacobians(&[&dq, &dqd], q, qd)?;
@@ -364,8 +370,8 @@ impl Engine for Generated {
     }
 
     /// `∂q̈/∂x = M⁻¹ ∂r/∂x` of `r = A u − ID(q, q̇, q̈)` (zero along Eq. 79)
-    /// from the generated derivatives, mapped to q; `∂q̈/∂u = M⁻¹ A`. The
-    /// parametric flavour takes the model's duals.
+    /// from the generated derivatives (either flavour), mapped to q;
+    /// `∂q̈/∂u = M⁻¹ A`.
     fn forward_dynamics_derivatives(
         &self,
         q: &[f64],
@@ -389,8 +395,8 @@ impl Engine for Generated {
         })
     }
 
-    /// One kinematics-free pass over the generated pieces in this thread's
-    /// scratch: `[M | A u − bias]` factored once for q̈ and reused for
+    /// The generated pieces in this thread's scratch, nothing allocated:
+    /// `[M | A u − bias]` factored once for q̈ and reused for
     /// `∂q̈/∂x = M⁻¹ ∂(Bᵀ r)/∂x`, `r = A u − ID` (Eq. 79).
     fn forward_dynamics_derivatives_into(
         &self,
@@ -403,13 +409,6 @@ impl Engine for Generated {
         self.check_state(q, qd)?;
         crate::engine::check_inputs(&self.model, u)?;
         crate::engine::check_derivative_buffers(&self.model, qdd, jac)?;
-        if self.parametric.is_some() {
-            let d = self
-                .model
-                .forward_dynamics_derivatives(self.mode, q, qd, u)?;
-            crate::engine::copy_forward_derivatives(&d, qdd, jac);
-            return Ok(());
-        }
         let (n, c) = (self.module.n, self.module.n_inputs);
         let k = 2 * n + c;
         let sizes = [
@@ -438,9 +437,9 @@ impl Engine for Generated {
             solve_spd_augmented(l, n + 1, 0, n, n, qdd, inv)
                 .map_err(|e| diagnose_legs(&self.leg_angles(q)).unwrap_or(e))?;
             Model::to_twist_into(self.mode, q, qd, qdd, nu, nud);
-            (self.module.inverse_dynamics_derivatives)(q, nu, nud, d);
+            self.id_derivatives(q, nu, nud, d);
             self.act(q, a);
-            (self.module.actuation_derivatives)(q, u, dau);
+            self.act_derivatives(q, u, dau);
             // partials of r_ν = A_ν u − ID_ν; r itself is zero at this q̈,
             // so the ∂(Bᵀ)/∂φ · r term of the chain rule drops out
             for (i, row) in d.chunks_exact(2 * n).enumerate() {
@@ -559,7 +558,7 @@ fn check_jacobians(js: &[&Jacobian], q: &[f64], qd: &[f64]) -> Result<(), ModelE
 
 impl Generated {
     /// `ID_ν(q, ν, ν̇)` with `ν, ν̇` of `(q, q̇, q̈)`, and its generated
-    /// partials (folded code).
+    /// partials.
     fn twist_partials(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> OwnedPartials {
         let n = self.module.n;
         let (mut nu, mut nud) = (vec![0.0; n], vec![0.0; n]);
@@ -567,7 +566,7 @@ impl Generated {
         let mut f = vec![0.0; n];
         self.id(q, &nu, &nud, &mut f);
         let mut d = vec![0.0; 2 * n * n];
-        (self.module.inverse_dynamics_derivatives)(q, &nu, &nud, &mut d);
+        self.id_derivatives(q, &nu, &nud, &mut d);
         let (mut jq, mut jnu) = (Vec::with_capacity(n * n), Vec::with_capacity(n * n));
         for row in d.chunks_exact(2 * n) {
             jq.extend_from_slice(&row[..n]);
