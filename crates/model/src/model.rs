@@ -530,6 +530,64 @@ impl Model {
 
     /// The tail's centre of mass (world frame).
     pub fn tail_com(&self, q: &[f64]) -> Vector3<f64> {
-        self.skeleton(q).tail_com
+        self.tail_points(q).com
     }
+
+    /// [`Skeleton::tail`] and [`Skeleton::tail_com`] at q, the same numbers
+    /// to the bit, from positions alone: each link's frame is its parent's
+    /// turned by its joint's rotations and each point is its pivot plus the
+    /// frame times its offset, as in [`TailKin::new`], without the
+    /// velocities, accelerations and n-column Jacobians of the full
+    /// kinematics, nor the legs (a run's per-sample tail COM and contact
+    /// checks; a seventh of [`Model::skeleton`]'s cost for the USRT).
+    pub fn tail_points(&self, q: &[f64]) -> TailPoints {
+        let quad = &self.file.quadruped;
+        let z = vec![0.0; q.len() - 6];
+        let x = TailState {
+            q: &q[6..],
+            qd: &z,
+            qdd: &z,
+        };
+        let links = with_tail!(&self.file.tail, t => t.chain(x));
+        let r0 = rot_z(q[5]) * rot_y(q[4]) * rot_x(q[3]);
+        let p = Vector3::new(q[0], q[1], q[2]);
+        let mut r = r0;
+        let mut pivot = p + r0 * pv::<f64>(&quad.tail_base);
+        let mut points = Vec::with_capacity(links.len() + 1);
+        points.push(pivot);
+        let (mut m, mut c) = (0.0, Vector3::zeros());
+        for link in &links {
+            for j in &link.joints {
+                r = r * j.rot.matrix();
+            }
+            // the pivot itself for a zero offset, as TailKin::new
+            let at = |x: &Vector3<f64>| {
+                if *x == Vector3::zeros() {
+                    pivot
+                } else {
+                    pivot + r * x
+                }
+            };
+            for b in &link.bodies {
+                let (mb, pb) = match b {
+                    LocalBody::Rigid { mass, com, .. } => (*mass, at(com)),
+                    LocalBody::Bar { mass, ends } => (*mass, (at(&ends[0]) + at(&ends[1])) * 0.5),
+                };
+                m += mb;
+                c += pb * mb;
+            }
+            pivot = at(&link.end);
+            points.push(pivot);
+        }
+        points.dedup();
+        TailPoints { points, com: c / m }
+    }
+}
+
+/// The tail's joint points from T to the tip (T once) and its centre of
+/// mass, world frame ([`Model::tail_points`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TailPoints {
+    pub points: Vec<Vector3<f64>>,
+    pub com: Vector3<f64>,
 }
