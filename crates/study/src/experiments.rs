@@ -10,7 +10,7 @@ use quadtail::trajectory::{
     arc_angle, cubic, pendulum_direction, pendulum_for_roll, r3_for_direction, sine,
 };
 use quadtail_model::file::Control;
-use quadtail_model::model::Skeleton;
+use quadtail_model::model::TailPoints;
 use quadtail_model::{BaseMode, Model, TailKind, TailParams};
 use std::f64::consts::FRAC_PI_2;
 
@@ -138,8 +138,8 @@ pub fn all_runs(mode: BaseMode) -> Vec<RunSpec> {
 /// of T→COM from the straight direction −y.
 pub fn r3_chain_com_angle(model: &Model, beta: f64) -> f64 {
     let q = model.initial_q(&[0.0, beta, beta]);
-    let sk = model.skeleton(&q);
-    let d = sk.tail_com - sk.tail[0];
+    let tp = model.tail_points(&q);
+    let d = tp.com - tp.points[0];
     (-d.z).atan2(-d.y)
 }
 
@@ -467,9 +467,10 @@ pub fn run_with(
             u
         })
         .collect();
-    let skeletons: Vec<Skeleton> = tr.q.iter().map(|q| model.skeleton(q)).collect();
-    let tail_com = skeletons.iter().map(|s| s.tail_com.into()).collect();
-    let flags = contact_flags(model, &tr, &skeletons);
+    // the tail's points alone (not the whole skeleton's kinematics)
+    let tails: Vec<TailPoints> = tr.q.iter().map(|q| model.tail_points(q)).collect();
+    let tail_com = tails.iter().map(|s| s.com.into()).collect();
+    let flags = contact_flags(model, &tr, &tails);
     Ok(RunResult {
         spec: *spec,
         coordinates: model.coordinate_names(),
@@ -488,15 +489,15 @@ pub fn run_with(
 
 /// Contacts the model ignores: the tail below the ground, or a tail point
 /// inside the torso's outline.
-pub(crate) fn contact_flags(model: &Model, tr: &Trajectory, skeletons: &[Skeleton]) -> Vec<String> {
+pub(crate) fn contact_flags(model: &Model, tr: &Trajectory, tails: &[TailPoints]) -> Vec<String> {
     let quad = &model.file.quadruped;
     let (mut ground, mut torso) = (None, None);
-    for ((t, q), sk) in tr.t.iter().zip(&tr.q).zip(skeletons) {
+    for ((t, q), tp) in tr.t.iter().zip(&tr.q).zip(tails) {
         let r = quadtail_model::kin::rot_z(q[5])
             * quadtail_model::kin::rot_y(q[4])
             * quadtail_model::kin::rot_x(q[3]);
         let p = nalgebra::Vector3::new(q[0], q[1], q[2]);
-        for x in &sk.tail[1..] {
+        for x in &tp.points[1..] {
             if ground.is_none() && x.z < 0.0 {
                 ground = Some(*t);
             }

@@ -1146,11 +1146,11 @@ pub fn evaluate_scenario(text: &str, label: &Path, scenario: &Scenario) -> Row {
             .flat_map(|u| u[12..].iter().map(|x| x.abs()))
             .fold(0.0, f64::max);
         let power = peak_power(&tr.q, &tr.qd, &inputs, e);
-        let skeletons: Vec<_> = tr.q.iter().map(|q| sc.model.skeleton(q)).collect();
+        let tails: Vec<_> = tr.q.iter().map(|q| sc.model.tail_points(q)).collect();
         Ok::<Row, String>(Row {
             status: "ok",
             reason: String::new(),
-            flags: crate::experiments::contact_flags(&sc.model, &tr, &skeletons),
+            flags: crate::experiments::contact_flags(&sc.model, &tr, &tails),
             metrics: [
                 Some(net[0]),
                 Some(net[1]),
