@@ -22,6 +22,7 @@ fn experiments(c: &mut Criterion) {
             angle_deg,
             duration: 0.3,
             fixed_torso: false,
+            integrator: quadtail::ode::Integrator::Dopri5,
         };
         let mut grp = c.benchmark_group(format!("experiment/{name}"));
         grp.sample_size(10)

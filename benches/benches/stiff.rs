@@ -27,6 +27,7 @@ fn spec(fixed_torso: bool) -> RunSpec {
         angle_deg: 20.0,
         duration: if fixed_torso { 1.2 } else { 0.3 },
         fixed_torso,
+        integrator: Integrator::Dopri5,
     }
 }
 

@@ -15,6 +15,7 @@ fn spec(experiment: Experiment, variant: Variant, angle_deg: f64) -> RunSpec {
         angle_deg,
         duration: 0.3,
         fixed_torso: false,
+        integrator: quadtail::ode::Integrator::Dopri5,
     }
 }
 

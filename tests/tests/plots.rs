@@ -28,6 +28,7 @@ fn spec(
         angle_deg,
         duration,
         fixed_torso,
+        integrator: quadtail::ode::Integrator::Dopri5,
     }
 }
 

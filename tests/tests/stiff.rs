@@ -228,6 +228,7 @@ fn e4(fixed_torso: bool) -> RunSpec {
         angle_deg: 20.0,
         duration: if fixed_torso { 1.2 } else { 0.3 },
         fixed_torso,
+        integrator: Integrator::Dopri5,
     }
 }
 

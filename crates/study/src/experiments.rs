@@ -3,7 +3,7 @@
 
 use quadtail::control::{tail_law, Target};
 use quadtail::engine::Engine;
-use quadtail::ode::{OdeOptions, Stats};
+use quadtail::ode::{Integrator, OdeOptions, Stats};
 use quadtail::sim::{sample_times, simulate, simulate_fixed_torso, Trajectory};
 use quadtail::statics::{passive_equilibrium, static_inputs};
 use quadtail::trajectory::{
@@ -90,9 +90,25 @@ pub struct RunSpec {
     pub duration: f64,
     /// Torso held (E4's full-period variant).
     pub fixed_torso: bool,
+    /// The integration method [`run`] uses, at the paper's tolerances
+    /// ([`RunSpec::ode_options`]); DOPRI5 in the paper's study.
+    pub integrator: Integrator,
 }
 
 impl RunSpec {
+    /// The integrator options of [`run`]: `integrator` at rtol 1e-6, atol
+    /// 1e-8 (the paper's ode45 tolerances) for either method. At these
+    /// RODAS4's final state is as close to a tight run (DOPRI5 at rtol
+    /// 1e-10) as DOPRI5's is, on every run of E1–E4 (docs/integrators.md);
+    /// at rtol 1e-5 it is only on E4's free-torso USRT run.
+    pub fn ode_options(&self) -> OdeOptions {
+        OdeOptions {
+            integrator: self.integrator,
+            ..OdeOptions::default()
+        }
+    }
+
+    /// The run's name (file names, progress): the same for either integrator.
     pub fn id(&self) -> String {
         let mut s = format!("{}_{}", self.experiment.name(), self.variant.name());
         if self.experiment != Experiment::E3 {
@@ -106,7 +122,7 @@ impl RunSpec {
     }
 }
 
-/// The runs of `reproduce` for one base mode.
+/// The runs of `reproduce` for one base mode (DOPRI5, as the paper).
 pub fn all_runs(mode: BaseMode) -> Vec<RunSpec> {
     let run = |experiment, variant, angle_deg, duration, fixed_torso| RunSpec {
         experiment,
@@ -115,6 +131,7 @@ pub fn all_runs(mode: BaseMode) -> Vec<RunSpec> {
         angle_deg,
         duration,
         fixed_torso,
+        integrator: Integrator::Dopri5,
     };
     let mut v = Vec::new();
     for k in 1..=8 {
@@ -385,7 +402,7 @@ pub struct Start {
 
 /// The start of run `spec` on `engine` (whose model must be the variant's
 /// tail), as [`run`] sets it up: the tail law is then
-/// `tail_law(engine, u0, &plan)`, integrated with `OdeOptions::default()`.
+/// `tail_law(engine, u0, &plan)`, integrated with `spec.ode_options()`.
 pub fn start(spec: &RunSpec, engine: &dyn Engine) -> Result<Start, String> {
     let model = engine.model();
     if model.tail().kind() != spec.variant.tail() {
@@ -425,13 +442,15 @@ pub fn start(spec: &RunSpec, engine: &dyn Engine) -> Result<Start, String> {
 }
 
 /// Runs one experiment on `engine` (whose model must be the variant's tail),
-/// with the paper's integrator: DOPRI5, rtol 1e-6, atol 1e-8.
+/// with the spec's integrator at the paper's tolerances, rtol 1e-6, atol
+/// 1e-8 ([`RunSpec::ode_options`]).
 pub fn run(spec: &RunSpec, engine: &dyn Engine) -> Result<RunResult, String> {
-    run_with(spec, engine, &OdeOptions::default())
+    run_with(spec, engine, &spec.ode_options())
 }
 
-/// As [`run`] with other integrator options: tolerances, or
-/// `integrator = Rodas4` for the stiff USRT runs of E4.
+/// As [`run`] with other integrator options (`opts.integrator` in place
+/// of the spec's): tolerances, or `integrator = Rodas4` for the stiff USRT
+/// runs of E4.
 pub fn run_with(
     spec: &RunSpec,
     engine: &dyn Engine,

@@ -873,6 +873,7 @@ fn parse_spec(line: &str) -> Result<RunSpec, String> {
             .parse()
             .map_err(|_| bad())?,
         fixed_torso: false,
+        integrator: quadtail::ode::Integrator::Dopri5,
     })
 }
 
@@ -1024,6 +1025,7 @@ fn experiment_spec(
         angle_deg,
         duration: d,
         fixed_torso: false,
+        integrator: quadtail::ode::Integrator::Dopri5,
     })
 }
 

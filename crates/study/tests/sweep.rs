@@ -380,6 +380,7 @@ fn the_inputs_start_static_and_the_pt_power_is_torque_times_rate() {
         angle_deg: 40.0,
         duration: 0.3,
         fixed_torso: false,
+        integrator: quadtail::ode::Integrator::Dopri5,
     };
     let r = run(&spec, e.as_ref()).unwrap();
     let q0 = &r.q[0];
