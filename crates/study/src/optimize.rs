@@ -179,6 +179,13 @@ impl<'a> Design<'a> {
                 ))
             }
         };
+        if spec.integrator != ode::Integrator::Dopri5 {
+            return Err(format!(
+                "{file}: experiment `{name}` runs on {} (integrator = \"{}\"); optimize integrates its sensitivities with DOPRI5, on the steps of a DOPRI5 sweep: leave integrator out or give \"dopri5\"",
+                spec.integrator.name().to_uppercase(),
+                spec.integrator
+            ));
+        }
         if spec.fixed_torso {
             return Err(format!(
                 "{file}: experiment `{name}` holds the torso, which has no net rotation to maximise"

@@ -324,8 +324,8 @@ pub fn read(dirs: &[PathBuf], experiment: Option<&str>) -> Result<(Signed, Vec<G
         // the tail may differ, the experiment may not
         let same = |a: &Signed, b: &Signed| match (a, b) {
             (Signed::Run(a), Signed::Run(b)) => {
-                (a.experiment, a.mode, a.angle_deg, a.duration)
-                    == (b.experiment, b.mode, b.angle_deg, b.duration)
+                (a.experiment, a.mode, a.angle_deg, a.duration, a.integrator)
+                    == (b.experiment, b.mode, b.angle_deg, b.duration, b.integrator)
             }
             (Signed::Scenario { hash: a, .. }, Signed::Scenario { hash: b, .. }) => a == b,
             _ => false,
@@ -452,8 +452,12 @@ fn describe(s: &Signed) -> String {
         crate::experiments::Experiment::E3 => String::new(),
         _ => format!(" at {}°", s.angle_deg),
     };
+    let integrator = match s.integrator {
+        quadtail::ode::Integrator::Dopri5 => String::new(),
+        i => format!(", {}", i.name().to_uppercase()),
+    };
     format!(
-        "{}{angle}, {} s, {} base kinematics",
+        "{}{angle}, {} s, {} base kinematics{integrator}",
         s.experiment.name().to_uppercase(),
         s.duration,
         s.mode

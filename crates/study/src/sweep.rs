@@ -14,6 +14,7 @@
 
 use crate::experiments::{run, Experiment, RunResult, RunSpec, Variant};
 use quadtail::generated::EngineKind;
+use quadtail::ode::Integrator;
 use quadtail::scenario::Scenario;
 use quadtail::Engine;
 use quadtail_model::file::{from_toml, num, read_text, write_atomic, Check};
@@ -122,6 +123,8 @@ struct ExperimentToml {
     angle_deg: Option<f64>,
     duration: Option<f64>,
     mode: Option<BaseMode>,
+    /// `"dopri5"` (default) or `"rodas4"`, at the paper's tolerances
+    integrator: Option<String>,
 }
 
 /// What a design is run through.
@@ -644,14 +647,21 @@ impl Space {
     /// every parameter's values. Shards of one sweep share it.
     pub fn signature(&self) -> String {
         let line = |e: &Exp| match e {
-            Exp::Run(s) => format!(
-                "{} {} angle_deg={} duration={} mode={}",
-                s.experiment.name(),
-                s.variant.name(),
-                exact(s.angle_deg),
-                exact(s.duration),
-                s.mode
-            ),
+            Exp::Run(s) => {
+                let mut l = format!(
+                    "{} {} angle_deg={} duration={} mode={}",
+                    s.experiment.name(),
+                    s.variant.name(),
+                    exact(s.angle_deg),
+                    exact(s.duration),
+                    s.mode
+                );
+                // DOPRI5 adds nothing: the signatures of before the key stay valid
+                if s.integrator != Integrator::Dopri5 {
+                    l += &format!(" integrator={}", s.integrator);
+                }
+                l
+            }
             Exp::Scenario { hash, scenario, .. } => format!(
                 "scenario {} sha256={hash} mode={}",
                 scenario.model.tail().kind(),
@@ -842,10 +852,24 @@ fn parse_signed(line: &str) -> Result<Signed, String> {
 }
 
 fn parse_spec(line: &str) -> Result<RunSpec, String> {
-    let bad = || format!("`{line}`: not of the form `e2 pt angle_deg=40 duration=0.3 mode=exact`");
+    let bad = || {
+        format!("`{line}`: not of the form `e2 pt angle_deg=40 duration=0.3 mode=exact` (then `integrator=rodas4` if not DOPRI5)")
+    };
     let words: Vec<&str> = line.split_whitespace().collect();
-    let &[e, v, a, d, m] = words.as_slice() else {
+    // DOPRI5's line has no integrator word (the folders of before it had none)
+    let (fields, integrator) = match words.as_slice() {
+        [head @ .., i] if words.len() == 6 => (head, Some(*i)),
+        all => (all, None),
+    };
+    let &[e, v, a, d, m] = fields else {
         return Err(bad());
+    };
+    let integrator = match integrator {
+        None => Integrator::Dopri5,
+        Some(w) => value(w, "integrator=")
+            .ok_or_else(bad)?
+            .parse()
+            .map_err(|_| bad())?,
     };
     fn value<'a>(w: &'a str, key: &str) -> Option<&'a str> {
         w.strip_prefix(key)
@@ -873,7 +897,7 @@ fn parse_spec(line: &str) -> Result<RunSpec, String> {
             .parse()
             .map_err(|_| bad())?,
         fixed_torso: false,
-        integrator: quadtail::ode::Integrator::Dopri5,
+        integrator,
     })
 }
 
@@ -1018,6 +1042,12 @@ fn experiment_spec(
     if !(d.is_finite() && d > 0.0 && d <= 60.0) {
         return Err(bad(&f("duration"), num(d), "must be within (0, 60] s"));
     }
+    let integrator = match &e.integrator {
+        None => Integrator::Dopri5,
+        Some(name) => name
+            .parse()
+            .map_err(|why: String| bad(&f("integrator"), format!("\"{name}\""), &why))?,
+    };
     Ok(RunSpec {
         experiment: kind,
         variant,
@@ -1025,7 +1055,7 @@ fn experiment_spec(
         angle_deg,
         duration: d,
         fixed_torso: false,
-        integrator: quadtail::ode::Integrator::Dopri5,
+        integrator,
     })
 }
 
@@ -1047,6 +1077,7 @@ fn scenario_exp(
         ("angle_deg", e.angle_deg.is_some()),
         ("duration", e.duration.is_some()),
         ("mode", e.mode.is_some()),
+        ("integrator", e.integrator.is_some()),
     ] {
         if given {
             return Err(bad(

@@ -789,3 +789,158 @@ fn a_scenario_file_is_an_experiment_with_the_design_s_model_in_place() {
     let e = bad("neither", "angle_deg = 40.0");
     assert!(e.contains("experiment.kind = (missing)"), "{e}");
 }
+
+#[test]
+fn an_experiment_s_integrator_runs_its_designs_and_is_part_of_the_sweep() {
+    use quadtail::ode::Integrator;
+    let d = dir("integrator");
+    let usrt = |name: &str, extra: &str| {
+        let p = d.join(name);
+        std::fs::write(
+            &p,
+            format!(
+                "model = \"{}\"\n[[parameter]]\npath = \"gravity\"\nvalues = [9.8]\n\
+                 [experiment]\nkind = \"e4\"\nangle_deg = 20.0\nduration = 0.1\n{extra}",
+                models().join("usrt.toml").display()
+            ),
+        )
+        .unwrap();
+        Space::read(&p).unwrap()
+    };
+    let (dopri5, given, rodas4) = (
+        usrt("dopri5.toml", ""),
+        usrt("given.toml", "integrator = \"dopri5\"\n"),
+        usrt("rodas4.toml", "integrator = \"rodas4\"\n"),
+    );
+    assert_eq!(dopri5.spec().unwrap().integrator, Integrator::Dopri5);
+    assert_eq!(rodas4.spec().unwrap().integrator, Integrator::Rodas4);
+    // DOPRI5's signature is that of before the key (old folders resume);
+    // RODAS4's names it, so the two never share a folder
+    assert_eq!(given.signature(), dopri5.signature());
+    assert!(!dopri5.signature().contains("integrator"));
+    assert!(
+        rodas4.signature().contains(
+            "experiment = e4 usrt angle_deg=20 duration=0.1 mode=exact integrator=rodas4\n"
+        ),
+        "{}",
+        rodas4.signature()
+    );
+    let (a, b) = (d.join("out-dopri5"), d.join("out-rodas4"));
+    sweep::sweep(&dopri5, &a, Shard::default(), Some(1), &|_| {}).unwrap();
+    let e = sweep::sweep(&rodas4, &a, Shard::default(), Some(1), &|_| {}).unwrap_err();
+    assert!(e.contains("holds another sweep"), "{e}");
+    let s = sweep::sweep(&rodas4, &b, Shard::default(), Some(1), &|_| {}).unwrap();
+    assert_eq!(s.ok, 1, "{}", read(&b.join("results.csv")));
+    let again = sweep::sweep(&rodas4, &b, Shard::default(), Some(1), &|_| {}).unwrap();
+    assert_eq!((again.computed, again.skipped), (0, 1));
+    // the folder's marker reads back with its integrator (pareto, merge)
+    let spec = sweep::spec_of_signature(&read(&b.join(sweep::MARKER))).unwrap();
+    assert_eq!(spec.integrator, Integrator::Rodas4);
+    assert_eq!(
+        sweep::spec_of_signature(&read(&a.join(sweep::MARKER)))
+            .unwrap()
+            .integrator,
+        Integrator::Dopri5
+    );
+    // both at rtol 1e-6, atol 1e-8, where each ends within 1e-6 rad of a
+    // tight run (tests/tests/stiff.rs): the net rotations agree within
+    // 2e-6 rad, and differ (another method ran)
+    let (ra, rb) = (read(&a.join("results.csv")), read(&b.join("results.csv")));
+    let header: Vec<&str> = ra.lines().next().unwrap().split(',').collect();
+    let row = |t: &str| -> Vec<String> {
+        t.lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .map(String::from)
+            .collect()
+    };
+    let (xa, xb) = (row(&ra), row(&rb));
+    for m in ["net_phi_x_deg", "net_phi_y_deg", "net_phi_z_deg"] {
+        let i = header.iter().position(|h| *h == m).unwrap();
+        let (p, q): (f64, f64) = (xa[i].parse().unwrap(), xb[i].parse().unwrap());
+        let diff = (p - q).abs().to_radians();
+        eprintln!("{m}: dopri5 {p}, rodas4 {q}, |Δ| = {diff:.1e} rad");
+        assert!(diff < 2e-6, "{m}: {p} vs {q}");
+        // the pitch is the motion; roll and yaw stay near 0 by symmetry
+        assert!(
+            m != "net_phi_x_deg" || diff > 0.0,
+            "{m}: the same number twice"
+        );
+    }
+    // optimize's sensitivities are DOPRI5's: it refuses a RODAS4 experiment
+    let e = match quadtail_study::optimize::Design::new(
+        &rodas4,
+        None,
+        quadtail_study::optimize::Objective::NetRotation,
+    ) {
+        Err(e) => e,
+        Ok(_) => panic!("optimize took a RODAS4 experiment"),
+    };
+    assert!(
+        e.contains("integrator = \"rodas4\"") && e.contains("DOPRI5"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_bad_integrator_names_the_field_and_the_allowed_values() {
+    let length = "[[parameter]]\npath = \"tail.length\"\nvalues = [0.4]\n";
+    for (name, experiment, wants) in [
+        (
+            "rk4",
+            format!("{E2_SHORT}\nintegrator = \"rk4\""),
+            &[
+                "experiment.integrator = \"rk4\"",
+                "must be one of \"dopri5\", \"rodas4\"",
+            ][..],
+        ),
+        (
+            "case",
+            format!("{E2_SHORT}\nintegrator = \"RODAS4\""),
+            &["experiment.integrator = \"RODAS4\"", "\"rodas4\""],
+        ),
+        (
+            "number",
+            format!("{E2_SHORT}\nintegrator = 4"),
+            &["experiment.integrator", "string"],
+        ),
+    ] {
+        let e = bad(name, length, &experiment);
+        for w in wants {
+            assert!(e.contains(w), "{name}: `{w}` not in: {e}");
+        }
+    }
+    // in an array of experiments: its index; with a scenario file: its own key
+    let d = dir("bad-integrator-array");
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/pendulum-track.toml");
+    for (file, tables, wants) in [
+        (
+            "array.toml",
+            format!("[[experiment]]\n{E2_SHORT}\n[[experiment]]\nkind = \"e3\"\nintegrator = \"euler\"\n"),
+            &["array.toml", "experiment[1].integrator = \"euler\"", "\"dopri5\", \"rodas4\""][..],
+        ),
+        (
+            "scenario.toml",
+            format!(
+                "[experiment]\nscenario = \"{}\"\nintegrator = \"rodas4\"\n",
+                sc.display()
+            ),
+            &["scenario.toml", "experiment.integrator = (given)", "from the scenario file"],
+        ),
+    ] {
+        let p = d.join(file);
+        std::fs::write(
+            &p,
+            format!(
+                "model = \"{}\"\n{length}{tables}",
+                models().join("pendulum.toml").display()
+            ),
+        )
+        .unwrap();
+        let e = Space::read(&p).unwrap_err();
+        for w in wants {
+            assert!(e.contains(w), "{file}: `{w}` not in: {e}");
+        }
+    }
+}
