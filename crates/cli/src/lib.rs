@@ -6,9 +6,10 @@
 //! 1 an error (one line on stderr naming the file or flag, the field and
 //! the value), 2 a usage error (clap's message).
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use quadtail::engine::Engine;
 use quadtail::generated::EngineKind;
+use quadtail::ode::Integrator;
 use quadtail::scenario::{write_trajectory_csv, Scenario};
 use quadtail::sim::{sample_times, simulate, Constant};
 use quadtail::statics::static_inputs;
@@ -114,6 +115,8 @@ enum Command {
         modes: Vec<BaseMode>,
         #[command(flatten)]
         engine: EngineArg,
+        #[command(flatten)]
+        integrator: IntegratorArg,
     },
     /// One experiment alone (e1, e2, e3, e4): its runs, CSVs and summary in DIR.
     Experiment {
@@ -131,6 +134,8 @@ enum Command {
         out: PathBuf,
         #[command(flatten)]
         engine: EngineArg,
+        #[command(flatten)]
+        integrator: IntegratorArg,
     },
     /// Runs one experiment on every design of a space file: DIR/rows/*.csv and DIR/results.csv.
     Sweep {
@@ -233,6 +238,32 @@ struct EngineArg {
     /// Say on stderr which engine runs: for the generated one, folded or parametric code, and whose.
     #[arg(long)]
     verbose: bool,
+}
+
+/// `--integrator` of `experiment` and `reproduce`.
+#[derive(Args, Clone, Copy)]
+struct IntegratorArg {
+    /// The integrator of every run, at the paper's tolerances (rtol 1e-6, atol 1e-8) for either: there RODAS4's final states are as close to a tight run as DOPRI5's on every run of E1–E4. RODAS4 is about 2× faster on E4's stiff USRT runs and 3–6× slower on the PT's (docs/integrators.md).
+    #[arg(long = "integrator", value_enum, default_value_t = Method::Dopri5)]
+    method: Method,
+}
+
+/// The values of `--integrator`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Method {
+    /// Dormand–Prince 4(5), explicit: the paper's (MATLAB's ode45)
+    Dopri5,
+    /// RODAS4, a linearly implicit Rosenbrock 4(3) method, for stiff runs (E4's USRT)
+    Rodas4,
+}
+
+impl IntegratorArg {
+    fn integrator(self) -> Integrator {
+        match self.method {
+            Method::Dopri5 => Integrator::Dopri5,
+            Method::Rodas4 => Integrator::Rodas4,
+        }
+    }
 }
 
 impl EngineArg {
@@ -390,10 +421,11 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
             out: dir,
             modes,
             engine,
+            integrator,
         } => {
             unique_modes(&modes)?;
             let specs: Vec<RunSpec> = modes.iter().flat_map(|&m| all_runs(m)).collect();
-            experiments_cmd(&specs, &modes, &dir, engine, out)
+            experiments_cmd(&specs, &modes, &dir, engine, integrator.integrator(), out)
         }
         Command::Experiment {
             name,
@@ -402,6 +434,7 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
             modes,
             out: dir,
             engine,
+            integrator,
         } => {
             unique_modes(&modes)?;
             if let (Some(a), Experiment::E3 | Experiment::E4) = (angle, name) {
@@ -426,7 +459,7 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
                 )
                 .into());
             }
-            experiments_cmd(&specs, &modes, &dir, engine, out)
+            experiments_cmd(&specs, &modes, &dir, engine, integrator.integrator(), out)
         }
         Command::Sweep {
             space,
@@ -1010,9 +1043,14 @@ fn experiments_cmd(
     modes: &[BaseMode],
     dir: &Path,
     engine: EngineArg,
+    integrator: Integrator,
     out: &mut dyn Write,
 ) -> Res {
     out_dir(dir)?;
+    let specs: Vec<RunSpec> = (specs.iter())
+        .map(|s| RunSpec { integrator, ..*s })
+        .collect();
+    let specs = specs.as_slice();
     let start = std::time::Instant::now();
     let bar = indicatif::ProgressBar::new(specs.len() as u64);
     bar.set_style(
@@ -1063,9 +1101,19 @@ fn experiments_cmd(
     }
     let path = dir.join("summary.md");
     write_atomic(&path, summary.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+    // DOPRI5 (the paper's) as before; another integrator is named
+    let method = match specs.first().map(RunSpec::ode_options) {
+        Some(o) if o.integrator != Integrator::Dopri5 => format!(
+            " and {} (rtol {:e}, atol {:e})",
+            o.integrator.name().to_uppercase(),
+            o.rtol,
+            o.atol
+        ),
+        _ => String::new(),
+    };
     writeln!(
         out,
-        "{} runs ({} stopped early) in {:.1} s with the {} engine → {}",
+        "{} runs ({} stopped early) in {:.1} s with the {} engine{method} → {}",
         outcomes.len(),
         failed,
         start.elapsed().as_secs_f64(),

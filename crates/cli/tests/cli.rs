@@ -427,3 +427,97 @@ fn linearize_stacks_the_derivatives_about_an_equilibrium() {
         "{err}"
     );
 }
+
+/// A run CSV's columns `t` and the coordinates q (they come before the
+/// first target column `…_d`) on its last row.
+fn last_state(csv: &std::path::Path) -> Vec<f64> {
+    let text = std::fs::read_to_string(csv).unwrap();
+    let head: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let n = head.iter().position(|h| h.ends_with("_d")).unwrap();
+    let last = text.lines().last().unwrap();
+    last.split(',')
+        .take(n)
+        .map(|x| x.parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn experiment_runs_on_rodas4_and_ends_where_dopri5_does() {
+    // E4's USRT runs (0.3 s free, 1.2 s torso held): the stiff ones
+    let (d5, r4) = (tmp("e4-dopri5"), tmp("e4-rodas4"));
+    let e4 = ["experiment", "e4", "--tail", "usrt", "--out"];
+    let (ok, out, err) = quadtail(&[&e4[..], &[d5.to_str().unwrap()]].concat());
+    assert!(ok, "{err}");
+    // the default says what it always said
+    assert!(
+        out.contains("2 runs (0 stopped early)")
+            && out.contains("with the generated engine →")
+            && !out.contains("RODAS4"),
+        "{out}"
+    );
+    let (ok, out, err) =
+        quadtail(&[&e4[..], &[r4.to_str().unwrap(), "--integrator", "rodas4"]].concat());
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("2 runs (0 stopped early)")
+            && out.contains("with the generated engine and RODAS4 (rtol 1e-6, atol 1e-8) →"),
+        "{out}"
+    );
+    for id in ["e4_usrt_20_exact", "e4_usrt_20_exact_fixed"] {
+        let csv = format!("runs/{id}.csv");
+        let (a, b) = (last_state(&d5.join(&csv)), last_state(&r4.join(&csv)));
+        assert_eq!(
+            (a.len(), a[0]),
+            (1 + 18, b[0]),
+            "{id}: t, then the 18 coordinates"
+        );
+        // both at rtol 1e-6, atol 1e-8, where each ends within 1e-6 of a
+        // DOPRI5 run at rtol 1e-10 (tests/tests/stiff.rs): within 2e-6 of
+        // each other; and not equal, or the flag changed nothing
+        let dev = (a[1..].iter().zip(&b[1..]))
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        eprintln!("{id}: final q of rodas4 within {dev:.1e} of dopri5's");
+        assert!(dev < 2e-6 && dev > 0.0, "{id}: {dev:e}");
+    }
+}
+
+#[test]
+fn a_bad_integrator_is_clap_s_error_naming_the_flag() {
+    let o = tmp("bad-integrator");
+    for args in [
+        &["experiment", "e4", "--integrator", "rk4", "--out"][..],
+        &["experiment", "e4", "--integrator", "RODAS4", "--out"],
+        &["reproduce", "--integrator", "ode45", "--out"],
+    ] {
+        let run = Command::new(env!("CARGO_BIN_EXE_quadtail"))
+            .args(args)
+            .arg(&o)
+            .output()
+            .unwrap();
+        let (out, err) = (
+            String::from_utf8_lossy(&run.stdout),
+            String::from_utf8_lossy(&run.stderr),
+        );
+        let bad = args[args.len() - 2];
+        assert!(
+            run.status.code() == Some(2)
+                && out.is_empty()
+                && err.contains(&format!("invalid value '{bad}' for '--integrator"))
+                && err.contains("[possible values: dopri5, rodas4]"),
+            "{args:?}: {err}"
+        );
+        assert!(!o.exists(), "a usage error writes nothing");
+    }
+    // reproduce takes the flag (the run stops at its own check, exit 1)
+    let (ok, _, err) = quadtail(&[
+        "reproduce",
+        "--integrator",
+        "rodas4",
+        "--modes",
+        "exact,exact",
+        "--out",
+        o.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("--modes lists `exact` twice"), "{err}");
+}
