@@ -539,7 +539,7 @@ impl Model {
     /// frame times its offset, as in [`TailKin::new`], without the
     /// velocities, accelerations and n-column Jacobians of the full
     /// kinematics, nor the legs (a run's per-sample tail COM and contact
-    /// checks; a seventh of [`Model::skeleton`]'s cost for the USRT).
+    /// checks; a twelfth of [`Model::skeleton`]'s cost for the USRT).
     pub fn tail_points(&self, q: &[f64]) -> TailPoints {
         let quad = &self.file.quadruped;
         let z = vec![0.0; q.len() - 6];
