@@ -558,7 +558,7 @@ impl Model {
         let (mut m, mut c) = (0.0, Vector3::zeros());
         for link in &links {
             for j in &link.joints {
-                r = r * j.rot.matrix();
+                r *= j.rot.matrix();
             }
             // the pivot itself for a zero offset, as TailKin::new
             let at = |x: &Vector3<f64>| {
