@@ -84,8 +84,8 @@ pub use generate::{
     LIBM_VERSION, MARKER,
 };
 pub use module::{
-    derivative_profile, emit_model_module, emit_parametric_module, report_text, ModuleOptions,
-    TABLE_MODULE,
+    derivative_profile, emit_model_module, emit_parametric_module, parametric_derivative_profile,
+    report_text, ModuleOptions, TABLE_MODULE,
 };
 pub use report::{OpCounts, Report};
 pub use topology::{trace_model, trace_parametric, ModelCode, DERIVATIVE_NAMES, FUNCTION_NAMES};

@@ -27,6 +27,9 @@ pub struct ModuleOptions {
     /// the others, so by default without the kernel-only copy
     /// ([`derivative_profile`]; docs/codegen.md, "Derivatives").
     pub derivative_profile: Profile,
+    /// The bodies of the parametric flavour's derivative functions
+    /// ([`parametric_derivative_profile`]).
+    pub parametric_derivative_profile: Profile,
 }
 
 /// Statements per part of a derivative function at most.
@@ -44,6 +47,14 @@ pub fn derivative_profile() -> Profile {
     .expect("a valid profile")
 }
 
+/// [`ModuleOptions::parametric_derivative_profile`]'s default: the SSE2
+/// baseline alone on x86-64, scalar elsewhere. One body instead of two
+/// keeps a clean release build of the workspace under five minutes; it runs
+/// about 1.7× slower than the AVX2 body and 20× faster than the duals.
+pub fn parametric_derivative_profile() -> Profile {
+    Profile::new(vec![Target::new(&Sse2), Target::new(&Scalar)]).expect("a valid profile")
+}
+
 impl Default for ModuleOptions {
     fn default() -> ModuleOptions {
         ModuleOptions {
@@ -51,6 +62,7 @@ impl Default for ModuleOptions {
             emit: EmitOptions::default(),
             parametric: true,
             derivative_profile: derivative_profile(),
+            parametric_derivative_profile: parametric_derivative_profile(),
         }
     }
 }
@@ -68,7 +80,7 @@ pub fn emit_model_module(
     opts: &ModuleOptions,
 ) -> Result<String, CodegenError> {
     let table = table_path(opts)?;
-    let fns = emit_functions(code, opts)?;
+    let fns = emit_functions(code, opts, &opts.derivative_profile)?;
     let mut out = HEADER.to_owned();
     out.push_str(&unparse(constants(name, model_text, code))?);
     let entry = match parametric {
@@ -87,8 +99,12 @@ pub fn emit_model_module(
     assemble(out, &fns, wrappers(&table, false))
 }
 
-/// The functions of `code`, the derivatives with their own profile.
-fn emit_functions(code: &ModelCode, opts: &ModuleOptions) -> Result<String, CodegenError> {
+/// The functions of `code`, the derivatives with `derivative_profile`.
+fn emit_functions(
+    code: &ModelCode,
+    opts: &ModuleOptions,
+    derivative_profile: &Profile,
+) -> Result<String, CodegenError> {
     let mut fns = emit_module(&code.functions, &opts.emit)?;
     if !code.derivatives.is_empty() {
         // shorter parts: with debug info LLVM recurses once per nested
@@ -98,7 +114,7 @@ fn emit_functions(code: &ModelCode, opts: &ModuleOptions) -> Result<String, Code
             m => m.min(DERIVATIVE_PART),
         };
         let emit = EmitOptions {
-            profile: opts.derivative_profile.clone(),
+            profile: derivative_profile.clone(),
             max_statements: max,
             ..opts.emit.clone()
         };
@@ -126,7 +142,7 @@ pub fn emit_parametric_module(
     opts: &ModuleOptions,
 ) -> Result<String, CodegenError> {
     let table = table_path(opts)?;
-    let fns = emit_functions(code, opts)?;
+    let fns = emit_functions(code, opts, &opts.parametric_derivative_profile)?;
     let p = Literal::usize_unsuffixed(code.parameters.len());
     let paths = code.parameters.iter().map(|(path, _, _)| path);
     let units = code.parameters.iter().map(|(_, unit, _)| unit);
