@@ -16,6 +16,10 @@ fn main() {
     println!("cargo:rerun-if-changed={}", list.display());
     println!("cargo:rerun-if-env-changed={MAX_STATEMENTS_VAR}");
     let mut opts = ModuleOptions::default();
+    // cargo's DEBUG: whether this crate is built with debug info
+    if std::env::var("DEBUG").as_deref() == Ok("false") {
+        opts.derivative_part = quadtail_codegen::DERIVATIVE_PART_NO_DEBUG_INFO;
+    }
     if let Ok(v) = std::env::var(MAX_STATEMENTS_VAR) {
         opts.emit.max_statements = v
             .parse()

@@ -85,7 +85,7 @@ pub use generate::{
 };
 pub use module::{
     derivative_profile, emit_model_module, emit_parametric_module, parametric_derivative_profile,
-    report_text, ModuleOptions, TABLE_MODULE,
+    report_text, ModuleOptions, DERIVATIVE_PART, DERIVATIVE_PART_NO_DEBUG_INFO, TABLE_MODULE,
 };
 pub use report::{OpCounts, Report};
 pub use topology::{trace_model, trace_parametric, ModelCode, DERIVATIVE_NAMES, FUNCTION_NAMES};
