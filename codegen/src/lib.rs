@@ -88,7 +88,10 @@ pub use module::{
     report_text, ModuleOptions, DERIVATIVE_PART, DERIVATIVE_PART_NO_DEBUG_INFO, TABLE_MODULE,
 };
 pub use report::{OpCounts, Report};
-pub use topology::{trace_model, trace_parametric, ModelCode, DERIVATIVE_NAMES, FUNCTION_NAMES};
+pub use topology::{
+    trace_model, trace_parametric, ModelCode, DERIVATIVE_NAMES, FUNCTION_NAMES,
+    PARAMETER_DERIVATIVE_NAMES,
+};
 pub use trace::{FnSpec, Output, Sym, Tracer};
 
 /// Source of the math module the emitted code calls (`m::sin`, …): `f64`

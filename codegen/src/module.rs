@@ -306,6 +306,22 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
             }
         }
     };
+    let parameter_derivatives = parametric.then(|| {
+        let (did, dad) = (
+            doc("inverse_dynamics_parameter_derivatives"),
+            doc("actuation_parameter_derivatives"),
+        );
+        quote! {
+            #did
+            pub fn inverse_dynamics_parameter_derivatives_slice(p: &[f64], q: &[f64], nu: &[f64], nud: &[f64], out: &mut [f64]) {
+                out.copy_from_slice(inverse_dynamics_parameter_derivatives(#arr(p), #arr(q), #arr(nu), #arr(nud)).as_flattened());
+            }
+            #dad
+            pub fn actuation_parameter_derivatives_slice(p: &[f64], q: &[f64], u: &[f64], out: &mut [f64]) {
+                out.copy_from_slice(actuation_parameter_derivatives(#arr(p), #arr(q), #arr(u)).as_flattened());
+            }
+        }
+    });
     let entry = if parametric {
         quote! {
             /// This flavour's entry of its model's table entry.
@@ -314,6 +330,8 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
                 units: &UNITS,
                 values: &VALUES,
                 #fns
+                inverse_dynamics_parameter_derivatives: inverse_dynamics_parameter_derivatives_slice,
+                actuation_parameter_derivatives: actuation_parameter_derivatives_slice,
             };
         }
     } else {
@@ -358,6 +376,7 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
             out.copy_from_slice(forward_system(#pa #arr(q), #arr(nu), #arr(u)).as_flattened());
         }
         #derivatives
+        #parameter_derivatives
         #entry
     }
 }

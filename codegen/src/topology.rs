@@ -27,6 +27,13 @@ pub const FUNCTION_NAMES: [&str; 6] = [
 /// [`ModelCode::derivatives`].
 pub const DERIVATIVE_NAMES: [&str; 2] = ["inverse_dynamics_derivatives", "actuation_derivatives"];
 
+/// The parametric flavour's derivatives w.r.t. its parameters `p`, after
+/// [`DERIVATIVE_NAMES`] in [`ModelCode::derivatives`].
+pub const PARAMETER_DERIVATIVE_NAMES: [&str; 2] = [
+    "inverse_dynamics_parameter_derivatives",
+    "actuation_parameter_derivatives",
+];
+
 /// The traced functions of one model.
 #[derive(Clone, Debug)]
 pub struct ModelCode {
@@ -41,7 +48,8 @@ pub struct ModelCode {
     pub parameters: Vec<(String, &'static str, f64)>,
     /// In the order of [`FUNCTION_NAMES`].
     pub functions: Vec<Function>,
-    /// The derivative functions ([`DERIVATIVE_NAMES`]),
+    /// The derivative functions ([`DERIVATIVE_NAMES`], then for the
+    /// parametric flavour [`PARAMETER_DERIVATIVE_NAMES`]),
     /// emitted with their own profile.
     pub derivatives: Vec<Function>,
 }
@@ -107,6 +115,7 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
     let mut t = Tracer::new();
     // traced on a copy whose fields stay put, so their addresses name them
     let mut copy = model.clone();
+    let mut p_syms = Vec::new();
     let parameters: Vec<(String, &'static str, f64)> = if parametric {
         let params = copy.file.parameters_mut();
         let fields: Vec<(String, *const f64)> = (params.iter())
@@ -117,7 +126,7 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
             .map(|p| (p.path.clone(), p.unit, *p.value))
             .collect();
         drop(params);
-        t.parameters("p", &fields);
+        p_syms = t.parameters("p", &fields);
         list
     } else {
         Vec::new()
@@ -215,7 +224,7 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
             .map(|r| (0..c).fold(Sym::c(0.0), |s, j| s + act[r * c + j] * u[j]))
             .collect();
         let dau = t.jacobian(&au, &q, Sweep::Smaller);
-        vec![
+        let mut specs = vec![
             FnSpec::new(
                 "inverse_dynamics_derivatives",
                 &["q", "nu", "nud"],
@@ -240,7 +249,40 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
                 },
             )
             .doc("`∂(A u)/∂q` of the generalized actuation force `A(q) u` (`actuation`), n × n."),
-        ]
+        ];
+        if parametric {
+            // fewer outputs (n) than parameters: the reverse sweep
+            let np = p_syms.len();
+            let didp = t.jacobian(&id, &p_syms, Sweep::Reverse);
+            let daup = t.jacobian(&au, &p_syms, Sweep::Reverse);
+            specs.push(
+                FnSpec::new(
+                    "inverse_dynamics_parameter_derivatives",
+                    &["q", "nu", "nud"],
+                    Output::Matrix {
+                        rows: n,
+                        cols: np,
+                        data: didp,
+                    },
+                )
+                .doc(
+                    "`∂ID/∂p` of `inverse_dynamics`, n × P: row i is output i, column j is `p_j`.",
+                ),
+            );
+            specs.push(
+                FnSpec::new(
+                    "actuation_parameter_derivatives",
+                    &["q", "u"],
+                    Output::Matrix {
+                        rows: n,
+                        cols: np,
+                        data: daup,
+                    },
+                )
+                .doc("`∂(A u)/∂p` of the generalized actuation force, n × P."),
+            );
+        }
+        specs
     };
     if let Some(p) = t.unread_parameters().into_iter().next() {
         return Err(CodegenError::UnreadParameter { variable: p });

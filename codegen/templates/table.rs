@@ -81,6 +81,10 @@ pub struct ParametricModule {
     pub forward_system: ParamForwardSystemFn,
     pub inverse_dynamics_derivatives: ParamInverseDynamicsFn,
     pub actuation_derivatives: ParamBiasFn,
+    /// `(p, q, ν, ν̇, out)`: `∂ID/∂p`, row-major (n × P).
+    pub inverse_dynamics_parameter_derivatives: ParamInverseDynamicsFn,
+    /// `(p, q, u, out)`: `∂(A u)/∂p`, row-major (n × P).
+    pub actuation_parameter_derivatives: ParamBiasFn,
 }
 
 /// `x` as a fixed-size array reference.

@@ -5,7 +5,9 @@
 //! ∂q̈/∂u to 1e-12 of their row's scale, at 1 000 random states per tail
 //! and base mode, and at the USRT's joints at and near σ = 0 (the series
 //! branch of x / sin x), and on 200 designs per tail within ±50 % of the
-//! shipped parameters (the parametric flavour); M·∂q̈/∂u = A to 1e-12.
+//! shipped parameters (the parametric flavour); ∂q̈/∂p at 100 states per
+//! tail and mode and on those designs, to 1e-13 as the residual M makes of
+//! the difference; M·∂q̈/∂u = A to 1e-12.
 
 use quadtail::generated::Generated;
 use quadtail::{Engine, Reference};
@@ -127,6 +129,52 @@ fn generated_derivatives_equal_the_duals_near_usrt_sigma_zero() {
     }
 }
 
+/// The difference of the generated and dual `∂q̈/∂p` as the residual it
+/// makes, `max |M (∂q̈/∂p_gen − ∂q̈/∂p_dual)| / max (|M| |∂q̈/∂p_dual|)`: the
+/// columns (kg, m, N·m/rad, …) differ by orders of magnitude and the USRT's
+/// M has a condition number near 3.5·10⁵, so two solves equal to round-off
+/// differ by up to 4·10⁻¹² of a row's largest entry; mapped back by M
+/// they agree to a few ε.
+fn parameter_err(g: &Generated, r: &Reference, q: &[f64], qd: &[f64]) -> f64 {
+    let u: Vec<f64> = (0..g.model().n_inputs())
+        .map(|j| 0.05 * (j as f64 - 3.0))
+        .collect();
+    let gp = g.forward_dynamics_parameter_derivatives(q, qd, &u).unwrap();
+    let rp = r.forward_dynamics_parameter_derivatives(q, qd, &u).unwrap();
+    let (n, np) = (gp.len(), gp[0].len());
+    let gm = nalgebra::DMatrix::from_fn(n, np, |i, j| gp[i][j]);
+    let rm = nalgebra::DMatrix::from_fn(n, np, |i, j| rp[i][j]);
+    let m = r.mass_matrix(q);
+    (&m * (gm - &rm)).amax() / (m.abs() * rm.abs()).amax()
+}
+
+/// [`parameter_err`]'s bound: 20 times the worst seen (4.9·10⁻¹⁵, a PT
+/// design; the USRT's 2.9·10⁻¹⁶).
+const PARAMETER_TOL: f64 = 1e-13;
+
+/// The folded flavour's `∂q̈/∂p` (the parametric code at the folded values)
+/// equals the duals at 100 random states per tail and mode.
+#[test]
+fn parameter_derivatives_equal_the_duals() {
+    for kind in TAILS {
+        for mode in [BaseMode::Exact, BaseMode::Paper] {
+            let (g, r) = engines(kind, mode);
+            let mut rand = rng(920);
+            let mut worst = 0.0f64;
+            for _ in 0..100 {
+                let (q, qd, _) = random_state(&r.model, &mut rand);
+                let e = parameter_err(&g, &r, &q, &qd);
+                assert!(
+                    e <= PARAMETER_TOL,
+                    "{kind} {mode}: ∂q̈/∂p error {e:.2e} at q = {q:?}"
+                );
+                worst = worst.max(e);
+            }
+            println!("{kind} {mode}: worst ∂q̈/∂p {worst:.2e} (100 states)");
+        }
+    }
+}
+
 /// The parametric flavour's derivatives on designs within ±50 % of the
 /// shipped parameters equal the duals of the same design.
 #[test]
@@ -138,7 +186,7 @@ fn parametric_derivatives_equal_the_duals_of_the_design() {
         let base = Model::builtin(kind);
         let shipped = base.file.parameter_values();
         let mut rand = rng(910 + t as u64);
-        let (mut worst, mut done) = (0.0f64, 0);
+        let (mut worst, mut worst_p, mut done) = (0.0f64, 0.0f64, 0);
         while done < DESIGNS {
             let mut file = base.file.clone();
             let p: Vec<f64> = (shipped.iter())
@@ -154,14 +202,16 @@ fn parametric_derivatives_equal_the_duals_of_the_design() {
             assert_eq!(g.flavour(), Flavour::Parametric);
             let r = Reference::new(model, mode);
             let (id, fd) = compare(&g, &r, &q, &qd, &qdd);
+            let dp = parameter_err(&g, &r, &q, &qd);
             assert!(
-                id <= TOL && fd <= TOL,
-                "{kind} {mode}: errors ∂τ {id:.2e}, ∂q̈ {fd:.2e} at p = {p:?}, q = {q:?}"
+                id <= TOL && fd <= TOL && dp <= PARAMETER_TOL,
+                "{kind} {mode}: errors ∂τ {id:.2e}, ∂q̈ {fd:.2e}, ∂q̈/∂p {dp:.2e} at p = {p:?}, q = {q:?}"
             );
             worst = worst.max(id).max(fd);
+            worst_p = worst_p.max(dp);
             done += 1;
         }
-        println!("{kind} parametric: worst {worst:.2e} ({DESIGNS} designs)");
+        println!("{kind} parametric: worst {worst:.2e}, ∂q̈/∂p {worst_p:.2e} ({DESIGNS} designs)");
     }
 }
 

@@ -465,6 +465,59 @@ impl Engine for Generated {
         })
     }
 
+    /// `∂q̈/∂p = M⁻¹ Bᵀ ∂(A u − ID)/∂p` from the parametric flavour's
+    /// generated parameter derivatives, at this model file's values (for
+    /// the folded flavour, the values it was folded with); the duals where
+    /// the module has no parametric flavour.
+    fn forward_dynamics_parameter_derivatives(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+    ) -> Result<Jacobian, ModelError> {
+        self.check_state(q, qd)?;
+        crate::engine::check_inputs(&self.model, u)?;
+        let Some(pm) = self.module.parametric else {
+            return self
+                .model
+                .forward_dynamics_parameter_derivatives(self.mode, q, qd, u);
+        };
+        let values;
+        let p: &[f64] = match &self.parametric {
+            Some(c) => &c.p,
+            None => {
+                values = self.model.file.parameter_values();
+                &values
+            }
+        };
+        let (n, np) = (self.module.n, pm.parameters.len());
+        let sizes = [n * (n + 2), n, n, n, n * np, n * np];
+        with_scratch(sizes.iter().sum(), |s| {
+            let mut parts = sizes.iter().scan(s, |rest, &len| {
+                let (head, tail) = std::mem::take(rest).split_at_mut(len);
+                *rest = tail;
+                Some(head)
+            });
+            let mut next = || parts.next().expect("one part per size");
+            let (sys, qdd, nu, nud, didp, daup) = (next(), next(), next(), next(), next(), next());
+            self.q_system(q, qd, u, sys, true);
+            let (l, inv) = sys.split_at_mut(n * (n + 1));
+            solve_spd_augmented(l, n + 1, 0, n, n, qdd, inv)
+                .map_err(|e| diagnose_legs(&self.leg_angles(q)).unwrap_or(e))?;
+            Model::to_twist_into(self.mode, q, qd, qdd, nu, nud);
+            (pm.inverse_dynamics_parameter_derivatives)(p, q, nu, nud, didp);
+            (pm.actuation_parameter_derivatives)(p, q, u, daup);
+            // ∂r/∂p in q (B does not depend on p), then solved
+            for (a, d) in daup.iter_mut().zip(didp.iter()) {
+                *a -= d;
+            }
+            Model::force_to_q(&self.e(q), daup, np);
+            solve_cholesky_rows(l, n + 1, inv, daup, np);
+            crate::engine::check_result("derivative", daup, q, qd)?;
+            Ok(daup.chunks_exact(np).map(<[f64]>::to_vec).collect())
+        })
+    }
+
     /// As [`Engine::forward_dynamics`] on the tail block (rows and columns
     /// 6..n, which `B` leaves alone).
     fn tail_dynamics(
