@@ -424,19 +424,8 @@ impl Engine for Generated {
             n,
         ];
         with_scratch(sizes.iter().sum(), |s| {
-            let mut parts = sizes.iter().scan(s, |rest, &len| {
-                let (head, tail) = std::mem::take(rest).split_at_mut(len);
-                *rest = tail;
-                Some(head)
-            });
-            let mut next = || parts.next().expect("one part per size");
-            let (sys, nu, nud, d, a) = (next(), next(), next(), next(), next());
-            let (dau, jq, jnu, ja, f) = (next(), next(), next(), next(), next());
-            self.q_system(q, qd, u, sys, true);
-            let (l, inv) = sys.split_at_mut(n * (n + 1));
-            solve_spd_augmented(l, n + 1, 0, n, n, qdd, inv)
-                .map_err(|e| diagnose_legs(&self.leg_angles(q)).unwrap_or(e))?;
-            Model::to_twist_into(self.mode, q, qd, qdd, nu, nud);
+            let [sys, nu, nud, d, a, dau, jq, jnu, ja, f] = split(s, sizes);
+            let (l, inv) = self.solve_at(q, qd, u, sys, qdd, nu, nud)?;
             self.id_derivatives(q, nu, nud, d);
             self.act(q, a);
             self.act_derivatives(q, u, dau);
@@ -493,18 +482,8 @@ impl Engine for Generated {
         let (n, np) = (self.module.n, pm.parameters.len());
         let sizes = [n * (n + 2), n, n, n, n * np, n * np];
         with_scratch(sizes.iter().sum(), |s| {
-            let mut parts = sizes.iter().scan(s, |rest, &len| {
-                let (head, tail) = std::mem::take(rest).split_at_mut(len);
-                *rest = tail;
-                Some(head)
-            });
-            let mut next = || parts.next().expect("one part per size");
-            let (sys, qdd, nu, nud, didp, daup) = (next(), next(), next(), next(), next(), next());
-            self.q_system(q, qd, u, sys, true);
-            let (l, inv) = sys.split_at_mut(n * (n + 1));
-            solve_spd_augmented(l, n + 1, 0, n, n, qdd, inv)
-                .map_err(|e| diagnose_legs(&self.leg_angles(q)).unwrap_or(e))?;
-            Model::to_twist_into(self.mode, q, qd, qdd, nu, nud);
+            let [sys, qdd, nu, nud, didp, daup] = split(s, sizes);
+            let (l, inv) = self.solve_at(q, qd, u, sys, qdd, nu, nud)?;
             (pm.inverse_dynamics_parameter_derivatives)(p, q, nu, nud, didp);
             (pm.actuation_parameter_derivatives)(p, q, u, daup);
             // ∂r/∂p in q (B does not depend on p), then solved
@@ -550,6 +529,15 @@ impl OwnedPartials {
             ja: &self.ja,
         }
     }
+}
+
+/// `s` cut into consecutive pieces of `sizes` (their sum at most its length).
+fn split<const K: usize>(mut s: &mut [f64], sizes: [usize; K]) -> [&mut [f64]; K] {
+    sizes.map(|len| {
+        let (head, tail) = std::mem::take(&mut s).split_at_mut(len);
+        s = tail;
+        head
+    })
 }
 
 /// `L Lᵀ X = B` in place for B's k columns, row-major in `x` (n × k), with
@@ -635,6 +623,29 @@ impl Generated {
 }
 
 impl Generated {
+    /// q̈ of Eq. 79 into `qdd` and its twist `ν, ν̇` into `nu`, `nud`, from the
+    /// system factored in `sys` (n (n + 2)): returns M's Cholesky factor
+    /// (row stride n + 1) and its inverted pivots, for more columns.
+    #[allow(clippy::too_many_arguments)]
+    fn solve_at<'s>(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+        sys: &'s mut [f64],
+        qdd: &mut [f64],
+        nu: &mut [f64],
+        nud: &mut [f64],
+    ) -> Result<(&'s [f64], &'s [f64]), ModelError> {
+        let n = self.module.n;
+        self.q_system(q, qd, u, sys, true);
+        let (l, inv) = sys.split_at_mut(n * (n + 1));
+        solve_spd_augmented(l, n + 1, 0, n, n, qdd, inv)
+            .map_err(|e| diagnose_legs(&self.leg_angles(q)).unwrap_or(e))?;
+        Model::to_twist_into(self.mode, q, qd, qdd, nu, nud);
+        Ok((l, inv))
+    }
+
     /// The inverse dynamics in q at `qdd` (`None`: q̈ = 0) into `f`, the
     /// twist in this thread's scratch, so the caller's result is the one
     /// allocation.
