@@ -44,6 +44,29 @@ pub fn try_random_state(
     })
 }
 
+/// A random design of `base`'s topology, every parameter within ±50 % of
+/// `base`'s, with a random state of it: `(model, state, redraws)`, a design
+/// whose initial pose is out of reach (no state in 20 draws) drawn again.
+pub fn random_design(
+    base: &Model,
+    rng: &mut ChaCha8Rng,
+) -> (Model, (Vec<f64>, Vec<f64>, Vec<f64>), usize) {
+    let shipped = base.file.parameter_values();
+    let mut redraws = 0;
+    loop {
+        let mut file = base.file.clone();
+        let p: Vec<f64> = (shipped.iter())
+            .map(|v| v * rng.random_range(0.5..1.5))
+            .collect();
+        assert!(file.set_parameters(&p));
+        let model = Model::new(file);
+        if let Some(s) = try_random_state(&model, rng, 20) {
+            return (model, s, redraws);
+        }
+        redraws += 1;
+    }
+}
+
 /// Largest `|g − r| / max(1, |r|)` over the entries.
 pub fn rel_err(g: &[f64], r: &[f64]) -> f64 {
     assert_eq!(g.len(), r.len());

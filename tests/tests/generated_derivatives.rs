@@ -180,23 +180,14 @@ fn parameter_derivatives_equal_the_duals() {
 #[test]
 fn parametric_derivatives_equal_the_duals_of_the_design() {
     use quadtail::generated::Flavour;
-    use rand::RngExt;
     const DESIGNS: usize = 200;
     for (t, kind) in TAILS.into_iter().enumerate() {
         let base = Model::builtin(kind);
-        let shipped = base.file.parameter_values();
         let mut rand = rng(910 + t as u64);
-        let (mut worst, mut worst_p, mut done) = (0.0f64, 0.0f64, 0);
-        while done < DESIGNS {
-            let mut file = base.file.clone();
-            let p: Vec<f64> = (shipped.iter())
-                .map(|v| v * rand.random_range(0.5..1.5))
-                .collect();
-            assert!(file.set_parameters(&p));
-            let model = Model::new(file);
-            let Some((q, qd, qdd)) = quadtail_tests::try_random_state(&model, &mut rand, 20) else {
-                continue; // a design whose pose is out of reach: redraw
-            };
+        let (mut worst, mut worst_p) = (0.0f64, 0.0f64);
+        for done in 0..DESIGNS {
+            let (model, (q, qd, qdd), _) = quadtail_tests::random_design(&base, &mut rand);
+            let p = model.file.parameter_values();
             let mode = [BaseMode::Exact, BaseMode::Paper][done % 2];
             let g = Generated::new(model.clone(), mode).unwrap();
             assert_eq!(g.flavour(), Flavour::Parametric);
@@ -209,7 +200,6 @@ fn parametric_derivatives_equal_the_duals_of_the_design() {
             );
             worst = worst.max(id).max(fd);
             worst_p = worst_p.max(dp);
-            done += 1;
         }
         println!("{kind} parametric: worst {worst:.2e}, ∂q̈/∂p {worst_p:.2e} ({DESIGNS} designs)");
     }

@@ -7,32 +7,18 @@
 use quadtail::generated::{Flavour, Generated};
 use quadtail::Reference;
 use quadtail_model::{BaseMode, Model, TailKind};
-use quadtail_tests::{engines_err, rng, system_err, try_random_state};
-use rand::RngExt;
+use quadtail_tests::{engines_err, random_design, rng, system_err};
 
 const PAIRS: usize = 10_000;
 const TOL: f64 = 1e-12;
 
 fn parametric_equals_reference(kind: TailKind, seed: u64) {
     let base = Model::builtin(kind);
-    let shipped = base.file.parameter_values();
     let mut rand = rng(seed);
     let (mut worst, mut redrawn) = (0.0f64, 0);
     for i in 0..PAIRS {
-        // a design whose initial pose is out of reach has no states: redraw
-        let (model, (q, qd, qdd)) = loop {
-            let mut file = base.file.clone();
-            let p: Vec<f64> = shipped
-                .iter()
-                .map(|v| v * rand.random_range(0.5..1.5))
-                .collect();
-            assert!(file.set_parameters(&p));
-            let model = Model::new(file);
-            if let Some(s) = try_random_state(&model, &mut rand, 20) {
-                break (model, s);
-            }
-            redrawn += 1;
-        };
+        let (model, (q, qd, qdd), redraws) = random_design(&base, &mut rand);
+        redrawn += redraws;
         let mode = [BaseMode::Exact, BaseMode::Paper][i % 2];
         let g = Generated::new(model.clone(), mode).unwrap();
         assert_eq!(g.flavour(), Flavour::Parametric);

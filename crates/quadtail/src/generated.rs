@@ -14,7 +14,7 @@ use quadtail_generated::{Module, ParametricModule, MODULES};
 use quadtail_model::{BaseMode, Model, ModelError, ModelFile};
 
 use crate::engine::{diagnose_legs, solve_spd_augmented, Engine, Reference};
-use crate::qspace::{q_derivatives, q_derivatives_into, TwistPartials};
+use crate::qspace::{columns, q_derivatives, q_derivatives_into, TwistPartials};
 use quadtail_model::derivatives::{ForwardDerivatives, Jacobian};
 
 /// Why a model has no generated engine.
@@ -382,15 +382,10 @@ impl Engine for Generated {
         let k = 2 * n + c;
         let (mut qdd, mut jac) = (vec![0.0; n], vec![0.0; n * k]);
         self.forward_dynamics_derivatives_into(q, qd, u, &mut qdd, &mut jac)?;
-        let block = |lo: usize, w: usize| -> Jacobian {
-            (jac.chunks_exact(k))
-                .map(|row| row[lo..lo + w].to_vec())
-                .collect()
-        };
         Ok(ForwardDerivatives {
-            dqdd_dq: block(0, n),
-            dqdd_dqd: block(n, n),
-            dqdd_du: block(2 * n, c),
+            dqdd_dq: columns(&jac, k, 0, n),
+            dqdd_dqd: columns(&jac, k, n, n),
+            dqdd_du: columns(&jac, k, 2 * n, c),
             qdd,
         })
     }
@@ -493,7 +488,7 @@ impl Engine for Generated {
             Model::force_to_q(&self.e(q), daup, np);
             solve_cholesky_rows(l, n + 1, inv, daup, np);
             crate::engine::check_result("derivative", daup, q, qd)?;
-            Ok(daup.chunks_exact(np).map(<[f64]>::to_vec).collect())
+            Ok(columns(daup, np, 0, np))
         })
     }
 

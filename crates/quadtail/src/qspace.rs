@@ -30,12 +30,14 @@ pub(crate) fn q_derivatives(
     let n = q.len();
     let mut out = vec![0.0; 2 * n * n];
     q_derivatives_into(mode, q, qd, qdd, t, &mut out, 2 * n);
-    let block = |lo: usize| -> Jacobian {
-        (out.chunks_exact(2 * n))
-            .map(|r| r[lo..lo + n].to_vec())
-            .collect()
-    };
-    (block(0), block(n))
+    (columns(&out, 2 * n, 0, n), columns(&out, 2 * n, n, n))
+}
+
+/// Columns `lo..lo + w` of the row-major matrix `x` (rows of `stride`), by rows.
+pub(crate) fn columns(x: &[f64], stride: usize, lo: usize, w: usize) -> Jacobian {
+    (x.chunks_exact(stride))
+        .map(|row| row[lo..lo + w].to_vec())
+        .collect()
 }
 
 /// [`q_derivatives`] into the rows of `out` (row i at `i·stride`): columns
