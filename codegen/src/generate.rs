@@ -8,10 +8,11 @@ use quadtail_model::{Model, ModelError, ModelFile};
 
 use crate::error::CodegenError;
 use crate::module::{
-    emit_model_module, emit_parametric_module, raw_string, report_text, ModuleOptions, TABLE_MODULE,
+    emit_model_module, emit_parametric_module, has_table_entry, raw_string, report_text,
+    ModuleOptions, TABLE_MODULE,
 };
 use crate::schedule::sanitize;
-use crate::topology::{trace_model, trace_parametric, ModelCode};
+use crate::topology::{trace_selected, ModelCode, Selection};
 use crate::MATH_MODULE;
 
 /// What can go wrong generating files.
@@ -37,6 +38,8 @@ pub enum GenerateError {
     },
     #[error("{path}: {source}")]
     Codegen { path: PathBuf, source: CodegenError },
+    #[error("quadtail_codegen::Builder: {0}")]
+    Builder(String),
 }
 
 /// A model file read for generation: its text and what it parses to.
@@ -92,23 +95,33 @@ impl ModelSource {
         }
     }
 
-    /// Traces the model and emits its module, and with
-    /// [`ModuleOptions::parametric`] its parametric flavour's, which the
-    /// first names as its child module `parametric`.
-    pub fn emit(&self, opts: &ModuleOptions) -> Result<Emitted, GenerateError> {
+    /// Traces the functions `sel` wants and emits the model's module, and
+    /// with `sel.parametric` its parametric flavour's, which the first names
+    /// as its child module `parametric` (when it has a table entry).
+    pub fn emit(&self, opts: &ModuleOptions, sel: &Selection) -> Result<Emitted, GenerateError> {
         let err = |source| GenerateError::Codegen {
             path: self.path.clone(),
             source,
         };
-        let parametric = if opts.parametric {
-            let code = trace_parametric(&self.model).map_err(err)?;
+        let parametric = if sel.parametric {
+            let code = trace_selected(&self.model, true, sel).map_err(err)?;
             let src = emit_parametric_module(&code, opts).map_err(err)?;
             Some((code, src))
         } else {
             None
         };
-        let code = trace_model(&self.model).map_err(err)?;
-        let child = parametric.as_ref().map(|_| "parametric");
+        let folded = Selection {
+            functions: if sel.folded {
+                sel.functions.clone()
+            } else {
+                Some(Vec::new())
+            },
+            ..sel.clone()
+        };
+        let code = trace_selected(&self.model, false, &folded).map_err(err)?;
+        let child = (parametric.as_ref())
+            .filter(|(c, _)| has_table_entry(c, true))
+            .map(|_| "parametric");
         let src =
             emit_model_module(self.model.name(), &self.text, &code, child, opts).map_err(err)?;
         Ok(Emitted {
@@ -196,18 +209,34 @@ pub fn read_model_list(list: &Path) -> Result<Vec<PathBuf>, GenerateError> {
         .collect()
 }
 
-/// What the generated crate's `build.rs` does: for every model of the list
-/// file, `OUT_DIR/<name>.rs`, then `models.rs` (the modules and `MODULES`),
-/// `math.rs`, `table.rs` and `report.txt`. Returns every file read, for
-/// `cargo:rerun-if-changed`.
+/// [`crate::Builder`]'s output for the model files named by the list file
+/// `list`, the functions `sel` wants. Returns every file read.
 pub fn generate_out_dir(
     list: &Path,
     out_dir: &Path,
     opts: &ModuleOptions,
+    sel: &Selection,
 ) -> Result<Vec<PathBuf>, GenerateError> {
     let paths = read_model_list(list)?;
+    write_out_dir(&paths, out_dir, opts, sel)?;
     let mut read = vec![list.to_owned()];
-    read.extend(paths.iter().cloned());
+    read.extend(paths);
+    Ok(read)
+}
+
+/// The include file [`write_out_dir`] writes beside the modules.
+pub const INCLUDE_FILE: &str = "quadtail.rs";
+
+/// For every model file, `<name>.rs` (and `<name>_parametric.rs`) in
+/// `out_dir`, then `models.rs` (the modules and `MODULES`), `math.rs`,
+/// `table.rs`, `report.txt` and [`INCLUDE_FILE`], which includes the rest
+/// by paths relative to itself.
+pub(crate) fn write_out_dir(
+    paths: &[PathBuf],
+    out_dir: &Path,
+    opts: &ModuleOptions,
+    sel: &Selection,
+) -> Result<(), GenerateError> {
     let sources = paths
         .iter()
         .map(|p| ModelSource::read(p))
@@ -215,9 +244,9 @@ pub fn generate_out_dir(
     check_unique(&sources)?;
     let mut models_rs = String::from(crate::HEADER);
     let mut report = String::new();
-    let mut names = Vec::new();
+    let mut entries = Vec::new();
     for s in &sources {
-        let e = s.emit(opts)?;
+        let e = s.emit(opts, sel)?;
         let name = s.module_name()?;
         write(&out_dir.join(format!("{name}.rs")), &e.src)?;
         let child = match &e.parametric {
@@ -225,36 +254,41 @@ pub fn generate_out_dir(
                 write(&out_dir.join(format!("{name}_parametric.rs")), src)?;
                 format!(
                     "    /// Its parametric flavour: the parameters a runtime input `p`.\n    \
-                     pub mod parametric {{\n        \
-                     include!(concat!(env!(\"OUT_DIR\"), \"/{name}_parametric.rs\"));\n    }}\n"
+                     pub mod parametric {{\n        include!(\"{name}_parametric.rs\");\n    }}\n"
                 )
             }
             None => String::new(),
         };
         models_rs.push_str(&format!(
-            "/// The model `{}` (from `{}`).\npub mod {name} {{\n    \
-             include!(concat!(env!(\"OUT_DIR\"), \"/{name}.rs\"));\n{child}}}\n\n",
+            "/// The model `{}` (from `{}`).\npub mod {name} {{\n    include!(\"{name}.rs\");\n{child}}}\n\n",
             s.model.name(),
             file_name(&s.path),
         ));
         report.push_str(&s.report(&e));
         report.push('\n');
-        names.push(name);
+        if has_table_entry(&e.code, false) {
+            entries.push(format!("{name}::MODULE"));
+        }
     }
-    let entries: Vec<String> = names.iter().map(|n| format!("{n}::MODULE")).collect();
     models_rs.push_str(&format!(
-        "/// Every generated model, in the order of the list file.\n\
+        "/// Every generated model with a table entry, in the order given.\n\
          pub static MODULES: &[Module] = &[{}];\n\n\
          /// Operation counts of every generated function, before and after simplification.\n\
          pub const REPORT: &str = {};\n",
         entries.join(", "),
         raw_string(&report),
     ));
+    let include = format!(
+        "{}/// The math the generated functions call.\npub mod math {{\n    include!(\"math.rs\");\n}}\n\n\
+         include!(\"table.rs\");\ninclude!(\"models.rs\");\n",
+        crate::HEADER
+    );
     write(&out_dir.join("models.rs"), &models_rs)?;
     write(&out_dir.join("math.rs"), MATH_MODULE)?;
     write(&out_dir.join("table.rs"), TABLE_MODULE)?;
     write(&out_dir.join("report.txt"), &report)?;
-    Ok(read)
+    write(&out_dir.join(INCLUDE_FILE), &include)?;
+    Ok(())
 }
 
 fn check_unique(sources: &[ModelSource]) -> Result<(), GenerateError> {
@@ -313,7 +347,7 @@ pub fn write_standalone_crate(
         PathBuf::from(MARKER),
     ];
     check_out_dir(model_file, out_dir, &files, force)?;
-    let e = s.emit(&ModuleOptions::default())?;
+    let e = s.emit(&ModuleOptions::default(), &Selection::default())?;
     let parametric = &e
         .parametric
         .as_ref()

@@ -32,9 +32,10 @@
 //! For the quadruped–tail model: [`trace_model`] traces the six functions
 //! of a model ([`FUNCTION_NAMES`], twist coordinates), [`emit_model_module`]
 //! writes one model's module (constants, functions, slice wrappers, its
-//! [`TABLE_MODULE`] entry), [`generate_out_dir`] is the generated crate's
-//! `build.rs`, and [`write_standalone_crate`] writes a `no_std` crate for a
-//! user's own model file (behind `quadtail codegen --model FILE --out DIR`).
+//! [`TABLE_MODULE`] entry), [`Builder`] is the build API a `build.rs` calls
+//! (the generated crate's, or a user's for their own model files), and
+//! [`write_standalone_crate`] writes a `no_std` crate for a user's own model
+//! file (behind `quadtail codegen --model FILE --out DIR`).
 //!
 //! ```
 //! use quadtail_codegen::{emit_module, EmitOptions, FnSpec, Output, Tracer};
@@ -59,6 +60,7 @@
 //! goes through a [`quadtail_model::Real`] primitive.
 
 mod backend;
+mod builder;
 mod diff;
 mod emit;
 mod error;
@@ -75,13 +77,14 @@ mod topology;
 mod trace;
 
 pub use backend::{Avx2Fma, Backend, Features, Profile, Scalar, Sse2, Target};
+pub use builder::{Builder, Flavour};
 pub use diff::Sweep;
 pub use emit::{emit_module, EmitOptions, HEADER, MAX_STATEMENTS};
 pub use error::CodegenError;
 pub use function::{Function, InputArg, Shape};
 pub use generate::{
     generate_out_dir, read_model_list, write_standalone_crate, Emitted, GenerateError, ModelSource,
-    LIBM_VERSION, MARKER,
+    INCLUDE_FILE, LIBM_VERSION, MARKER,
 };
 pub use module::{
     derivative_profile, emit_model_module, emit_parametric_module, parametric_derivative_profile,
@@ -89,8 +92,8 @@ pub use module::{
 };
 pub use report::{OpCounts, Report};
 pub use topology::{
-    trace_model, trace_parametric, ModelCode, DERIVATIVE_NAMES, FUNCTION_NAMES,
-    PARAMETER_DERIVATIVE_NAMES,
+    all_function_names, trace_model, trace_parametric, trace_selected, ModelCode, Selection,
+    CONTROLLER_NAMES, DERIVATIVE_NAMES, FUNCTION_NAMES, PARAMETER_DERIVATIVE_NAMES,
 };
 pub use trace::{FnSpec, Output, Sym, Tracer};
 

@@ -8,7 +8,9 @@ use quote::{format_ident, quote};
 use crate::backend::{Avx2Fma, Profile, Scalar, Sse2, Target};
 use crate::emit::{emit_module, EmitOptions, HEADER};
 use crate::error::CodegenError;
-use crate::topology::ModelCode;
+use crate::function::Shape;
+use crate::topology::{ModelCode, DERIVATIVE_NAMES, FUNCTION_NAMES, PARAMETER_DERIVATIVE_NAMES};
+use quadtail_model::controller::{LEG_INPUTS, TASK_POINTS};
 
 /// Source of the `Module` table type and the `array` helper the model
 /// modules refer to, at [`ModuleOptions::table_path`].
@@ -21,8 +23,6 @@ pub struct ModuleOptions {
     pub table_path: String,
     /// The math module's path, the parts' size and the bodies' profile.
     pub emit: EmitOptions,
-    /// Also emit the parametric flavour ([`emit_parametric_module`]).
-    pub parametric: bool,
     /// The bodies of the derivative functions: ten times the operations of
     /// the others, so by default without the kernel-only copy
     /// ([`derivative_profile`]; docs/codegen.md, "Derivatives").
@@ -71,7 +71,6 @@ impl Default for ModuleOptions {
         ModuleOptions {
             table_path: "crate".to_owned(),
             emit: EmitOptions::default(),
-            parametric: true,
             derivative_profile: derivative_profile(),
             parametric_derivative_profile: parametric_derivative_profile(),
             derivative_part: DERIVATIVE_PART,
@@ -108,7 +107,7 @@ pub fn emit_model_module(
         /// The parametric flavour's entry, if this model has one.
         pub const PARAMETRIC: Option<&#table::ParametricModule> = #entry;
     })?);
-    assemble(out, &fns, wrappers(&table, false))
+    assemble(out, &fns, wrappers(&table, code, false))
 }
 
 /// The functions of `code`, the derivatives with `derivative_profile`.
@@ -172,7 +171,7 @@ pub fn emit_parametric_module(
         /// folded flavour's constants).
         pub const VALUES: [f64; P] = [#(#values),*];
     })?);
-    assemble(out, &fns, wrappers(&table, true))
+    assemble(out, &fns, wrappers(&table, code, true))
 }
 
 fn table_path(opts: &ModuleOptions) -> Result<TokenStream, CodegenError> {
@@ -247,80 +246,55 @@ fn constants(name: &str, model_text: &str, code: &ModelCode) -> TokenStream {
     }
 }
 
-/// The slice wrappers and the table entry; `parametric`: each function's
-/// first argument is the parameters `p`.
-fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
-    let doc = |f: &str| {
-        docs(&format!(
-            "[`{f}`] on slices, into `out`.\n\n# Panics\nIf a length differs from the fixed-size function's."
-        ))
-    };
-    let (id, m, b, a, l, fs) = (
-        doc("inverse_dynamics"),
-        doc("mass_matrix"),
-        doc("bias"),
-        doc("actuation"),
-        doc("leg_angles"),
-        doc("forward_system"),
-    );
+/// The fields of the table entry [`TABLE_MODULE`]'s `Module`; a
+/// `ParametricModule` has [`PARAMETER_DERIVATIVE_NAMES`] too.
+const TABLE_FIELDS: [&str; 8] = [
+    FUNCTION_NAMES[0],
+    FUNCTION_NAMES[1],
+    FUNCTION_NAMES[2],
+    FUNCTION_NAMES[3],
+    FUNCTION_NAMES[4],
+    FUNCTION_NAMES[5],
+    DERIVATIVE_NAMES[0],
+    DERIVATIVE_NAMES[1],
+];
+
+/// The slice wrappers of every function of `code`, and the table entry if
+/// `code` has every function the entry points to; `parametric`: the
+/// parametric flavour's entry.
+fn wrappers(table: &TokenStream, code: &ModelCode, parametric: bool) -> TokenStream {
     let arr = quote!(#table::array);
-    let (pp, pa) = if parametric {
-        (quote!(p: &[f64],), quote!(#arr(p),))
-    } else {
-        (quote!(), quote!())
-    };
-    let names = [
-        "inverse_dynamics_slice",
-        "mass_matrix_slice",
-        "bias_slice",
-        "actuation_slice",
-        "leg_angles_slice",
-        "forward_system_slice",
-    ]
-    .map(|s| format_ident!("{s}"));
-    let [ids, ms, bs, acts, ls, fss] = &names;
-    // the slice functions, the same fields in both tables
-    let fns = quote! {
-        inverse_dynamics: #ids,
-        mass_matrix: #ms,
-        bias: #bs,
-        actuation: #acts,
-        leg_angles: #ls,
-        forward_system: #fss,
-        inverse_dynamics_derivatives: inverse_dynamics_derivatives_slice,
-        actuation_derivatives: actuation_derivatives_slice,
-    };
-    let derivatives = {
-        let (did, dad) = (
-            doc("inverse_dynamics_derivatives"),
-            doc("actuation_derivatives"),
-        );
+    let slices = code.all().map(|f| {
+        let (name, slice) = (format_ident!("{}", f.name()), format_ident!("{}_slice", f.name()));
+        let doc = docs(&format!(
+            "[`{}`] on slices, into `out`.\n\n# Panics\nIf a length differs from the fixed-size function's.",
+            f.name()
+        ));
+        let args: Vec<_> = f.inputs().iter().map(|a| format_ident!("{}", a.name)).collect();
+        let value = quote!(#name(#(#arr(#args)),*));
+        let flat = match f.shape() {
+            Shape::Vector(_) => quote!(&#value),
+            Shape::Matrix { .. } => quote!(#value.as_flattened()),
+        };
         quote! {
-            #did
-            pub fn inverse_dynamics_derivatives_slice(#pp q: &[f64], nu: &[f64], nud: &[f64], out: &mut [f64]) {
-                out.copy_from_slice(inverse_dynamics_derivatives(#pa #arr(q), #arr(nu), #arr(nud)).as_flattened());
-            }
-            #dad
-            pub fn actuation_derivatives_slice(#pp q: &[f64], u: &[f64], out: &mut [f64]) {
-                out.copy_from_slice(actuation_derivatives(#pa #arr(q), #arr(u)).as_flattened());
+            #doc
+            pub fn #slice(#(#args: &[f64],)* out: &mut [f64]) {
+                out.copy_from_slice(#flat);
             }
         }
-    };
-    let parameter_derivatives = parametric.then(|| {
-        let (did, dad) = (
-            doc("inverse_dynamics_parameter_derivatives"),
-            doc("actuation_parameter_derivatives"),
-        );
-        quote! {
-            #did
-            pub fn inverse_dynamics_parameter_derivatives_slice(p: &[f64], q: &[f64], nu: &[f64], nud: &[f64], out: &mut [f64]) {
-                out.copy_from_slice(inverse_dynamics_parameter_derivatives(#arr(p), #arr(q), #arr(nu), #arr(nud)).as_flattened());
-            }
-            #dad
-            pub fn actuation_parameter_derivatives_slice(p: &[f64], q: &[f64], u: &[f64], out: &mut [f64]) {
-                out.copy_from_slice(actuation_parameter_derivatives(#arr(p), #arr(q), #arr(u)).as_flattened());
-            }
-        }
+    });
+    let mut slices: Vec<TokenStream> = slices.collect();
+    slices.push(checked(table, code, parametric));
+    if !has_table_entry(code, parametric) {
+        return quote!(#(#slices)*);
+    }
+    let mut fields: Vec<&str> = TABLE_FIELDS.to_vec();
+    if parametric {
+        fields.extend(PARAMETER_DERIVATIVE_NAMES);
+    }
+    let fields = fields.iter().map(|f| {
+        let (field, slice) = (format_ident!("{f}"), format_ident!("{f}_slice"));
+        quote!(#field: #slice,)
     });
     let entry = if parametric {
         quote! {
@@ -329,9 +303,7 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
                 parameters: &PARAMETERS,
                 units: &UNITS,
                 values: &VALUES,
-                #fns
-                inverse_dynamics_parameter_derivatives: inverse_dynamics_parameter_derivatives_slice,
-                actuation_parameter_derivatives: actuation_parameter_derivatives_slice,
+                #(#fields)*
             };
         }
     } else {
@@ -345,38 +317,102 @@ fn wrappers(table: &TokenStream, parametric: bool) -> TokenStream {
                 coordinates: &COORDINATES,
                 inputs: &INPUTS,
                 report: REPORT,
-                #fns
+                #(#fields)*
                 parametric: PARAMETRIC,
             };
         }
     };
     quote! {
-        #id
-        pub fn #ids(#pp q: &[f64], nu: &[f64], nud: &[f64], out: &mut [f64]) {
-            out.copy_from_slice(&inverse_dynamics(#pa #arr(q), #arr(nu), #arr(nud)));
-        }
-        #m
-        pub fn #ms(#pp q: &[f64], out: &mut [f64]) {
-            out.copy_from_slice(mass_matrix(#pa #arr(q)).as_flattened());
-        }
-        #b
-        pub fn #bs(#pp q: &[f64], nu: &[f64], out: &mut [f64]) {
-            out.copy_from_slice(&bias(#pa #arr(q), #arr(nu)));
-        }
-        #a
-        pub fn #acts(#pp q: &[f64], out: &mut [f64]) {
-            out.copy_from_slice(actuation(#pa #arr(q)).as_flattened());
-        }
-        #l
-        pub fn #ls(#pp q: &[f64], out: &mut [f64]) {
-            out.copy_from_slice(&leg_angles(#pa #arr(q)));
-        }
-        #fs
-        pub fn #fss(#pp q: &[f64], nu: &[f64], u: &[f64], out: &mut [f64]) {
-            out.copy_from_slice(forward_system(#pa #arr(q), #arr(nu), #arr(u)).as_flattened());
-        }
-        #derivatives
-        #parameter_derivatives
+        #(#slices)*
         #entry
     }
+}
+
+/// The checked forms of the `…_unchecked` functions and `task_points`.
+fn checked(table: &TokenStream, code: &ModelCode, parametric: bool) -> TokenStream {
+    let has = |f: &str| code.function(f).is_some();
+    let (pp, pa) = if parametric {
+        (quote!(p: &[f64; P],), quote!(p,))
+    } else {
+        (quote!(), quote!())
+    };
+    let mut out = TokenStream::new();
+    if has("forward_dynamics_unchecked") {
+        out.extend(quote! {
+            /// Eq. 79 solved in q: `q̈` with `M q̈ + bias = A u` (`mass_matrix_q`,
+            /// `bias_q`, `actuation_q`), by an LDLᵀ factorization of the twist-space
+            /// M on the stack.
+            ///
+            /// # Errors
+            /// If M is not positive definite, or `q̈` is not finite.
+            pub fn forward_dynamics(#pp q: &[f64; N], qd: &[f64; N], u: &[f64; N_INPUTS]) -> Result<[f64; N], #table::SolveError> {
+                let [qdd, pivots] = forward_dynamics_unchecked(#pa q, qd, u);
+                #table::check_pivots(&pivots)?;
+                #table::check_finite(&qdd)?;
+                Ok(qdd)
+            }
+        });
+    }
+    if has("min_norm_actuation_unchecked") {
+        out.extend(quote! {
+            /// The minimum-norm inputs that give `q̈`: `u = A⁺ ID(q, q̇, q̈)`, which
+            /// the inputs can give only where A (n × inputs) has full row rank.
+            ///
+            /// # Errors
+            /// If A loses row rank (as the statics judge it), or u is not finite.
+            pub fn min_norm_actuation(#pp q: &[f64; N], qd: &[f64; N], qdd: &[f64; N]) -> Result<[f64; N_INPUTS], #table::SolveError> {
+                let x = min_norm_actuation_unchecked(#pa q, qd, qdd);
+                let (u, r) = x.split_at(N_INPUTS);
+                #table::check_rank(r)?;
+                #table::check_finite(u)?;
+                Ok(*#table::array(u))
+            }
+        });
+    }
+    if has("min_norm_leg_torques_unchecked") {
+        let tail = Literal::usize_unsuffixed(code.n_inputs - LEG_INPUTS);
+        out.extend(quote! {
+            /// The minimum-norm leg torques that give the torso rows of Eq. 3 at
+            /// `q̈`, the tail's inputs `u_tail` (`INPUTS[12..]`) given: the legs act
+            /// on the torso rows only, so the tail rows are the tail inputs' to
+            /// meet.
+            ///
+            /// # Errors
+            /// If the legs' 6 × 12 block loses row rank, or a torque is not finite.
+            pub fn min_norm_leg_torques(#pp q: &[f64; N], qd: &[f64; N], qdd: &[f64; N], u_tail: &[f64; #tail]) -> Result<[f64; 12], #table::SolveError> {
+                let x = min_norm_leg_torques_unchecked(#pa q, qd, qdd, u_tail);
+                let (u, r) = x.split_at(12);
+                #table::check_rank(r)?;
+                #table::check_finite(u)?;
+                Ok(*#table::array(u))
+            }
+        });
+    }
+    if has("task_space") {
+        let names = TASK_POINTS;
+        let k = Literal::usize_unsuffixed(TASK_POINTS.len());
+        out.extend(quote! {
+            /// The points of `task_points`, in order.
+            pub const TASK_POINTS: [&str; #k] = [#(#names),*];
+            /// `task_space` as one `TaskPoint` per entry of `TASK_POINTS`.
+            #[must_use]
+            pub fn task_points(#pp q: &[f64; N], qd: &[f64; N]) -> [#table::TaskPoint<N>; #k] {
+                let rows = task_space(#pa q, qd);
+                core::array::from_fn(|i| {
+                    #table::TaskPoint::from_rows([&rows[3 * i], &rows[3 * i + 1], &rows[3 * i + 2]])
+                })
+            }
+        });
+    }
+    out
+}
+
+/// Whether `code` gets a table entry ([`wrappers`]).
+pub(crate) fn has_table_entry(code: &ModelCode, parametric: bool) -> bool {
+    let extra: &[&str] = if parametric {
+        &PARAMETER_DERIVATIVE_NAMES
+    } else {
+        &[]
+    };
+    (TABLE_FIELDS.iter().chain(extra)).all(|f| code.function(f).is_some())
 }

@@ -6,7 +6,8 @@
 //! `Paper` mode `B = I` so they are the q-space functions as they are, and
 //! in `Exact` mode the runtime applies the cheap 3×3 map `E(φ)`.
 
-use quadtail_model::{Model, Real};
+use quadtail_model::controller::{LEG_INPUTS, TASK_POINTS};
+use quadtail_model::{BaseMode, Model, Real};
 
 use crate::diff::Sweep;
 use crate::error::CodegenError;
@@ -33,6 +34,67 @@ pub const PARAMETER_DERIVATIVE_NAMES: [&str; 2] = [
     "inverse_dynamics_parameter_derivatives",
     "actuation_parameter_derivatives",
 ];
+
+/// The functions in q-space and task space, for controllers (the folded
+/// flavour's by default, the parametric one's only when named), in the
+/// build's base mode. `forward_dynamics`, `min_norm_actuation` and
+/// `min_norm_leg_torques` are traced as `…_unchecked` (the result and the
+/// pivots) and checked by a wrapper of that name.
+pub const CONTROLLER_NAMES: [&str; 8] = [
+    "inverse_dynamics_q",
+    "mass_matrix_q",
+    "bias_q",
+    "actuation_q",
+    "forward_dynamics",
+    "min_norm_actuation",
+    "min_norm_leg_torques",
+    "task_space",
+];
+
+/// The suffix of a traced function that a checked wrapper calls.
+pub const UNCHECKED: &str = "_unchecked";
+
+/// Every function a build can emit ([`crate::Builder::functions`]).
+pub fn all_function_names() -> Vec<&'static str> {
+    (FUNCTION_NAMES.iter().chain(&DERIVATIVE_NAMES))
+        .chain(&PARAMETER_DERIVATIVE_NAMES)
+        .chain(&CONTROLLER_NAMES)
+        .copied()
+        .collect()
+}
+
+/// Which functions to trace, in which flavours and base mode.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Selection {
+    /// `None`: all (the parametric flavour: its twist-space functions).
+    pub functions: Option<Vec<String>>,
+    pub folded: bool,
+    pub parametric: bool,
+    /// The base mode of the q-space functions.
+    pub base: BaseMode,
+}
+
+impl Default for Selection {
+    fn default() -> Selection {
+        Selection {
+            functions: None,
+            folded: true,
+            parametric: true,
+            base: BaseMode::default(),
+        }
+    }
+}
+
+impl Selection {
+    /// Whether function `name` of the flavour is wanted.
+    pub fn wants(&self, name: &str, parametric: bool) -> bool {
+        let name = name.strip_suffix(UNCHECKED).unwrap_or(name);
+        match &self.functions {
+            Some(v) => v.iter().any(|f| f == name),
+            None => !parametric || !CONTROLLER_NAMES.contains(&name),
+        }
+    }
+}
 
 /// The traced functions of one model.
 #[derive(Clone, Debug)]
@@ -89,14 +151,24 @@ fn twist_names(coords: &[String]) -> (Vec<String>, Vec<String>) {
 /// all six, so they share the kinematics' nodes while tracing; each
 /// function keeps only what its outputs need.
 pub fn trace_model(model: &Model) -> Result<ModelCode, CodegenError> {
-    trace(model, false)
+    trace(model, false, &Selection::default())
+}
+
+/// [`trace_model`] or [`trace_parametric`] of the functions `selection`
+/// wants (for `parametric` or the folded flavour).
+pub fn trace_selected(
+    model: &Model,
+    parametric: bool,
+    selection: &Selection,
+) -> Result<ModelCode, CodegenError> {
+    trace(model, parametric, selection)
 }
 
 /// [`trace_model`] with the model file's parameters as the first input of
 /// every function, `p` (the parametric flavour): every length, mass,
 /// inertia, stiffness, damping, cable angle and gravity a runtime input.
 pub fn trace_parametric(model: &Model) -> Result<ModelCode, CodegenError> {
-    trace(model, true)
+    trace(model, true, &Selection::default())
 }
 
 /// The variable name of parameter `path` (`tail.link.mass` → `p_tail_link_mass`).
@@ -108,7 +180,8 @@ fn parameter_variable(path: &str) -> String {
     format!("p_{tail}")
 }
 
-fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
+fn trace(model: &Model, parametric: bool, sel: &Selection) -> Result<ModelCode, CodegenError> {
+    let wants = |name: &str| sel.wants(name, parametric);
     let (n, c) = (model.n(), model.n_inputs());
     let coords = model.coordinate_names();
     let (nu_names, nud_names) = twist_names(&coords);
@@ -216,14 +289,23 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
              `bias`, all from one kinematics pass. Solve `M ν̇ = A u − bias`.",
         ),
     ];
+    let controller_specs = controller_specs(&mut t, model, sel.base, &q, &u, &wants);
     // the derivatives, by the sweep with fewer operations (docs/codegen.md)
     let derivative_specs = {
         let x: Vec<Sym> = q.iter().chain(&nu).copied().collect();
-        let did = t.jacobian(&id, &x, Sweep::Smaller);
         let au: Vec<Sym> = (0..n)
             .map(|r| (0..c).fold(Sym::c(0.0), |s, j| s + act[r * c + j] * u[j]))
             .collect();
-        let dau = t.jacobian(&au, &q, Sweep::Smaller);
+        // a Jacobian only where its function is wanted (they take seconds)
+        let jacobian = |name: &str, f: &[Sym], x: &[Sym], sweep| {
+            if wants(name) {
+                t.jacobian(f, x, sweep)
+            } else {
+                Vec::new()
+            }
+        };
+        let did = jacobian("inverse_dynamics_derivatives", &id, &x, Sweep::Smaller);
+        let dau = jacobian("actuation_derivatives", &au, &q, Sweep::Smaller);
         let mut specs = vec![
             FnSpec::new(
                 "inverse_dynamics_derivatives",
@@ -253,8 +335,8 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
         if parametric {
             // fewer outputs (n) than parameters: the reverse sweep
             let np = p_syms.len();
-            let didp = t.jacobian(&id, &p_syms, Sweep::Reverse);
-            let daup = t.jacobian(&au, &p_syms, Sweep::Reverse);
+            let didp = jacobian(PARAMETER_DERIVATIVE_NAMES[0], &id, &p_syms, Sweep::Reverse);
+            let daup = jacobian(PARAMETER_DERIVATIVE_NAMES[1], &au, &p_syms, Sweep::Reverse);
             specs.push(
                 FnSpec::new(
                     "inverse_dynamics_parameter_derivatives",
@@ -293,9 +375,12 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
         }
         t.function(s)
     };
-    let functions: Vec<Function> = specs.into_iter().map(with_p).collect::<Result<_, _>>()?;
-    let derivatives: Vec<Function> = derivative_specs
-        .into_iter()
+    let functions: Vec<Function> = (specs.into_iter().chain(controller_specs))
+        .filter(|s| wants(&s.name))
+        .map(with_p)
+        .collect::<Result<_, _>>()?;
+    let derivatives: Vec<Function> = (derivative_specs.into_iter())
+        .filter(|s| wants(&s.name))
         .map(with_p)
         .collect::<Result<_, _>>()?;
     if let Some((f, v)) =
@@ -315,4 +400,132 @@ fn trace(model: &Model, parametric: bool) -> Result<ModelCode, CodegenError> {
         functions,
         derivatives,
     })
+}
+
+/// The q-space and task-space functions ([`CONTROLLER_NAMES`]) in `base`,
+/// those `wants` wants.
+fn controller_specs(
+    t: &mut Tracer,
+    model: &Model,
+    base: BaseMode,
+    q: &[Sym],
+    u: &[Sym],
+    wants: &dyn Fn(&str) -> bool,
+) -> Vec<FnSpec> {
+    if !CONTROLLER_NAMES.iter().any(|f| wants(f)) {
+        return Vec::new();
+    }
+    let (n, c) = (model.n(), model.n_inputs());
+    let coords = model.coordinate_names();
+    let qd_names: Vec<String> = coords.iter().map(|c| format!("d_{c}")).collect();
+    let qdd_names: Vec<String> = coords.iter().map(|c| format!("dd_{c}")).collect();
+    let qd = t.input("qd", &qd_names);
+    let qdd = t.input("qdd", &qdd_names);
+    let tail_names: Vec<String> = (model.input_names().iter().skip(LEG_INPUTS))
+        .map(|s| format!("ut_{}", s.split(' ').next().unwrap_or_default()))
+        .collect();
+    let u_tail = t.input("u_tail", &tail_names);
+    let zero = vec![Sym::c(0.0); n];
+    let mode = match base {
+        BaseMode::Exact => "exact",
+        BaseMode::Paper => "paper",
+    };
+    let matrix = |rows, cols, data| Output::Matrix { rows, cols, data };
+    let mut specs = Vec::new();
+    let mut add = |name: &str, inputs: &[&str], f: &dyn Fn() -> Output, doc: String| {
+        if wants(name) {
+            specs.push(FnSpec::new(name, inputs, f()).doc(doc));
+        }
+    };
+    add(
+        "inverse_dynamics_q",
+        &["q", "qd", "qdd"],
+        &|| Output::Vector(model.inverse_dynamics(base, q, &qd, &qdd)),
+        format!("Right-hand side of Eq. 3 in q ({mode} base): `ID(q, q̇, q̈) = Bᵀ ID_ν(q, B q̇, B q̈ + Ḃ q̇)`."),
+    );
+    add(
+        "mass_matrix_q",
+        &["q"],
+        &|| {
+            let m = model.mass_matrix(base, q);
+            // exactly symmetric, as the twist-space one
+            let data = (0..n * n)
+                .map(|i| m[(i / n).min(i % n) * n + (i / n).max(i % n)])
+                .collect();
+            matrix(n, n, data)
+        },
+        format!("Mass matrix in q ({mode} base): `Bᵀ M_ν B`, exactly symmetric."),
+    );
+    add(
+        "bias_q",
+        &["q", "qd"],
+        &|| Output::Vector(model.inverse_dynamics(base, q, &qd, &zero)),
+        format!("Bias in q ({mode} base): `ID(q, q̇, 0)`, so that `M q̈ + bias = A u`."),
+    );
+    add(
+        "actuation_q",
+        &["q"],
+        &|| matrix(n, c, model.actuation(base, q)),
+        format!("Generalized actuation in q ({mode} base): `Bᵀ [J_qaᵀ J_taᵀ]`, n × inputs."),
+    );
+    add(
+        "forward_dynamics_unchecked",
+        &["q", "qd", "u"],
+        &|| {
+            let (qdd, pivots) = model.forward_dynamics_solved(base, q, &qd, u);
+            matrix(2, n, qdd.into_iter().chain(pivots).collect())
+        },
+        format!(
+            "Eq. 79 solved in q ({mode} base), unchecked: row 0 is `q̈`, row 1 the LDLᵀ\n\
+             pivots of M (all positive iff M is positive definite). `forward_dynamics`\n\
+             checks them."
+        ),
+    );
+    add(
+        "min_norm_actuation_unchecked",
+        &["q", "qd", "qdd"],
+        &|| {
+            let (u, r) = model.min_norm_actuation(base, q, &qd, &qdd);
+            Output::Vector(u.into_iter().chain(r).collect())
+        },
+        format!(
+            "The minimum-norm inputs for `q̈` ({mode} base), unchecked: `A⁺ ID(q, q̇, q̈)`\n\
+             (the inputs), then the n diagonal entries of R in `Aᵀ = Q R`.\n\
+             `min_norm_actuation` checks them."
+        ),
+    );
+    add(
+        "min_norm_leg_torques_unchecked",
+        &["q", "qd", "qdd", "u_tail"],
+        &|| {
+            let (u, r) = model.min_norm_leg_torques(base, q, &qd, &qdd, &u_tail);
+            Output::Vector(u.into_iter().chain(r).collect())
+        },
+        format!(
+            "The minimum-norm leg torques for the torso rows of Eq. 3 at `q̈`, the tail's\n\
+             inputs given ({mode} base), unchecked: the 12 torques, then the 6 diagonal\n\
+             entries of R. `min_norm_leg_torques` checks them."
+        ),
+    );
+    add(
+        "task_space",
+        &["q", "qd"],
+        &|| {
+            let rows: Vec<Sym> = (model.task_space(base, q, &qd).iter())
+                .flat_map(|p| {
+                    (0..3).flat_map(move |r| {
+                        std::iter::once(p.x[r])
+                            .chain(p.j[r * n..(r + 1) * n].iter().copied())
+                            .chain(std::iter::once(p.jdqd[r]))
+                    })
+                })
+                .collect();
+            matrix(3 * TASK_POINTS.len(), n + 2, rows)
+        },
+        format!(
+            "The task-space points ({mode} base), three rows each in the order of\n\
+             `TASK_POINTS`; row `[x | J | J̇ q̇]` with `ẋ = J q̇` (n columns)."
+        ),
+    );
+    specs
 }

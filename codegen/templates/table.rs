@@ -99,3 +99,118 @@ pub fn array<const K: usize>(x: &[f64]) -> &[f64; K] {
         Err(_) => panic!("slice of length {} where {} is needed", x.len(), K),
     }
 }
+
+/// Why a checked solve (`forward_dynamics`, `min_norm_actuation`,
+/// `min_norm_leg_torques`) gave no result.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SolveError {
+    /// The mass matrix is not positive definite: its LDLᵀ pivot `pivot` is
+    /// `value` (≤ 0).
+    NotPositiveDefinite { pivot: usize, value: f64 },
+    /// The actuation's rows lose rank, as the statics judge it: row `row`
+    /// keeps `ratio` (≤ [`RANK_TOLERANCE`]) of the largest row's length
+    /// orthogonal to the rows before it, so the inputs cannot give every
+    /// acceleration.
+    RankDeficient { row: usize, ratio: f64 },
+    /// A result is not finite (NaN or infinite) at `index`: an input was, or
+    /// the state is beyond what the model can evaluate.
+    NotFinite { index: usize },
+}
+
+impl core::fmt::Display for SolveError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            SolveError::NotPositiveDefinite { pivot, value } => write!(
+                f,
+                "the mass matrix is not positive definite (LDLᵀ pivot {pivot} is {value:e})"
+            ),
+            SolveError::RankDeficient { row, ratio } => write!(
+                f,
+                "the actuation matrix loses rank at row {row} (relative length {ratio:e} ≤ {RANK_TOLERANCE:e}): the inputs cannot give this acceleration"
+            ),
+            SolveError::NotFinite { index } => write!(
+                f,
+                "the result is not finite at entry {index}: an input is not finite, or the state is beyond what the model can evaluate"
+            ),
+        }
+    }
+}
+
+impl core::error::Error for SolveError {}
+
+/// The rank tolerance of the minimum-norm solves, relative to the largest
+/// of R's diagonal (the statics' relative tolerance on singular values).
+pub const RANK_TOLERANCE: f64 = 1e-12;
+
+/// Every entry of `x` finite.
+///
+/// # Errors
+/// [`SolveError::NotFinite`] at the first that is not.
+pub fn check_finite(x: &[f64]) -> Result<(), SolveError> {
+    match x.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(SolveError::NotFinite { index }),
+        None => Ok(()),
+    }
+}
+
+/// LDLᵀ pivots all positive.
+///
+/// # Errors
+/// [`SolveError::NotFinite`] or [`SolveError::NotPositiveDefinite`].
+pub fn check_pivots(d: &[f64]) -> Result<(), SolveError> {
+    check_finite(d)?;
+    match d.iter().position(|v| *v <= 0.0) {
+        Some(pivot) => Err(SolveError::NotPositiveDefinite { pivot, value: d[pivot] }),
+        None => Ok(()),
+    }
+}
+
+/// R's diagonal of full rank: each entry above [`RANK_TOLERANCE`] times the
+/// largest.
+///
+/// # Errors
+/// [`SolveError::NotFinite`] or [`SolveError::RankDeficient`].
+pub fn check_rank(r: &[f64]) -> Result<(), SolveError> {
+    check_finite(r)?;
+    // |x| without std
+    let abs = |x: f64| f64::from_bits(x.to_bits() & !(1 << 63));
+    let max = r.iter().fold(0.0_f64, |m, v| m.max(abs(*v)));
+    match r.iter().position(|v| !(abs(*v) > RANK_TOLERANCE * max)) {
+        Some(row) => Err(SolveError::RankDeficient {
+            row,
+            ratio: if max > 0.0 { abs(r[row]) / max } else { 0.0 },
+        }),
+        None => Ok(()),
+    }
+}
+
+/// One task-space point (a module's `TASK_POINTS`) at `(q, q̇)`: `x`, its Jacobian in q (`ẋ = J q̇`)
+/// and `J̇ q̇` (so `ẍ = J q̈ + J̇ q̇`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TaskPoint<const N: usize> {
+    pub x: [f64; 3],
+    pub j: [[f64; N]; 3],
+    pub jdqd: [f64; 3],
+}
+
+impl<const N: usize> TaskPoint<N> {
+    /// From three rows `[x | J | J̇ q̇]` of `task_space`.
+    ///
+    /// # Panics
+    /// If a row's length is not `N + 2`.
+    #[must_use]
+    pub fn from_rows(rows: [&[f64]; 3]) -> TaskPoint<N> {
+        let mut p = TaskPoint {
+            x: [0.0; 3],
+            j: [[0.0; N]; 3],
+            jdqd: [0.0; 3],
+        };
+        for (r, row) in rows.iter().enumerate() {
+            assert_eq!(row.len(), N + 2, "a task-space row has N + 2 entries");
+            p.x[r] = row[0];
+            p.j[r].copy_from_slice(&row[1..=N]);
+            p.jdqd[r] = row[N + 1];
+        }
+        p
+    }
+}

@@ -11,6 +11,15 @@
 //! entry of [`MODULES`]. In the `Paper` base mode twist and q̇ coincide; in
 //! `Exact` mode map with `E(φ)` (the runtime's generated engine does).
 //!
+//! For controllers, the same in q with the exact base map `E(φ)` traced in
+//! (docs/controllers.md): `inverse_dynamics_q`, `mass_matrix_q`, `bias_q`,
+//! `actuation_q`; `forward_dynamics(q, q̇, u) → Result<q̈, SolveError>`
+//! (Eq. 79 solved by LDLᵀ on the stack); `min_norm_actuation(q, q̇, q̈)`
+//! (`u = A⁺ ID`, where A has full row rank) and `min_norm_leg_torques(q, q̇,
+//! q̈, u_tail)` (the torso rows by the legs); and `task_points(q, q̇)`: the
+//! torso, its rotation, the feet from the torso, the tail's tip and COM and
+//! the robot's COM, each with its Jacobian in q and `J̇ q̇` ([`TaskPoint`]).
+//!
 //! Each model module has a child module `parametric`: the same functions
 //! with the model file's continuous parameters (`parametric::PARAMETERS`,
 //! `UNITS`, `VALUES`) as their first argument `p`, so that one topology
@@ -41,6 +50,13 @@
 //! p[k] *= 2.0;
 //! let heavier = usrt::parametric::inverse_dynamics(&p, &q, &nu, &nud);
 //! assert!(heavier[2] > tau[2]);
+//!
+//! // in q: the accelerations the inputs give, and the inputs for them back
+//! let u = [0.0; usrt::N_INPUTS];
+//! let qdd = usrt::forward_dynamics(&q, &nu, &u).unwrap();
+//! assert!(qdd[2] < 0.0); // limp legs: the torso falls
+//! let legs = usrt::min_norm_leg_torques(&q, &nu, &qdd, &[0.0; 6]).unwrap();
+//! assert!(legs.iter().all(|t| t.abs() < 1e-9));
 //! ```
 
 #![no_std]
@@ -49,13 +65,9 @@
 #[cfg(feature = "std")]
 extern crate std;
 
-/// The math the generated functions call.
-pub mod math {
-    include!(concat!(env!("OUT_DIR"), "/math.rs"));
-}
-
-include!(concat!(env!("OUT_DIR"), "/table.rs"));
-include!(concat!(env!("OUT_DIR"), "/models.rs"));
+// `math` (the math the generated functions call), the table type and one
+// module per model
+include!(concat!(env!("OUT_DIR"), "/quadtail.rs"));
 
 #[cfg(test)]
 mod tests {

@@ -7,6 +7,7 @@
 
 pub mod body;
 pub mod chain;
+pub mod controller;
 pub mod derivatives;
 pub mod dual;
 pub mod error;
@@ -17,6 +18,7 @@ pub mod model;
 pub mod params;
 pub mod quadruped;
 pub mod scalar;
+pub mod solve;
 pub mod tail;
 
 pub use dual::Dual;
