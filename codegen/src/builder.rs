@@ -49,6 +49,7 @@ pub struct Builder {
     base: BaseMode,
     options: ModuleOptions,
     cargo_metadata: Option<bool>,
+    c: bool,
 }
 
 impl Default for Builder {
@@ -68,6 +69,7 @@ impl Builder {
             base: BaseMode::default(),
             options: ModuleOptions::default(),
             cargo_metadata: None,
+            c: false,
         }
     }
 
@@ -116,6 +118,16 @@ impl Builder {
     /// generated crate's.
     pub fn module_options(mut self, options: ModuleOptions) -> Builder {
         self.options = options;
+        self
+    }
+
+    /// Also the C interface of each model's folded functions: its module
+    /// `<name>::ffi` (`extern "C"`, needs `quadtail.rs` included at the crate
+    /// root and the crate built as a `staticlib`) and the header
+    /// `<name>.h` beside it in the output folder (by cbindgen: this needs
+    /// quadtail-codegen's feature `c`).
+    pub fn c_interface(mut self, on: bool) -> Builder {
+        self.c = on;
         self
     }
 
@@ -182,7 +194,12 @@ impl Builder {
             parametric: self.flavour != Flavour::Folded,
             base: self.base,
         };
-        write_out_dir(&models, out, &self.options, &selection)?;
+        if self.c && !cfg!(feature = "c") {
+            return Err(GenerateError::Builder(
+                "c_interface needs quadtail-codegen's feature `c` (cbindgen)".into(),
+            ));
+        }
+        write_out_dir(&models, out, &self.options, &selection, self.c)?;
         Ok(read)
     }
 

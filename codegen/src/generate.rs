@@ -218,7 +218,7 @@ pub fn generate_out_dir(
     sel: &Selection,
 ) -> Result<Vec<PathBuf>, GenerateError> {
     let paths = read_model_list(list)?;
-    write_out_dir(&paths, out_dir, opts, sel)?;
+    write_out_dir(&paths, out_dir, opts, sel, false)?;
     let mut read = vec![list.to_owned()];
     read.extend(paths);
     Ok(read)
@@ -230,12 +230,14 @@ pub const INCLUDE_FILE: &str = "quadtail.rs";
 /// For every model file, `<name>.rs` (and `<name>_parametric.rs`) in
 /// `out_dir`, then `models.rs` (the modules and `MODULES`), `math.rs`,
 /// `table.rs`, `report.txt` and [`INCLUDE_FILE`], which includes the rest
-/// by paths relative to itself.
+/// by paths relative to itself; `c`: also `<name>_ffi.rs` (the module
+/// `<name>::ffi`) and the header `<name>.h`.
 pub(crate) fn write_out_dir(
     paths: &[PathBuf],
     out_dir: &Path,
     opts: &ModuleOptions,
     sel: &Selection,
+    c: bool,
 ) -> Result<(), GenerateError> {
     let sources = paths
         .iter()
@@ -258,6 +260,26 @@ pub(crate) fn write_out_dir(
                 )
             }
             None => String::new(),
+        };
+        let child = if c {
+            let ffi = out_dir.join(format!("{name}_ffi.rs"));
+            let src = crate::ffi::ffi_source(&name, &e.code).map_err(|source| {
+                GenerateError::Codegen {
+                    path: s.path.clone(),
+                    source,
+                }
+            })?;
+            write(&ffi, &src)?;
+            write(
+                &out_dir.join(format!("{name}.h")),
+                &header(&ffi, &name, &s.path)?,
+            )?;
+            format!(
+                "{child}    /// Its C interface (the header `{name}.h`).\n    \
+                 pub mod ffi {{\n        include!(\"{name}_ffi.rs\");\n    }}\n"
+            )
+        } else {
+            child
         };
         models_rs.push_str(&format!(
             "/// The model `{}` (from `{}`).\npub mod {name} {{\n    include!(\"{name}.rs\");\n{child}}}\n\n",
@@ -330,14 +352,25 @@ pub const LIBM_VERSION: &str = "0.2";
 /// (it has the marker), unless `force`. Even with `force` it never writes
 /// over the model file, and every file is written whole to a temporary file
 /// and renamed, so nothing is written through a link planted in `out_dir`.
+///
+/// `c`: also the C interface, `src/ffi.rs` (every folded function as
+/// `<name>_<function>` over pointers, returning a status; [`crate::STATUS`]) and
+/// its header `include/<name>.h` (cbindgen, so this needs the `c`
+/// feature); the crate then builds a static library too, with `std`.
 pub fn write_standalone_crate(
     model_file: &Path,
     out_dir: &Path,
     force: bool,
+    c: bool,
 ) -> Result<String, GenerateError> {
+    if c && !cfg!(feature = "c") {
+        return Err(GenerateError::Builder(
+            "this build of quadtail-codegen has no C interface (its feature `c`)".into(),
+        ));
+    }
     let s = ModelSource::read(model_file)?;
     let name = s.module_name()?;
-    let files = [
+    let mut files = vec![
         PathBuf::from("Cargo.toml"),
         PathBuf::from("src/lib.rs"),
         PathBuf::from("src/math.rs"),
@@ -346,6 +379,10 @@ pub fn write_standalone_crate(
         PathBuf::from("REPORT.txt"),
         PathBuf::from(MARKER),
     ];
+    if c {
+        files.push(PathBuf::from("src/ffi.rs"));
+        files.push(PathBuf::from(format!("include/{name}.h")));
+    }
     check_out_dir(model_file, out_dir, &files, force)?;
     let e = s.emit(&ModuleOptions::default(), &Selection::default())?;
     let parametric = &e
@@ -367,8 +404,9 @@ pub fn write_standalone_crate(
          rust-version = \"1.89\"\n\
          description = \"Whole-body dynamics of the quadruped-tail model `{model}`, as flat no_std code\"\n\
          publish = false\n\n\
+         {lib}\
          [features]\n\
-         default = []\n\
+         default = [{default}]\n\
          # sqrt, acos and asin through f64's std methods instead of libm\n\
          std = []\n\
          # the AVX2 body where the CPU has it, checked at run time on\n\
@@ -380,9 +418,16 @@ pub fn write_standalone_crate(
          [workspace]\n",
         file = file_name(model_file),
         model = s.model.name(),
+        lib = if c {
+            "# the C interface (src/ffi.rs, include/): a static library too\n\
+             [lib]\ncrate-type = [\"rlib\", \"staticlib\"]\n\n"
+        } else {
+            ""
+        },
+        // a static library for C links std (its panic handler)
+        default = if c { "\"std\"" } else { "" },
     );
-    let lib =
-        format!(
+    let lib = format!(
         "{header}//! Whole-body dynamics of the quadruped-tail model `{model}` (from `{file}`),\n\
          //! traced by quadtail-codegen into straight-line code: no heap, no loops,\n\
          //! no panics on valid input, `no_std` (math through `libm`; sqrt from `std`\n\
@@ -392,12 +437,19 @@ pub fn write_standalone_crate(
          #[cfg(feature = \"std\")]\n\
          extern crate std;\n\n\
          pub mod math;\n\
-         pub mod {name};\n\n\
+         pub mod {name};\n{ffi}\n\
          pub use {name}::*;\n\n{table}",
         header = crate::HEADER,
         model = s.model.name(),
         file = file_name(model_file),
-        table = TABLE_MODULE.strip_prefix(crate::HEADER).unwrap_or(TABLE_MODULE),
+        table = TABLE_MODULE
+            .strip_prefix(crate::HEADER)
+            .unwrap_or(TABLE_MODULE),
+        ffi = if c {
+            "/// The C interface (its header is `include/` of the crate).\npub mod ffi;\n"
+        } else {
+            ""
+        },
     );
     let report = s.report(&e);
     let marker = format!(
@@ -415,7 +467,39 @@ pub fn write_standalone_crate(
     ]) {
         write(&out_dir.join(file), text)?;
     }
+    if c {
+        let ffi = out_dir.join("src/ffi.rs");
+        let src =
+            crate::ffi::ffi_source(&name, &e.code).map_err(|source| GenerateError::Codegen {
+                path: model_file.to_owned(),
+                source,
+            })?;
+        write(&ffi, &src)?;
+        write(
+            &out_dir.join(format!("include/{name}.h")),
+            &header(&ffi, &name, model_file)?,
+        )?;
+    }
     Ok(package)
+}
+
+#[cfg(feature = "c")]
+fn header(ffi: &Path, name: &str, model_file: &Path) -> Result<String, GenerateError> {
+    let about = format!(
+        "The whole-body dynamics of the quadruped-tail model `{name}` (from `{}`).",
+        file_name(model_file)
+    );
+    crate::ffi::c_header(ffi, &format!("{}_DYNAMICS_H", name.to_uppercase()), &about).map_err(
+        |message| GenerateError::OutDir {
+            path: ffi.to_owned(),
+            message: format!("cbindgen: {message}"),
+        },
+    )
+}
+
+#[cfg(not(feature = "c"))]
+fn header(_: &Path, _: &str, _: &Path) -> Result<String, GenerateError> {
+    unreachable!("refused above without the `c` feature")
 }
 
 /// Refuses an output folder that is a file, holds a user's files (no

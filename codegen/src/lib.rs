@@ -64,6 +64,7 @@ mod builder;
 mod diff;
 mod emit;
 mod error;
+mod ffi;
 mod function;
 mod generate;
 mod graph;
@@ -81,6 +82,9 @@ pub use builder::{Builder, Flavour};
 pub use diff::Sweep;
 pub use emit::{emit_module, EmitOptions, HEADER, MAX_STATEMENTS};
 pub use error::CodegenError;
+#[cfg(feature = "c")]
+pub use ffi::c_header;
+pub use ffi::{ffi_source, STATUS};
 pub use function::{Function, InputArg, Shape};
 pub use generate::{
     generate_out_dir, read_model_list, write_standalone_crate, Emitted, GenerateError, ModelSource,

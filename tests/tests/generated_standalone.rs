@@ -41,10 +41,10 @@ fn standalone_crate_builds_on_its_own_and_is_deterministic() {
     let (a, b) = (base.join("a"), base.join("b"));
     let model = root().join("models/pendulum.toml");
     assert_eq!(
-        write_standalone_crate(&model, &a, false).unwrap(),
+        write_standalone_crate(&model, &a, false, false).unwrap(),
         "pendulum-dynamics"
     );
-    write_standalone_crate(&model, &b, false).unwrap();
+    write_standalone_crate(&model, &b, false, false).unwrap();
     assert_eq!(files(&a), files(&b), "two runs wrote different bytes");
 
     let manifest = std::fs::read_to_string(a.join("Cargo.toml")).unwrap();

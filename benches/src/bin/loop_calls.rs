@@ -17,7 +17,10 @@
 //! [`fd_derivatives`] call them
 //! (`benches/peers/pinocchio.sh` runs them against Pinocchio's
 //! computeRNEADerivatives and computeABADerivatives).
-//! `loop_calls TAIL id|m|bias|fs|fd|ref_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]`.
+//! `qfd` is the generated q-space `forward_dynamics` (solved, checked) and
+//! `legs` `min_norm_leg_torques` (ID and the legs' minimum-norm solve, a
+//! balance controller's step), fixed-size.
+//! `loop_calls TAIL id|m|bias|fs|fd|qfd|legs|ref_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]`.
 
 use std::hint::black_box;
 use std::process::ExitCode;
@@ -62,6 +65,49 @@ fn time_fd<const N: usize>(
     start.elapsed()
 }
 
+type FdFixed<const N: usize, const C: usize> =
+    fn(&[f64; N], &[f64; N], &[f64; C]) -> Result<[f64; N], g::SolveError>;
+type LegsFixed<const N: usize, const T: usize> =
+    fn(&[f64; N], &[f64; N], &[f64; N], &[f64; T]) -> Result<[f64; 12], g::SolveError>;
+
+/// `qfd` (the generated `forward_dynamics`: q-space, solved and checked)
+/// or `legs` (`min_norm_leg_torques`, a balance controller's step: the ID
+/// and the legs' minimum-norm solve) over CALLS calls, on fixed-size arrays.
+fn time_controller<const N: usize, const C: usize, const T: usize>(
+    fd: FdFixed<N, C>,
+    legs: LegsFixed<N, T>,
+    which: &str,
+    xs: &[(Vec<f64>, Vec<f64>, Vec<f64>)],
+    calls: usize,
+) -> Duration {
+    let fixed: Vec<([f64; N], [f64; N], [f64; N])> = (xs.iter())
+        .map(|(q, v, a)| {
+            (
+                q[..].try_into().unwrap(),
+                v[..].try_into().unwrap(),
+                a[..].try_into().unwrap(),
+            )
+        })
+        .collect();
+    let u: [f64; C] = core::array::from_fn(|k| 0.1 * (k + 1) as f64);
+    let ut = [0.5; T];
+    let start = std::time::Instant::now();
+    for i in 0..calls {
+        let (q, v, a) = &fixed[i % fixed.len()];
+        if which == "qfd" {
+            let _ = black_box(fd(black_box(q), black_box(v), black_box(&u)));
+        } else {
+            let _ = black_box(legs(
+                black_box(q),
+                black_box(v),
+                black_box(a),
+                black_box(&ut),
+            ));
+        }
+    }
+    start.elapsed()
+}
+
 /// One `id_derivatives` call: the generated `inverse_dynamics_derivatives`
 /// (`[∂τ/∂q | ∂τ/∂ν]` in twist coordinates, as Pinocchio's are in its
 /// tangent space; `q̈`'s twist rate taken as given), into `out` (n × 2n).
@@ -92,7 +138,7 @@ fn fd_derivatives(
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
     let usage =
-        "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|fd|ref_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]";
+        "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|fd|qfd|legs|ref_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]";
     let (Some(tail), Some(which)) = (args.get(1), args.get(2)) else {
         eprintln!("{usage}");
         return ExitCode::from(2);
@@ -118,6 +164,8 @@ fn main() -> ExitCode {
         "bias",
         "fs",
         "fd",
+        "qfd",
+        "legs",
         "ref_id",
         "ref_twist",
         "param_id",
@@ -154,6 +202,34 @@ fn main() -> ExitCode {
             TailKind::Pendulum => time_fd(g::pendulum::mass_matrix, g::pendulum::bias, &xs, calls),
             TailKind::R3 => time_fd(g::r3::mass_matrix, g::r3::bias, &xs, calls),
             TailKind::Usrt => time_fd(g::usrt::mass_matrix, g::usrt::bias, &xs, calls),
+        };
+        let ns = t.as_nanos() as f64 / calls as f64;
+        println!("{tail} {which}: {ns:.1} ns/call");
+        return ExitCode::SUCCESS;
+    }
+    if which == "qfd" || which == "legs" {
+        let t = match tail {
+            TailKind::Pendulum => time_controller(
+                g::pendulum::forward_dynamics,
+                g::pendulum::min_norm_leg_torques,
+                which,
+                &xs,
+                calls,
+            ),
+            TailKind::R3 => time_controller(
+                g::r3::forward_dynamics,
+                g::r3::min_norm_leg_torques,
+                which,
+                &xs,
+                calls,
+            ),
+            TailKind::Usrt => time_controller(
+                g::usrt::forward_dynamics,
+                g::usrt::min_norm_leg_torques,
+                which,
+                &xs,
+                calls,
+            ),
         };
         let ns = t.as_nanos() as f64 / calls as f64;
         println!("{tail} {which}: {ns:.1} ns/call");

@@ -104,6 +104,10 @@ enum Command {
         /// Write into a folder that has other files (never over the model file).
         #[arg(long)]
         force: bool,
+        /// Also the C interface: `src/ffi.rs`, the header `include/<name>.h`
+        /// (cbindgen) and a static library.
+        #[arg(long)]
+        c: bool,
     },
     /// Runs E1–E4 of Sect. 5 in both base modes: CSVs, figures and summary.md in DIR.
     Reproduce {
@@ -406,8 +410,9 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
             model,
             out: dir,
             force,
+            c,
         } => {
-            let package = quadtail_codegen::write_standalone_crate(&model, &dir, force)
+            let package = quadtail_codegen::write_standalone_crate(&model, &dir, force, c)
                 .map_err(|e| e.to_string())?;
             writeln!(
                 out,
@@ -415,6 +420,15 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
                 model.display(),
                 dir.display()
             )?;
+            if c {
+                writeln!(
+                    out,
+                    "C: include {}/include/*.h, link {}/target/release/lib{}.a -lm",
+                    dir.display(),
+                    dir.display(),
+                    package.replace('-', "_")
+                )?;
+            }
             Ok(())
         }
         Command::Reproduce {
