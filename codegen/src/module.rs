@@ -9,7 +9,9 @@ use crate::backend::{Avx2Fma, Profile, Scalar, Sse2, Target};
 use crate::emit::{emit_module, EmitOptions, HEADER};
 use crate::error::CodegenError;
 use crate::function::Shape;
-use crate::topology::{ModelCode, DERIVATIVE_NAMES, FUNCTION_NAMES, PARAMETER_DERIVATIVE_NAMES};
+use crate::topology::{
+    ModelCode, DERIVATIVE_NAMES, FUNCTION_NAMES, PARAMETER_DERIVATIVE_NAMES, UNCHECKED,
+};
 use quadtail_model::controller::{LEG_INPUTS, TASK_POINTS};
 
 /// Source of the `Module` table type and the `array` helper the model
@@ -285,6 +287,7 @@ fn wrappers(table: &TokenStream, code: &ModelCode, parametric: bool) -> TokenStr
     });
     let mut slices: Vec<TokenStream> = slices.collect();
     slices.push(checked(table, code, parametric));
+    slices.push(nalgebra_forms(table, code));
     if !has_table_entry(code, parametric) {
         return quote!(#(#slices)*);
     }
@@ -325,6 +328,97 @@ fn wrappers(table: &TokenStream, code: &ModelCode, parametric: bool) -> TokenStr
     quote! {
         #(#slices)*
         #entry
+    }
+}
+
+/// Under the feature `nalgebra`, the module `na`: every function on
+/// nalgebra's fixed-size `SVector` and `SMatrix` (in and out), and the
+/// checked ones' results as `SVector`s.
+fn nalgebra_forms(table: &TokenStream, code: &ModelCode) -> TokenStream {
+    let ty = |rows: usize, cols: usize| {
+        let (r, c) = (
+            Literal::usize_unsuffixed(rows),
+            Literal::usize_unsuffixed(cols),
+        );
+        if cols == 1 {
+            quote!(nalgebra::SVector<f64, #r>)
+        } else {
+            quote!(nalgebra::SMatrix<f64, #r, #c>)
+        }
+    };
+    let fns = code.all().map(|f| {
+        let name = format_ident!("{}", f.name());
+        let args: Vec<_> = f
+            .inputs()
+            .iter()
+            .map(|a| format_ident!("{}", a.name))
+            .collect();
+        let params = (f.inputs().iter()).map(|a| {
+            let (arg, t) = (format_ident!("{}", a.name), ty(a.elements.len(), 1));
+            quote!(#arg: &#t)
+        });
+        let call = quote!(super::#name(#(&#args.data.0[0]),*));
+        let (ret, value) = match f.shape() {
+            Shape::Vector(n) => (ty(n, 1), quote!(nalgebra::SVector::from(#call))),
+            Shape::Matrix { rows, cols } => (
+                ty(rows, cols),
+                quote!({
+                    let rows = #call;
+                    nalgebra::SMatrix::from_fn(|r, c| rows[r][c])
+                }),
+            ),
+        };
+        let doc = format!(" [`super::{}`] on nalgebra's types.", f.name());
+        quote! {
+            #[doc = #doc]
+            #[must_use]
+            pub fn #name(#(#params),*) -> #ret {
+                #value
+            }
+        }
+    });
+    let checked = [
+        "forward_dynamics",
+        "min_norm_actuation",
+        "min_norm_leg_torques",
+    ]
+    .into_iter()
+    .filter_map(|public| Some((public, code.function(&format!("{public}{UNCHECKED}"))?)))
+    .map(|(public, f)| {
+        let name = format_ident!("{public}");
+        let args: Vec<_> = f
+            .inputs()
+            .iter()
+            .map(|a| format_ident!("{}", a.name))
+            .collect();
+        let params = (f.inputs().iter()).map(|a| {
+            let (arg, t) = (format_ident!("{}", a.name), ty(a.elements.len(), 1));
+            quote!(#arg: &#t)
+        });
+        let len = match public {
+            "forward_dynamics" => code.n,
+            "min_norm_actuation" => code.n_inputs,
+            _ => LEG_INPUTS,
+        };
+        let ret = ty(len, 1);
+        let doc = format!(" [`super::{public}`] on nalgebra's types.");
+        quote! {
+            #[doc = #doc]
+            ///
+            /// # Errors
+            /// As the array form's.
+            pub fn #name(#(#params),*) -> Result<#ret, #table::SolveError> {
+                super::#name(#(&#args.data.0[0]),*).map(nalgebra::SVector::from)
+            }
+        }
+    });
+    quote! {
+        /// The functions on nalgebra's fixed-size vectors and matrices.
+        #[cfg(feature = "nalgebra")]
+        pub mod na {
+            #(#fns)*
+            #(#checked)*
+        }
     }
 }
 

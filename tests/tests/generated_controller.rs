@@ -325,3 +325,34 @@ fn the_checked_forms_refuse_what_they_cannot_solve() {
     .unwrap_err();
     assert!(e.to_string().contains("loses rank"), "{e}");
 }
+
+/// The `nalgebra` feature's forms give the array forms' numbers, in
+/// nalgebra's (row, column) order.
+#[test]
+fn the_nalgebra_forms_are_the_array_forms() {
+    use nalgebra::SVector;
+    let model = Model::builtin(TailKind::Usrt);
+    let (q, qd, qdd) = random_state(&model, &mut rng(760));
+    let (qa, qda, qdda): ([f64; 18], [f64; 18], [f64; 18]) = (
+        q.try_into().unwrap(),
+        qd.try_into().unwrap(),
+        qdd.try_into().unwrap(),
+    );
+    let (qv, qdv, qddv) = (SVector::from(qa), SVector::from(qda), SVector::from(qdda));
+    let m = g::usrt::na::mass_matrix_q(&qv);
+    let rows = g::usrt::mass_matrix_q(&qa);
+    for r in 0..18 {
+        for c in 0..18 {
+            assert_eq!(m[(r, c)].to_bits(), rows[r][c].to_bits());
+        }
+    }
+    let tau = g::usrt::na::inverse_dynamics_q(&qv, &qdv, &qddv);
+    assert_eq!(
+        tau.as_slice(),
+        &g::usrt::inverse_dynamics_q(&qa, &qda, &qdda)
+    );
+    let u = SVector::<f64, 18>::from_element(0.5);
+    let a = g::usrt::na::forward_dynamics(&qv, &qdv, &u).unwrap();
+    let b = g::usrt::forward_dynamics(&qa, &qda, &[0.5; 18]).unwrap();
+    assert_eq!(a.as_slice(), &b);
+}
