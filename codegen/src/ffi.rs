@@ -69,11 +69,7 @@ pub fn ffi_source(module: &str, code: &ModelCode) -> Result<String, CodegenError
             .collect();
         let out_len = if checked {
             // the checked form's result: q̈ (n) or the inputs / leg torques
-            Literal::usize_unsuffixed(match public {
-                "forward_dynamics" => code.n,
-                "min_norm_actuation" => code.n_inputs,
-                _ => 12,
-            })
+            Literal::usize_unsuffixed(crate::module::checked_len(public, code))
         } else {
             Literal::usize_unsuffixed(f.shape().len())
         };
@@ -164,6 +160,11 @@ fn checked_doc(public: &str) -> &'static str {
         "min_norm_actuation" => {
             "The minimum-norm inputs for `q̈`: `u = A⁺ ID(q, q̇, q̈)`; `QUADTAIL_RANK_DEFICIENT`\n\
              where A (n × inputs) loses row rank, so that no input gives every `q̈`."
+        }
+        "hybrid_dynamics" => {
+            "Hybrid dynamics of the stance: the torso's `q̈` (6) and the tail's inputs given,\n\
+             the 12 minimum-norm leg torques then the tail's `q̈` (n − 6);\n\
+             `QUADTAIL_NOT_POSITIVE_DEFINITE` or `QUADTAIL_RANK_DEFICIENT` where they fail."
         }
         _ => {
             "The minimum-norm leg torques (12) for the torso rows of Eq. 3 at `q̈`, the\n\

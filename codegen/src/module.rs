@@ -482,6 +482,32 @@ fn checked(table: &TokenStream, code: &ModelCode, parametric: bool) -> TokenStre
             }
         });
     }
+    if has("hybrid_dynamics_unchecked") {
+        let m = code.n - 6;
+        let tail = Literal::usize_unsuffixed(code.n_inputs - LEG_INPUTS);
+        let (len, piv) = (
+            Literal::usize_unsuffixed(LEG_INPUTS + m),
+            Literal::usize_unsuffixed(LEG_INPUTS + 2 * m),
+        );
+        out.extend(quote! {
+            /// Hybrid dynamics of the stance, a balance controller's computed
+            /// torque: the torso's `q̈` (`qdd_torso`, 6) and the tail's inputs
+            /// `u_tail` (`INPUTS[12..]`) given, the 12 minimum-norm leg torques
+            /// then the tail's `q̈` (n − 6) that follow: the tail's rows of
+            /// Eq. 3 solved for its accelerations, the torso's for the legs.
+            ///
+            /// # Errors
+            /// If the tail's mass block is not positive definite, the legs'
+            /// 6 × 12 block loses row rank, or a result is not finite.
+            pub fn hybrid_dynamics(#pp q: &[f64; N], qd: &[f64; N], qdd_torso: &[f64; 6], u_tail: &[f64; #tail]) -> Result<[f64; #len], #table::SolveError> {
+                let x = hybrid_dynamics_unchecked(#pa q, qd, qdd_torso, u_tail);
+                #table::check_pivots(&x[#len..#piv])?;
+                #table::check_rank(&x[#piv..])?;
+                #table::check_finite(&x[..#len])?;
+                Ok(*#table::array(&x[..#len]))
+            }
+        });
+    }
     if has("task_space") {
         let names = TASK_POINTS;
         let k = Literal::usize_unsuffixed(TASK_POINTS.len());
@@ -499,6 +525,16 @@ fn checked(table: &TokenStream, code: &ModelCode, parametric: bool) -> TokenStre
         });
     }
     out
+}
+
+/// The length of a checked function's result.
+pub(crate) fn checked_len(public: &str, code: &ModelCode) -> usize {
+    match public {
+        "forward_dynamics" => code.n,
+        "min_norm_actuation" => code.n_inputs,
+        "hybrid_dynamics" => LEG_INPUTS + code.n - 6,
+        _ => LEG_INPUTS,
+    }
 }
 
 /// Whether `code` gets a table entry ([`wrappers`]).

@@ -40,7 +40,7 @@ pub const PARAMETER_DERIVATIVE_NAMES: [&str; 2] = [
 /// build's base mode. `forward_dynamics`, `min_norm_actuation` and
 /// `min_norm_leg_torques` are traced as `…_unchecked` (the result and the
 /// pivots) and checked by a wrapper of that name.
-pub const CONTROLLER_NAMES: [&str; 8] = [
+pub const CONTROLLER_NAMES: [&str; 9] = [
     "inverse_dynamics_q",
     "mass_matrix_q",
     "bias_q",
@@ -48,6 +48,7 @@ pub const CONTROLLER_NAMES: [&str; 8] = [
     "forward_dynamics",
     "min_norm_actuation",
     "min_norm_leg_torques",
+    "hybrid_dynamics",
     "task_space",
 ];
 
@@ -425,6 +426,7 @@ fn controller_specs(
         .map(|s| format!("ut_{}", s.split(' ').next().unwrap_or_default()))
         .collect();
     let u_tail = t.input("u_tail", &tail_names);
+    let qdd_torso = t.input("qdd_torso", &qdd_names[..6]);
     let zero = vec![Sym::c(0.0); n];
     let mode = match base {
         BaseMode::Exact => "exact",
@@ -505,6 +507,20 @@ fn controller_specs(
             "The minimum-norm leg torques for the torso rows of Eq. 3 at `q̈`, the tail's\n\
              inputs given ({mode} base), unchecked: the 12 torques, then the 6 diagonal\n\
              entries of R. `min_norm_leg_torques` checks them."
+        ),
+    );
+    add(
+        "hybrid_dynamics_unchecked",
+        &["q", "qd", "qdd_torso", "u_tail"],
+        &|| {
+            let parts = model.hybrid_dynamics(base, q, &qd, &qdd_torso, &u_tail);
+            Output::Vector(parts.into_iter().flatten().collect())
+        },
+        format!(
+            "Hybrid dynamics of the stance ({mode} base), unchecked: the torso's `q̈` (6)\n\
+             and the tail's inputs given, the 12 minimum-norm leg torques, the tail's\n\
+             `q̈` (n − 6), the LDLᵀ pivots of the tail's mass block (n − 6) and R's\n\
+             diagonal of the legs' block (6). `hybrid_dynamics` checks them."
         ),
     );
     add(

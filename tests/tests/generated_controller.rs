@@ -25,6 +25,7 @@ struct Fns {
     fd: fn(&[f64], &[f64], &[f64], &mut [f64]),
     min_norm: fn(&[f64], &[f64], &[f64], &mut [f64]),
     legs: fn(&[f64], &[f64], &[f64], &[f64], &mut [f64]),
+    hybrid: fn(&[f64], &[f64], &[f64], &[f64], &mut [f64]),
     task: fn(&[f64], &[f64], &mut [f64]),
 }
 
@@ -38,6 +39,7 @@ macro_rules! fns {
             fd: g::$m::forward_dynamics_unchecked_slice,
             min_norm: g::$m::min_norm_actuation_unchecked_slice,
             legs: g::$m::min_norm_leg_torques_unchecked_slice,
+            hybrid: g::$m::hybrid_dynamics_unchecked_slice,
             task: g::$m::task_space_slice,
         }
     };
@@ -192,6 +194,41 @@ fn min_norm_inputs_are_the_pseudo_inverses() {
             let e = rel_err(&legs[..12], &st.as_slice()[..12]);
             assert!(e <= 1e-12, "USRT legs at rest {e:.2e} from the statics'");
         }
+    }
+}
+
+/// Hybrid dynamics: the leg torques it gives, with the tail's inputs, make
+/// Eq. 79's accelerations the torso's given ones and the tail's it returns
+/// (the reference engine's residual at them, relative to the terms' sizes).
+#[test]
+fn hybrid_dynamics_gives_the_torsos_accelerations() {
+    for kind in TAILS {
+        let model = Model::builtin(kind);
+        let r = Reference::new(model.clone(), MODE);
+        let (n, c) = (model.n(), model.n_inputs());
+        let f = fns(kind);
+        let mut rand = rng(770 + kind as u64);
+        let mut worst = 0.0f64;
+        for _ in 0..200 {
+            let (q, qd, qdd) = random_state(&model, &mut rand);
+            let ut: Vec<f64> = (12..c).map(|j| 0.3 * j as f64 - 2.0).collect();
+            let mut out = vec![0.0; 12 + 2 * (n - 6) + 6];
+            (f.hybrid)(&q, &qd, &qdd[..6], &ut, &mut out);
+            quadtail_generated::check_pivots(&out[n + 6..2 * n]).unwrap();
+            quadtail_generated::check_rank(&out[2 * n..]).unwrap();
+            let mut u = out[..12].to_vec();
+            u.extend(&ut);
+            let mut x = qdd[..6].to_vec();
+            x.extend(&out[12..n + 6]);
+            let (m, b) = (r.mass_matrix(&q), r.bias(&q, &qd));
+            let au = r.actuation(&q) * DVector::from_vec(u);
+            let x = DVector::from_vec(x);
+            let res = &m * &x + &b - &au;
+            let e = res.amax() / (m.amax() * x.amax() + b.amax() + au.amax());
+            assert!(e <= 1e-14, "{kind}: residual {e:.2e} at q = {q:?}");
+            worst = worst.max(e);
+        }
+        println!("{kind}: hybrid dynamics relative residual worst {worst:.2e}");
     }
 }
 

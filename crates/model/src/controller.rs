@@ -135,6 +135,59 @@ impl Model {
         min_norm_solve(&legs, 6, LEG_INPUTS, &rhs)
     }
 
+    /// Hybrid dynamics of the stance: the torso's accelerations `q̈_b`
+    /// (6) and the tail's inputs `u_tail` given, the tail's accelerations
+    /// and the minimum-norm leg torques (the legs act on the torso rows
+    /// only). In the twist, with `h = A_t u_tail − ID(q, ν, 0)`:
+    /// `M_tt ν̇_t = h_t − M_tb ν̇_b` (LDLᵀ), then
+    /// `A_bl u_legs = M_bb ν̇_b + M_bt ν̇_t − h_b` (minimum norm); the tail's
+    /// ν̇ is its q̈. Returns `(u_legs, q̈_t, the pivots of M_tt, R's diagonal
+    /// of the legs' block)`: a balance controller's computed torque.
+    pub fn hybrid_dynamics<S: Real>(
+        &self,
+        mode: BaseMode,
+        q: &[S],
+        qd: &[S],
+        qdd_torso: &[S],
+        u_tail: &[S],
+    ) -> [Vec<S>; 4] {
+        let (n, c) = (self.n(), self.n_inputs());
+        let m_t = n - 6;
+        let zero = vec![S::zero(); n];
+        let mut qdd = zero.clone();
+        qdd[..6].copy_from_slice(qdd_torso);
+        // the torso's twist rates (the tail's q̈ enters ν̇ as itself)
+        let (nu, nud, _) = Self::to_twist(mode, q, qd, &qdd);
+        let mass = self.mass_matrix_twist(q);
+        let m = |r: usize, k: usize| mass[r.min(k) * n + r.max(k)];
+        let a = self.actuation_twist(q);
+        let bias = self.inverse_dynamics_twist(q, &nu, &zero);
+        let h: Vec<S> = (0..n)
+            .map(|r| {
+                let tail = a[r * c + LEG_INPUTS..(r + 1) * c].iter().zip(u_tail);
+                tail.fold(-bias[r], |s, (x, t)| s + *x * *t)
+            })
+            .collect();
+        let mtt: Vec<S> = (0..m_t * m_t)
+            .map(|i| m(6 + i / m_t, 6 + i % m_t))
+            .collect();
+        let rhs: Vec<S> = (0..m_t)
+            .map(|i| (0..6).fold(h[6 + i], |s, k| s - m(6 + i, k) * nud[k]))
+            .collect();
+        let (qdd_tail, pivots) = ldlt_solve(&mtt, m_t, &rhs);
+        let legs: Vec<S> = (0..6)
+            .flat_map(|r| a[r * c..r * c + LEG_INPUTS].iter().copied())
+            .collect();
+        let torso: Vec<S> = (0..6)
+            .map(|r| {
+                let b = (0..6).fold(-h[r], |s, k| s + m(r, k) * nud[k]);
+                (0..m_t).fold(b, |s, k| s + m(r, 6 + k) * qdd_tail[k])
+            })
+            .collect();
+        let (u_legs, diag) = min_norm_solve(&legs, 6, LEG_INPUTS, &torso);
+        [u_legs, qdd_tail, pivots, diag]
+    }
+
     /// The points of [`TASK_POINTS`] at `(q, q̇)`, world frame:
     /// - `torso`: the point P (`q[0..3]`);
     /// - `torso_rotation`: `x` the angles φ, `J q̇` the angular velocity ω;
