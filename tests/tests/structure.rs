@@ -64,3 +64,23 @@ fn the_readme_snippet_is_a_doc_test() {
         "README snippet not in generated/src/lib.rs:\n{doc}"
     );
 }
+
+#[allow(dead_code)] // its main
+#[path = "../../generated/examples/computed_torque.rs"]
+mod computed_torque;
+
+/// docs/controllers.md shows the computed-torque example as it is, and the
+/// example's loop keeps the PT's torso within 0.5° of level.
+#[test]
+fn the_computed_torque_example_is_the_docs_and_holds_the_torso() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let doc = std::fs::read_to_string(root.join("docs/controllers.md")).unwrap();
+    let ex = std::fs::read_to_string(root.join("generated/examples/computed_torque.rs")).unwrap();
+    assert!(
+        doc.contains(&format!("```rust\n{ex}```")),
+        "docs/controllers.md does not show generated/examples/computed_torque.rs as it is"
+    );
+    let tilt = computed_torque::run().unwrap();
+    println!("computed-torque example: max torso tilt {tilt:.2e} deg");
+    assert!(tilt <= 0.5, "{tilt}");
+}

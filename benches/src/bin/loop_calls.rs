@@ -18,9 +18,8 @@
 //! (`benches/peers/pinocchio.sh` runs them against Pinocchio's
 //! computeRNEADerivatives and computeABADerivatives).
 //! `qfd` is the generated q-space `forward_dynamics` (solved, checked) and
-//! `legs` `min_norm_leg_torques` (ID and the legs' minimum-norm solve, a
-//! balance controller's step), fixed-size.
-//! `loop_calls TAIL id|m|bias|fs|fd|qfd|legs|ref_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]`.
+//! `hybrid` `hybrid_dynamics` (the balance controller's step), fixed-size.
+//! `loop_calls TAIL id|m|bias|fs|fd|qfd|hybrid|ref_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]`.
 
 use std::hint::black_box;
 use std::process::ExitCode;
@@ -67,15 +66,16 @@ fn time_fd<const N: usize>(
 
 type FdFixed<const N: usize, const C: usize> =
     fn(&[f64; N], &[f64; N], &[f64; C]) -> Result<[f64; N], g::SolveError>;
-type LegsFixed<const N: usize, const T: usize> =
-    fn(&[f64; N], &[f64; N], &[f64; N], &[f64; T]) -> Result<[f64; 12], g::SolveError>;
+type HybridFixed<const N: usize, const T: usize, const L: usize> =
+    fn(&[f64; N], &[f64; N], &[f64; 6], &[f64; T]) -> Result<[f64; L], g::SolveError>;
 
 /// `qfd` (the generated `forward_dynamics`: q-space, solved and checked)
-/// or `legs` (`min_norm_leg_torques`, a balance controller's step: the ID
-/// and the legs' minimum-norm solve) over CALLS calls, on fixed-size arrays.
-fn time_controller<const N: usize, const C: usize, const T: usize>(
+/// or `hybrid` (`hybrid_dynamics`, the balance controller's step: the leg
+/// torques and the tail's q̈ for a torso q̈) over CALLS calls, on
+/// fixed-size arrays.
+fn time_controller<const N: usize, const C: usize, const T: usize, const L: usize>(
     fd: FdFixed<N, C>,
-    legs: LegsFixed<N, T>,
+    hybrid: HybridFixed<N, T, L>,
     which: &str,
     xs: &[(Vec<f64>, Vec<f64>, Vec<f64>)],
     calls: usize,
@@ -97,10 +97,11 @@ fn time_controller<const N: usize, const C: usize, const T: usize>(
         if which == "qfd" {
             let _ = black_box(fd(black_box(q), black_box(v), black_box(&u)));
         } else {
-            let _ = black_box(legs(
+            let torso: &[f64; 6] = a[..6].try_into().unwrap();
+            let _ = black_box(hybrid(
                 black_box(q),
                 black_box(v),
-                black_box(a),
+                black_box(torso),
                 black_box(&ut),
             ));
         }
@@ -138,7 +139,7 @@ fn fd_derivatives(
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
     let usage =
-        "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|fd|qfd|legs|ref_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]";
+        "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|fd|qfd|hybrid|ref_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]";
     let (Some(tail), Some(which)) = (args.get(1), args.get(2)) else {
         eprintln!("{usage}");
         return ExitCode::from(2);
@@ -165,7 +166,7 @@ fn main() -> ExitCode {
         "fs",
         "fd",
         "qfd",
-        "legs",
+        "hybrid",
         "ref_id",
         "ref_twist",
         "param_id",
@@ -207,25 +208,25 @@ fn main() -> ExitCode {
         println!("{tail} {which}: {ns:.1} ns/call");
         return ExitCode::SUCCESS;
     }
-    if which == "qfd" || which == "legs" {
+    if which == "qfd" || which == "hybrid" {
         let t = match tail {
             TailKind::Pendulum => time_controller(
                 g::pendulum::forward_dynamics,
-                g::pendulum::min_norm_leg_torques,
+                g::pendulum::hybrid_dynamics,
                 which,
                 &xs,
                 calls,
             ),
             TailKind::R3 => time_controller(
                 g::r3::forward_dynamics,
-                g::r3::min_norm_leg_torques,
+                g::r3::hybrid_dynamics,
                 which,
                 &xs,
                 calls,
             ),
             TailKind::Usrt => time_controller(
                 g::usrt::forward_dynamics,
-                g::usrt::min_norm_leg_torques,
+                g::usrt::hybrid_dynamics,
                 which,
                 &xs,
                 calls,

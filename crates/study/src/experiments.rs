@@ -4,7 +4,7 @@
 use quadtail::control::{tail_law, Target};
 use quadtail::engine::Engine;
 use quadtail::ode::{Integrator, OdeOptions, Stats};
-use quadtail::sim::{sample_times, simulate, simulate_fixed_torso, Trajectory};
+use quadtail::sim::{sample_times, simulate, simulate_fixed_torso, InputLaw, Trajectory};
 use quadtail::statics::{passive_equilibrium, static_inputs};
 use quadtail::trajectory::{
     arc_angle, cubic, pendulum_direction, pendulum_for_roll, r3_for_direction, sine,
@@ -456,6 +456,37 @@ pub fn run_with(
     engine: &dyn Engine,
     opts: &OdeOptions,
 ) -> Result<RunResult, String> {
+    run_with_legs(spec, engine, opts, None)
+}
+
+/// A controller of the legs on top of a run's tail law: it overwrites the
+/// 12 leg torques `u[..12]` the tail law set (the static ones), the tail's
+/// inputs `u[12..]` given (`crate::balance::Balance`).
+pub trait LegController {
+    fn legs(&mut self, t: f64, q: &[f64], qd: &[f64], u: &mut [f64]);
+}
+
+/// The tail law, then the leg controller.
+struct WithLegs<'a, 'b> {
+    tail: Box<dyn InputLaw + 'a>,
+    legs: &'b mut dyn LegController,
+}
+
+impl InputLaw for WithLegs<'_, '_> {
+    fn inputs(&mut self, t: f64, q: &[f64], qd: &[f64], u: &mut [f64]) {
+        self.tail.inputs(t, q, qd, u);
+        self.legs.legs(t, q, qd, u);
+    }
+}
+
+/// As [`run_with`], the legs by `legs` where given (else the static
+/// torques held).
+pub fn run_with_legs(
+    spec: &RunSpec,
+    engine: &dyn Engine,
+    opts: &OdeOptions,
+    legs: Option<&mut dyn LegController>,
+) -> Result<RunResult, String> {
     let model = engine.model();
     let Start {
         plan,
@@ -465,7 +496,11 @@ pub fn run_with(
         gains: ctl,
     } = start(spec, engine)?;
     let times = sample_times(spec.duration, 0.002);
-    let mut law = tail_law(engine, u0, &plan)?;
+    let tail = tail_law(engine, u0, &plan)?;
+    let mut law: Box<dyn InputLaw + '_> = match legs {
+        Some(legs) => Box::new(WithLegs { tail, legs }),
+        None => tail,
+    };
     let out = if spec.fixed_torso {
         simulate_fixed_torso(engine, &q0, &qd0, law.as_mut(), &times, opts)
     } else {

@@ -3,6 +3,7 @@
 //! them next to the paper's claims ([`report`]) and Fig. 9–16 ([`plots`]).
 //! A controller that depends on `quadtail` alone builds none of this.
 
+pub mod balance;
 pub mod experiments;
 pub mod optimize;
 pub mod pareto;
