@@ -4,11 +4,12 @@
 //! all with the torso within 0.5° of level (its pose held to 1e-12), where
 //! the static leg torques tilt it by degrees or let it fall.
 
+use quadtail::control::CableLaw;
 use quadtail::generated::EngineKind;
 use quadtail_model::BaseMode;
 use quadtail_study::balance::{tilt_deg, Balance};
 use quadtail_study::experiments::{
-    all_runs, model_for, run_with_legs, start, Experiment, RunSpec, Variant,
+    all_runs, model_for, run_controlled, start, Experiment, RunSpec, Variant,
 };
 
 fn spec(experiment: Experiment, variant: Variant, angle: f64) -> RunSpec {
@@ -42,8 +43,15 @@ fn the_legs_keep_the_torso_level_while_the_tail_moves() {
         let q0 = start(&spec, engine.as_ref()).unwrap().q0;
         let mut balance = Balance::new(&model, core::array::from_fn(|k| q0[k]), 30.0).unwrap();
         let opts = spec.ode_options();
-        let open = run_with_legs(&spec, engine.as_ref(), &opts, None).unwrap();
-        let closed = run_with_legs(&spec, engine.as_ref(), &opts, Some(&mut balance)).unwrap();
+        let open = run_controlled(&spec, engine.as_ref(), &opts, CableLaw::Loose, None).unwrap();
+        let closed = run_controlled(
+            &spec,
+            engine.as_ref(),
+            &opts,
+            CableLaw::Loose,
+            Some(&mut balance),
+        )
+        .unwrap();
         assert!(
             closed.failure.is_none(),
             "{}: {:?}",

@@ -92,12 +92,6 @@ pub struct UsrtCableLaw<'a> {
 }
 
 impl UsrtCableLaw<'_> {
-    fn bending(&self, s: usize, x: &[f64]) -> f64 {
-        self.segments[s].clone().map(|i| x[2 * i + 1]).sum()
-    }
-}
-
-impl UsrtCableLaw<'_> {
     /// The law at a state with its plan values `(qt, rt)` and actuation
     /// matrix `a` (of `q`) given, so that differences can reuse them.
     fn tensions(
@@ -111,16 +105,11 @@ impl UsrtCableLaw<'_> {
     ) {
         u.fill(0.0);
         u[..12].copy_from_slice(&self.legs);
-        // m(s, j): the moment of cable j per newton on segment s's bending
-        let m = |s: usize, j: usize| -> f64 {
-            self.segments[s]
-                .clone()
-                .map(|i| a[(7 + 2 * i, 12 + j)])
-                .sum()
-        };
-        for s in (0..self.segments.len()).rev() {
-            let e = self.bending(s, qt) - self.bending(s, &q[6..]);
-            let ed = self.bending(s, rt) - self.bending(s, &qd[6..]);
+        let seg = &self.segments;
+        let m = |s: usize, j: usize| cable_moment(seg, a, s, j);
+        for s in (0..seg.len()).rev() {
+            let e = bending(seg, s, qt) - bending(seg, s, &q[6..]);
+            let ed = bending(seg, s, rt) - bending(seg, s, &qd[6..]);
             let mut want = self.kp[s] * e + self.kd[s] * ed;
             for (j, &tj) in u[12..].iter().enumerate() {
                 if tj > 0.0 {
@@ -207,6 +196,232 @@ impl InputLaw for UsrtCableLaw<'_> {
     }
 }
 
+/// Which cable law a USRT run uses.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CableLaw {
+    /// The study's ([`UsrtCableLaw`]): a PD moment per segment, cables
+    /// chosen by its sign. It lags the plan.
+    #[default]
+    Loose,
+    /// Computed torque on the segments' bending ([`UsrtTrackingLaw`]).
+    Tracking,
+    /// Full tension or none on the cables that pull the way the PD moment
+    /// wants ([`UsrtBangBangLaw`]), the switching law the paper's
+    /// oscillations come from.
+    BangBang,
+}
+
+/// The segments of a USRT law and, for each, the cables that end on it.
+fn usrt_segments(u: &quadtail_model::tail::usrt::Usrt) -> (Vec<Range<usize>>, Vec<Vec<usize>>) {
+    let segments = u.segments();
+    let cables = segments
+        .iter()
+        .map(|s| {
+            (0..u.cables.end_link.len())
+                .filter(|&j| u.cables.end_link[j] == s.end)
+                .collect()
+        })
+        .collect();
+    (segments, cables)
+}
+
+/// Segment bending `b_s = Σ_{i∈s} φ_i` of tail coordinates `x`.
+fn bending(segments: &[Range<usize>], s: usize, x: &[f64]) -> f64 {
+    segments[s].clone().map(|i| x[2 * i + 1]).sum()
+}
+
+/// The moment per newton of cable j on segment s's bending (its rows of
+/// the actuation `a`).
+fn cable_moment(segments: &[Range<usize>], a: &DMatrix<f64>, s: usize, j: usize) -> f64 {
+    segments[s].clone().map(|i| a[(7 + 2 * i, 12 + j)]).sum()
+}
+
+/// A USRT cable law that tracks: computed torque on each segment's pitch
+/// bending. It asks for `b̈_s = b̈_d + ω² (b_d − b) + 2ω (ḃ_d − ḃ)`, reads
+/// from the dynamics how the bendings accelerate per newton on each
+/// segment's lower cable and on its upper pair (the forward dynamics, the
+/// torso free or held as the run's), and solves for tensions ≥ 0 (one
+/// signed pull per segment, its sign choosing the cables; the least-squares
+/// choice where no pull meets both exactly). The yaw bending is left to
+/// the springs, as in the study's law.
+pub struct UsrtTrackingLaw<'a> {
+    pub engine: &'a dyn Engine,
+    pub legs: Vec<f64>,
+    /// the bending error's natural frequency (rad/s), critically damped
+    pub omega: f64,
+    pub segments: Vec<Range<usize>>,
+    pub cables: Vec<Vec<usize>>,
+    pub target: &'a dyn Target,
+    /// predict with the torso held (the run's own setting)
+    pub torso_held: bool,
+}
+
+impl UsrtTrackingLaw<'_> {
+    /// The bendings' accelerations under inputs `u`, or None if the
+    /// dynamics refuse the state.
+    fn bending_acc(&self, q: &[f64], qd: &[f64], u: &[f64]) -> Option<Vec<f64>> {
+        let n = q.len();
+        let mut qdd = vec![0.0; n];
+        let tail = if self.torso_held {
+            self.engine.tail_dynamics(q, qd, u, &mut qdd[6..]).ok()?;
+            &qdd[6..]
+        } else {
+            self.engine.forward_dynamics(q, qd, u, &mut qdd).ok()?;
+            &qdd[6..]
+        };
+        Some(
+            (0..self.segments.len())
+                .map(|s| bending(&self.segments, s, tail))
+                .collect(),
+        )
+    }
+}
+
+impl InputLaw for UsrtTrackingLaw<'_> {
+    fn inputs(&mut self, t: f64, q: &[f64], qd: &[f64], u: &mut [f64]) {
+        u.fill(0.0);
+        u[..12].copy_from_slice(&self.legs);
+        let k = self.segments.len();
+        let h = difference_step(t);
+        let (qt, rt) = (self.target.at(t), self.target.rate(t));
+        let (rp, rm) = (self.target.rate(t + h), self.target.rate(t - h));
+        let (w, seg) = (self.omega, &self.segments);
+        let want: Vec<f64> = (0..k)
+            .map(|s| {
+                let acc = (bending(seg, s, &rp) - bending(seg, s, &rm)) / (2.0 * h);
+                acc + w * w * (bending(seg, s, &qt) - bending(seg, s, &q[6..]))
+                    + 2.0 * w * (bending(seg, s, &rt) - bending(seg, s, &qd[6..]))
+            })
+            .collect();
+        let Some(base) = self.bending_acc(q, qd, u) else {
+            return; // a state the dynamics refuse: cables slack
+        };
+        let a = self.engine.actuation(q);
+        // per segment and direction (+: bends it down), its cables and the
+        // bendings' response to a newton on each of them
+        let mut pulls: Vec<[(Vec<usize>, Vec<f64>); 2]> = Vec::with_capacity(k);
+        for s in 0..k {
+            let side = |sign: f64| -> (Vec<usize>, Vec<f64>) {
+                let js: Vec<usize> = (self.cables[s].iter().copied())
+                    .filter(|&j| cable_moment(seg, &a, s, j) * sign > 0.0)
+                    .collect();
+                let mut v = u.to_vec();
+                for &j in &js {
+                    v[12 + j] = 1.0;
+                }
+                let r = match (js.is_empty(), self.bending_acc(q, qd, &v)) {
+                    (false, Some(acc)) => acc.iter().zip(&base).map(|(x, b)| x - b).collect(),
+                    _ => vec![0.0; k],
+                };
+                (js, r)
+            };
+            pulls.push([side(1.0), side(-1.0)]);
+        }
+        let d: Vec<f64> = want.iter().zip(&base).map(|(w, b)| w - b).collect();
+        let tension = nonnegative_pulls(&pulls, &d);
+        for (s, (dir, x)) in tension.into_iter().enumerate() {
+            for &j in &pulls[s][dir].0 {
+                u[12 + j] = x;
+            }
+        }
+    }
+}
+
+/// For each segment the direction and the pull `x ≥ 0` that bring
+/// `Σ_s x_s r_s(dir_s)` nearest `d` (`pulls[s][dir] = (cables, response)`):
+/// every direction choice, each solved in full and with pulls dropped
+/// (least squares clipped at 0); the nearest wins, the smaller total pull
+/// between equals.
+fn nonnegative_pulls(pulls: &[[(Vec<usize>, Vec<f64>); 2]], d: &[f64]) -> Vec<(usize, f64)> {
+    let k = pulls.len();
+    let mut best: Option<(f64, f64, Vec<(usize, f64)>)> = None;
+    for dirs in 0..(1usize << k) {
+        for keep in 0..(1usize << k) {
+            let on: Vec<usize> = (0..k).filter(|s| keep >> s & 1 == 1).collect();
+            let col = |s: usize| &pulls[s][dirs >> s & 1].1;
+            // normal equations of the kept pulls (k ≤ 2 here; any small k)
+            let m = on.len();
+            let mut g = DMatrix::<f64>::zeros(m, m);
+            let mut b = nalgebra::DVector::<f64>::zeros(m);
+            for (a, &sa) in on.iter().enumerate() {
+                b[a] = col(sa).iter().zip(d).map(|(x, y)| x * y).sum();
+                for (c, &sc) in on.iter().enumerate() {
+                    g[(a, c)] = col(sa).iter().zip(col(sc)).map(|(x, y)| x * y).sum();
+                }
+            }
+            let x = if m == 0 {
+                b
+            } else {
+                match g.lu().solve(&b) {
+                    Some(x) if x.iter().all(|v| v.is_finite() && *v >= 0.0) => x,
+                    _ => continue,
+                }
+            };
+            let mut r = d.to_vec();
+            for (a, &s) in on.iter().enumerate() {
+                for (ri, ci) in r.iter_mut().zip(col(s)) {
+                    *ri -= x[a] * ci;
+                }
+            }
+            let res: f64 = r.iter().map(|v| v * v).sum();
+            let total: f64 = x.iter().sum();
+            let pick: Vec<(usize, f64)> = (0..k)
+                .map(|s| {
+                    let x = on.iter().position(|&o| o == s).map_or(0.0, |a| x[a]);
+                    (dirs >> s & 1, x)
+                })
+                .collect();
+            let better = match &best {
+                None => true,
+                Some((br, bt, _)) => {
+                    res < br * (1.0 - 1e-12) || (res <= br * (1.0 + 1e-12) && total < *bt)
+                }
+            };
+            if better {
+                best = Some((res, total, pick));
+            }
+        }
+    }
+    best.map_or_else(|| vec![(0, 0.0); k], |b| b.2)
+}
+
+/// The switching law: on each segment the full `tension` on the cables
+/// that pull the way `M = Kp (b_d − b) + Kd (ḃ_d − ḃ)` wants, none on the
+/// others. It switches across a band of `|M| < Kp·BANG_BANG_BAND` (the
+/// tension ramps there), so that the right-hand side stays continuous for
+/// the integrator; outside the band it is all or nothing.
+pub struct UsrtBangBangLaw<'a> {
+    pub engine: &'a dyn Engine,
+    pub legs: Vec<f64>,
+    pub kp: Vec<f64>,
+    pub kd: Vec<f64>,
+    pub tension: f64,
+    pub segments: Vec<Range<usize>>,
+    pub cables: Vec<Vec<usize>>,
+    pub target: &'a dyn Target,
+}
+
+impl InputLaw for UsrtBangBangLaw<'_> {
+    fn inputs(&mut self, t: f64, q: &[f64], qd: &[f64], u: &mut [f64]) {
+        u.fill(0.0);
+        u[..12].copy_from_slice(&self.legs);
+        let (qt, rt) = (self.target.at(t), self.target.rate(t));
+        let a = self.engine.actuation(q);
+        let seg = &self.segments;
+        for s in 0..seg.len() {
+            let e = bending(seg, s, &qt) - bending(seg, s, &q[6..]);
+            let ed = bending(seg, s, &rt) - bending(seg, s, &qd[6..]);
+            let want = self.kp[s] * e + self.kd[s] * ed;
+            let on = (want.abs() / (self.kp[s] * BANG_BANG_BAND)).min(1.0);
+            for &j in &self.cables[s] {
+                if cable_moment(seg, &a, s, j) * want > 0.0 {
+                    u[12 + j] = self.tension * on;
+                }
+            }
+        }
+    }
+}
+
 /// The model file's tail controller tracking `target` on top of the static
 /// inputs `u0` (legs and tail): the PD law for PT and R3, the cable law for
 /// the USRT (whose tail part of `u0` is unused: cables start slack).
@@ -215,6 +430,20 @@ pub fn tail_law<'a>(
     u0: Vec<f64>,
     target: &'a dyn Target,
 ) -> Result<Box<dyn InputLaw + 'a>, String> {
+    tail_law_for(engine, u0, target, CableLaw::Loose, false)
+}
+
+/// [`tail_law`] with the USRT's cable law `cable` (its tracking law
+/// predicts with the torso held where `torso_held`; the PT's and the R3's
+/// law is the PD one whatever `cable` is). The bang-bang law pulls with
+/// [`BANG_BANG_TENSION`].
+pub fn tail_law_for<'a>(
+    engine: &'a dyn Engine,
+    u0: Vec<f64>,
+    target: &'a dyn Target,
+    cable: CableLaw,
+    torso_held: bool,
+) -> Result<Box<dyn InputLaw + 'a>, String> {
     let model = engine.model();
     let ctl = model.file.control.clone().ok_or_else(|| {
         format!(
@@ -222,26 +451,40 @@ pub fn tail_law<'a>(
             model.name()
         )
     })?;
+    let legs = u0[..12].to_vec();
     Ok(match &model.file.tail {
         TailParams::Usrt(u) => {
-            let segments = u.segments();
-            let cables = segments
-                .iter()
-                .map(|s| {
-                    (0..u.cables.end_link.len())
-                        .filter(|&j| u.cables.end_link[j] == s.end)
-                        .collect()
-                })
-                .collect();
-            Box::new(UsrtCableLaw {
-                engine,
-                legs: u0[..12].to_vec(),
-                kp: ctl.kp,
-                kd: ctl.kd,
-                segments,
-                cables,
-                target,
-            })
+            let (segments, cables) = usrt_segments(u);
+            match cable {
+                CableLaw::Loose => Box::new(UsrtCableLaw {
+                    engine,
+                    legs,
+                    kp: ctl.kp,
+                    kd: ctl.kd,
+                    segments,
+                    cables,
+                    target,
+                }),
+                CableLaw::Tracking => Box::new(UsrtTrackingLaw {
+                    engine,
+                    legs,
+                    omega: TRACKING_OMEGA,
+                    segments,
+                    cables,
+                    target,
+                    torso_held,
+                }),
+                CableLaw::BangBang => Box::new(UsrtBangBangLaw {
+                    engine,
+                    legs,
+                    kp: ctl.kp,
+                    kd: ctl.kd,
+                    tension: BANG_BANG_TENSION,
+                    segments,
+                    cables,
+                    target,
+                }),
+            }
         }
         _ => Box::new(TailPd {
             u_static: u0,
@@ -251,3 +494,12 @@ pub fn tail_law<'a>(
         }),
     })
 }
+
+/// The tracking cable law's bending error frequency (rad/s).
+pub const TRACKING_OMEGA: f64 = 40.0;
+
+/// The bang-bang law's tension (N).
+pub const BANG_BANG_TENSION: f64 = 40.0;
+
+/// The bang-bang law's switching band, as a bending error (rad): 0.1°.
+pub const BANG_BANG_BAND: f64 = 0.1 * std::f64::consts::PI / 180.0;

@@ -10,11 +10,12 @@
 
 use std::process::ExitCode;
 
+use quadtail::control::CableLaw;
 use quadtail::generated::EngineKind;
 use quadtail_model::BaseMode;
 use quadtail_study::balance::{tilt_deg, Balance};
 use quadtail_study::experiments::{
-    all_runs, model_for, run_with_legs, start, Experiment, RunResult, RunSpec,
+    all_runs, model_for, run_controlled, start, Experiment, RunResult, RunSpec,
 };
 
 /// The torso's natural frequency under the balance law (rad/s).
@@ -66,8 +67,14 @@ fn main() -> ExitCode {
             let reference: [f64; 6] = core::array::from_fn(|k| q0[k]);
             let mut balance = Balance::new(&model, reference, OMEGA)?;
             let opts = spec.ode_options();
-            let open = run_with_legs(&spec, engine.as_ref(), &opts, None)?;
-            let closed = run_with_legs(&spec, engine.as_ref(), &opts, Some(&mut balance))?;
+            let open = run_controlled(&spec, engine.as_ref(), &opts, CableLaw::Loose, None)?;
+            let closed = run_controlled(
+                &spec,
+                engine.as_ref(),
+                &opts,
+                CableLaw::Loose,
+                Some(&mut balance),
+            )?;
             Ok((open, closed, balance.refused))
         })();
         let (open, closed, refused) = match result {

@@ -1,7 +1,7 @@
 //! The numerical experiments of Sect. 5 (EXPERIMENTS.md): E1 yaw bending,
 //! E2 pure rolling, E3 coupled rolling (PT vs R3), E4 rigid R3 vs flexible USRT.
 
-use quadtail::control::{tail_law, Target};
+use quadtail::control::{tail_law_for, CableLaw, Target};
 use quadtail::engine::Engine;
 use quadtail::ode::{Integrator, OdeOptions, Stats};
 use quadtail::sim::{sample_times, simulate, simulate_fixed_torso, InputLaw, Trajectory};
@@ -456,7 +456,7 @@ pub fn run_with(
     engine: &dyn Engine,
     opts: &OdeOptions,
 ) -> Result<RunResult, String> {
-    run_with_legs(spec, engine, opts, None)
+    run_controlled(spec, engine, opts, CableLaw::Loose, None)
 }
 
 /// A controller of the legs on top of a run's tail law: it overwrites the
@@ -479,12 +479,14 @@ impl InputLaw for WithLegs<'_, '_> {
     }
 }
 
-/// As [`run_with`], the legs by `legs` where given (else the static
+/// As [`run_with`], the USRT's cables by the law `cable` (the study's is
+/// `CableLaw::Loose`), the legs by `legs` where given (else the static
 /// torques held).
-pub fn run_with_legs(
+pub fn run_controlled(
     spec: &RunSpec,
     engine: &dyn Engine,
     opts: &OdeOptions,
+    cable: CableLaw,
     legs: Option<&mut dyn LegController>,
 ) -> Result<RunResult, String> {
     let model = engine.model();
@@ -496,7 +498,7 @@ pub fn run_with_legs(
         gains: ctl,
     } = start(spec, engine)?;
     let times = sample_times(spec.duration, 0.002);
-    let tail = tail_law(engine, u0, &plan)?;
+    let tail = tail_law_for(engine, u0, &plan, cable, spec.fixed_torso)?;
     let mut law: Box<dyn InputLaw + '_> = match legs {
         Some(legs) => Box::new(WithLegs { tail, legs }),
         None => tail,

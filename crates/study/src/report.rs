@@ -127,7 +127,7 @@ fn crossover(rs: &[RunResult], e: Experiment, k: usize, v: Variant, mode: BaseMo
 }
 
 /// A segment's curvature tracking error (target − actual, m⁻¹) over a run.
-fn curvature_error(r: &RunResult, seg: usize) -> Vec<f64> {
+pub fn curvature_error(r: &RunResult, seg: usize) -> Vec<f64> {
     let model = Model::builtin(r.spec.variant.tail());
     r.q.iter()
         .zip(&r.target)
@@ -137,7 +137,7 @@ fn curvature_error(r: &RunResult, seg: usize) -> Vec<f64> {
 
 /// Reversals of a signal by more than `tol` (hysteresis, so that round-off
 /// wiggles do not count): a smooth sine over one period has two.
-fn swings(e: &[f64], tol: f64) -> usize {
+pub fn swings(e: &[f64], tol: f64) -> usize {
     let (mut n, mut dir, mut ext) = (0, 0.0f64, e.first().copied().unwrap_or(0.0));
     for &x in e {
         if dir == 0.0 {
