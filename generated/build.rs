@@ -11,7 +11,10 @@ const MAX_STATEMENTS_VAR: &str = "QUADTAIL_CODEGEN_MAX_STATEMENTS";
 
 fn main() {
     println!("cargo:rerun-if-env-changed={MAX_STATEMENTS_VAR}");
-    let mut opts = ModuleOptions::default();
+    let mut opts = ModuleOptions {
+        nalgebra: true, // this crate's feature `nalgebra`
+        ..ModuleOptions::default()
+    };
     // cargo's DEBUG: whether this crate is built with debug info
     if std::env::var("DEBUG").as_deref() == Ok("false") {
         opts.derivative_part = quadtail_codegen::DERIVATIVE_PART_NO_DEBUG_INFO;

@@ -114,8 +114,8 @@ impl Builder {
         self
     }
 
-    /// Emission options (profiles, part sizes); the default is the
-    /// generated crate's.
+    /// Emission options (profiles, part sizes, the `nalgebra` forms,
+    /// which the including crate must then declare as a feature).
     pub fn module_options(mut self, options: ModuleOptions) -> Builder {
         self.options = options;
         self

@@ -32,6 +32,10 @@ pub struct ModuleOptions {
     /// The bodies of the parametric flavour's derivative functions
     /// ([`parametric_derivative_profile`]).
     pub parametric_derivative_profile: Profile,
+    /// Also the module `na` of every function on nalgebra's types, under
+    /// `#[cfg(feature = "nalgebra")]`: for a crate that declares that
+    /// feature (the generated crate does; a standalone one does not).
+    pub nalgebra: bool,
     /// Statements per part of a derivative function at most (with
     /// `emit.max_statements`, the smaller): with debug info LLVM recurses
     /// once per nested `let` and per inlined call in it, and these bodies
@@ -76,6 +80,7 @@ impl Default for ModuleOptions {
             derivative_profile: derivative_profile(),
             parametric_derivative_profile: parametric_derivative_profile(),
             derivative_part: DERIVATIVE_PART,
+            nalgebra: false,
         }
     }
 }
@@ -109,7 +114,7 @@ pub fn emit_model_module(
         /// The parametric flavour's entry, if this model has one.
         pub const PARAMETRIC: Option<&#table::ParametricModule> = #entry;
     })?);
-    assemble(out, &fns, wrappers(&table, code, false))
+    assemble(out, &fns, wrappers(&table, code, false, opts.nalgebra))
 }
 
 /// The functions of `code`, the derivatives with `derivative_profile`.
@@ -173,7 +178,7 @@ pub fn emit_parametric_module(
         /// folded flavour's constants).
         pub const VALUES: [f64; P] = [#(#values),*];
     })?);
-    assemble(out, &fns, wrappers(&table, code, true))
+    assemble(out, &fns, wrappers(&table, code, true, opts.nalgebra))
 }
 
 fn table_path(opts: &ModuleOptions) -> Result<TokenStream, CodegenError> {
@@ -264,7 +269,12 @@ const TABLE_FIELDS: [&str; 8] = [
 /// The slice wrappers of every function of `code`, and the table entry if
 /// `code` has every function the entry points to; `parametric`: the
 /// parametric flavour's entry.
-fn wrappers(table: &TokenStream, code: &ModelCode, parametric: bool) -> TokenStream {
+fn wrappers(
+    table: &TokenStream,
+    code: &ModelCode,
+    parametric: bool,
+    nalgebra: bool,
+) -> TokenStream {
     let arr = quote!(#table::array);
     let slices = code.all().map(|f| {
         let (name, slice) = (format_ident!("{}", f.name()), format_ident!("{}_slice", f.name()));
@@ -287,7 +297,9 @@ fn wrappers(table: &TokenStream, code: &ModelCode, parametric: bool) -> TokenStr
     });
     let mut slices: Vec<TokenStream> = slices.collect();
     slices.push(checked(table, code, parametric));
-    slices.push(nalgebra_forms(table, code));
+    if nalgebra {
+        slices.push(nalgebra_forms(table, code));
+    }
     if !has_table_entry(code, parametric) {
         return quote!(#(#slices)*);
     }
@@ -346,18 +358,19 @@ fn nalgebra_forms(table: &TokenStream, code: &ModelCode) -> TokenStream {
             quote!(nalgebra::SMatrix<f64, #r, #c>)
         }
     };
+    // each argument as `&SVector`, and the array each passes on
+    let arguments = |f: &crate::function::Function| -> (Vec<TokenStream>, Vec<TokenStream>) {
+        (f.inputs().iter())
+            .map(|a| {
+                let (arg, t) = (format_ident!("{}", a.name), ty(a.elements.len(), 1));
+                (quote!(#arg: &#t), quote!(&#arg.data.0[0]))
+            })
+            .unzip()
+    };
     let fns = code.all().map(|f| {
         let name = format_ident!("{}", f.name());
-        let args: Vec<_> = f
-            .inputs()
-            .iter()
-            .map(|a| format_ident!("{}", a.name))
-            .collect();
-        let params = (f.inputs().iter()).map(|a| {
-            let (arg, t) = (format_ident!("{}", a.name), ty(a.elements.len(), 1));
-            quote!(#arg: &#t)
-        });
-        let call = quote!(super::#name(#(&#args.data.0[0]),*));
+        let (params, pass) = arguments(f);
+        let call = quote!(super::#name(#(#pass),*));
         let (ret, value) = match f.shape() {
             Shape::Vector(n) => (ty(n, 1), quote!(nalgebra::SVector::from(#call))),
             Shape::Matrix { rows, cols } => (
@@ -377,41 +390,24 @@ fn nalgebra_forms(table: &TokenStream, code: &ModelCode) -> TokenStream {
             }
         }
     });
-    let checked = [
-        "forward_dynamics",
-        "min_norm_actuation",
-        "min_norm_leg_torques",
-    ]
-    .into_iter()
-    .filter_map(|public| Some((public, code.function(&format!("{public}{UNCHECKED}"))?)))
-    .map(|(public, f)| {
-        let name = format_ident!("{public}");
-        let args: Vec<_> = f
-            .inputs()
-            .iter()
-            .map(|a| format_ident!("{}", a.name))
-            .collect();
-        let params = (f.inputs().iter()).map(|a| {
-            let (arg, t) = (format_ident!("{}", a.name), ty(a.elements.len(), 1));
-            quote!(#arg: &#t)
-        });
-        let len = match public {
-            "forward_dynamics" => code.n,
-            "min_norm_actuation" => code.n_inputs,
-            _ => LEG_INPUTS,
-        };
-        let ret = ty(len, 1);
-        let doc = format!(" [`super::{public}`] on nalgebra's types.");
-        quote! {
-            #[doc = #doc]
-            ///
-            /// # Errors
-            /// As the array form's.
-            pub fn #name(#(#params),*) -> Result<#ret, #table::SolveError> {
-                super::#name(#(&#args.data.0[0]),*).map(nalgebra::SVector::from)
+    let checked = CHECKED
+        .into_iter()
+        .filter_map(|public| Some((public, code.function(&format!("{public}{UNCHECKED}"))?)))
+        .map(|(public, f)| {
+            let name = format_ident!("{public}");
+            let (params, pass) = arguments(f);
+            let ret = ty(checked_len(public, code), 1);
+            let doc = format!(" [`super::{public}`] on nalgebra's types.");
+            quote! {
+                #[doc = #doc]
+                ///
+                /// # Errors
+                /// As the array form's.
+                pub fn #name(#(#params),*) -> Result<#ret, #table::SolveError> {
+                    super::#name(#(#pass),*).map(nalgebra::SVector::from)
+                }
             }
-        }
-    });
+        });
     quote! {
         /// The functions on nalgebra's fixed-size vectors and matrices.
         #[cfg(feature = "nalgebra")]
@@ -526,6 +522,14 @@ fn checked(table: &TokenStream, code: &ModelCode, parametric: bool) -> TokenStre
     }
     out
 }
+
+/// The functions traced as `…_unchecked` and checked by a wrapper.
+pub(crate) const CHECKED: [&str; 4] = [
+    "forward_dynamics",
+    "min_norm_actuation",
+    "min_norm_leg_torques",
+    "hybrid_dynamics",
+];
 
 /// The length of a checked function's result.
 pub(crate) fn checked_len(public: &str, code: &ModelCode) -> usize {

@@ -4,13 +4,10 @@
 //! all with the torso within 0.5° of level (its pose held to 1e-12), where
 //! the static leg torques tilt it by degrees or let it fall.
 
-use quadtail::control::CableLaw;
 use quadtail::generated::EngineKind;
 use quadtail_model::BaseMode;
-use quadtail_study::balance::{tilt_deg, Balance};
-use quadtail_study::experiments::{
-    all_runs, model_for, run_controlled, start, Experiment, RunSpec, Variant,
-};
+use quadtail_study::balance::{open_and_balanced, tilt_deg};
+use quadtail_study::experiments::{all_runs, model_for, start, Experiment, RunSpec, Variant};
 
 fn spec(experiment: Experiment, variant: Variant, angle: f64) -> RunSpec {
     let mut s = *all_runs(BaseMode::Exact)
@@ -37,28 +34,16 @@ fn the_legs_keep_the_torso_level_while_the_tail_moves() {
     ] {
         let spec = spec(experiment, variant, angle);
         let model = model_for(variant);
-        let engine = EngineKind::Generated
-            .build(model.clone(), spec.mode)
-            .unwrap();
+        let engine = EngineKind::Generated.build(model, spec.mode).unwrap();
         let q0 = start(&spec, engine.as_ref()).unwrap().q0;
-        let mut balance = Balance::new(&model, core::array::from_fn(|k| q0[k]), 30.0).unwrap();
-        let opts = spec.ode_options();
-        let open = run_controlled(&spec, engine.as_ref(), &opts, CableLaw::Loose, None).unwrap();
-        let closed = run_controlled(
-            &spec,
-            engine.as_ref(),
-            &opts,
-            CableLaw::Loose,
-            Some(&mut balance),
-        )
-        .unwrap();
+        let (open, closed, refused) = open_and_balanced(&spec, engine.as_ref(), 30.0).unwrap();
         assert!(
             closed.failure.is_none(),
             "{}: {:?}",
             spec.id(),
             closed.failure
         );
-        assert_eq!(balance.refused, 0);
+        assert_eq!(refused, 0);
         assert!((closed.t.last().unwrap() - spec.duration).abs() < 1e-9);
         let max = |r: &quadtail_study::experiments::RunResult| {
             r.q.iter().map(|q| tilt_deg(q)).fold(0.0, f64::max)

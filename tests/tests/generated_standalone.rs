@@ -91,6 +91,17 @@ fn generated_crate_is_no_std_by_default() {
         .unwrap();
     let default = manifest["features"]["default"].as_array().unwrap();
     assert!(default.is_empty(), "default features {default:?}");
+    // libm, and nalgebra only behind its feature and without std
     let deps = manifest["dependencies"].as_table().unwrap();
-    assert_eq!(deps.keys().collect::<Vec<_>>(), ["libm"]);
+    let required: Vec<&String> = (deps.iter())
+        .filter(|(_, d)| {
+            !d.get("optional")
+                .and_then(toml::Value::as_bool)
+                .unwrap_or(false)
+        })
+        .map(|(k, _)| k)
+        .collect();
+    assert_eq!(required, ["libm"]);
+    let na = &deps["nalgebra"];
+    assert_eq!(na["default-features"].as_bool(), Some(false), "{na}");
 }

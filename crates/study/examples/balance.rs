@@ -10,13 +10,10 @@
 
 use std::process::ExitCode;
 
-use quadtail::control::CableLaw;
 use quadtail::generated::EngineKind;
 use quadtail_model::BaseMode;
-use quadtail_study::balance::{tilt_deg, Balance};
-use quadtail_study::experiments::{
-    all_runs, model_for, run_controlled, start, Experiment, RunResult, RunSpec,
-};
+use quadtail_study::balance::{open_and_balanced, tilt_deg};
+use quadtail_study::experiments::{all_runs, model_for, Experiment, RunResult, RunSpec};
 
 /// The torso's natural frequency under the balance law (rad/s).
 const OMEGA: f64 = 30.0;
@@ -62,21 +59,7 @@ fn main() -> ExitCode {
                 return ExitCode::FAILURE;
             }
         };
-        let result = (|| -> Result<(RunResult, RunResult, usize), String> {
-            let q0 = start(&spec, engine.as_ref())?.q0;
-            let reference: [f64; 6] = core::array::from_fn(|k| q0[k]);
-            let mut balance = Balance::new(&model, reference, OMEGA)?;
-            let opts = spec.ode_options();
-            let open = run_controlled(&spec, engine.as_ref(), &opts, CableLaw::Loose, None)?;
-            let closed = run_controlled(
-                &spec,
-                engine.as_ref(),
-                &opts,
-                CableLaw::Loose,
-                Some(&mut balance),
-            )?;
-            Ok((open, closed, balance.refused))
-        })();
+        let result = open_and_balanced(&spec, engine.as_ref(), OMEGA);
         let (open, closed, refused) = match result {
             Ok(r) => r,
             Err(e) => {

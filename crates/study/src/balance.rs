@@ -8,7 +8,10 @@ use quadtail_generated as g;
 use quadtail_generated::SolveError;
 use quadtail_model::{Model, TailKind};
 
-use crate::experiments::LegController;
+use quadtail::control::CableLaw;
+use quadtail::Engine;
+
+use crate::experiments::{run_controlled, start, LegController, RunResult, RunSpec};
 
 /// `(q, q̇, q̈_torso, u_tail) → the 12 leg torques`, one model's generated
 /// `hybrid_dynamics` on slices.
@@ -94,4 +97,20 @@ pub fn tilt_deg(q: &[f64]) -> f64 {
         .clamp(-1.0, 1.0)
         .acos()
         .to_degrees()
+}
+
+/// Run `spec` twice on `engine`, the study's way (the legs' static torques
+/// held) and balanced (natural frequency `omega`, the torso held at its
+/// start pose): `(open loop, balanced, refused solves)`.
+pub fn open_and_balanced(
+    spec: &RunSpec,
+    engine: &dyn Engine,
+    omega: f64,
+) -> Result<(RunResult, RunResult, usize), String> {
+    let q0 = start(spec, engine)?.q0;
+    let mut balance = Balance::new(engine.model(), core::array::from_fn(|k| q0[k]), omega)?;
+    let opts = spec.ode_options();
+    let open = run_controlled(spec, engine, &opts, CableLaw::Loose, None)?;
+    let closed = run_controlled(spec, engine, &opts, CableLaw::Loose, Some(&mut balance))?;
+    Ok((open, closed, balance.refused))
 }
