@@ -10,7 +10,8 @@ use crate::emit::{emit_module, EmitOptions, HEADER};
 use crate::error::CodegenError;
 use crate::function::Shape;
 use crate::topology::{
-    ModelCode, DERIVATIVE_NAMES, FUNCTION_NAMES, PARAMETER_DERIVATIVE_NAMES, UNCHECKED,
+    ModelCode, CONTROLLER_NAMES, DERIVATIVE_NAMES, FUNCTION_NAMES, PARAMETER_DERIVATIVE_NAMES,
+    UNCHECKED,
 };
 use quadtail_model::controller::{LEG_INPUTS, TASK_POINTS};
 
@@ -32,6 +33,12 @@ pub struct ModuleOptions {
     /// The bodies of the parametric flavour's derivative functions
     /// ([`parametric_derivative_profile`]).
     pub parametric_derivative_profile: Profile,
+    /// The bodies of the q-space and task-space functions
+    /// ([`crate::CONTROLLER_NAMES`]): by default [`derivative_profile`]'s,
+    /// without the kernel-only copy (21 % on the USRT's ID, 5 % on its M,
+    /// BENCHMARKS.md), whose third body per function made every build of
+    /// the generated crate minutes longer.
+    pub controller_profile: Profile,
     /// Also the module `na` of every function on nalgebra's types, under
     /// `#[cfg(feature = "nalgebra")]`: for a crate that declares that
     /// feature (the generated crate does; a standalone one does not).
@@ -80,6 +87,7 @@ impl Default for ModuleOptions {
             derivative_profile: derivative_profile(),
             parametric_derivative_profile: parametric_derivative_profile(),
             derivative_part: DERIVATIVE_PART,
+            controller_profile: derivative_profile(),
             nalgebra: false,
         }
     }
@@ -123,7 +131,25 @@ fn emit_functions(
     opts: &ModuleOptions,
     derivative_profile: &Profile,
 ) -> Result<String, CodegenError> {
-    let mut fns = emit_module(&code.functions, &opts.emit)?;
+    let is_controller = |f: &&crate::function::Function| {
+        let name = f.name();
+        CONTROLLER_NAMES.contains(&name.strip_suffix(UNCHECKED).unwrap_or(name))
+    };
+    let (controller, twist): (Vec<_>, Vec<_>) = code
+        .functions
+        .iter()
+        .cloned()
+        .partition(|f| is_controller(&f));
+    let mut fns = emit_module(&twist, &opts.emit)?;
+    if !controller.is_empty() {
+        let emit = EmitOptions {
+            profile: opts.controller_profile.clone(),
+            ..opts.emit.clone()
+        };
+        let c = emit_module(&controller, &emit)?;
+        fns.push('\n');
+        fns.push_str(c.strip_prefix(HEADER).unwrap_or(&c));
+    }
     if !code.derivatives.is_empty() {
         let max = match opts.emit.max_statements {
             0 => 0,
