@@ -262,13 +262,12 @@ impl UsrtTrackingLaw<'_> {
     fn bending_acc(&self, q: &[f64], qd: &[f64], u: &[f64]) -> Option<Vec<f64>> {
         let n = q.len();
         let mut qdd = vec![0.0; n];
-        let tail = if self.torso_held {
+        if self.torso_held {
             self.engine.tail_dynamics(q, qd, u, &mut qdd[6..]).ok()?;
-            &qdd[6..]
         } else {
             self.engine.forward_dynamics(q, qd, u, &mut qdd).ok()?;
-            &qdd[6..]
-        };
+        }
+        let tail = &qdd[6..];
         Some(
             (0..self.segments.len())
                 .map(|s| bending(&self.segments, s, tail))
