@@ -23,6 +23,7 @@ fn experiments(c: &mut Criterion) {
             duration: 0.3,
             fixed_torso: false,
             integrator: quadtail::ode::Integrator::Dopri5,
+            cable: quadtail::control::CableLaw::Loose,
         };
         let mut grp = c.benchmark_group(format!("experiment/{name}"));
         grp.sample_size(10)

@@ -4,6 +4,7 @@
 //! all with the torso within 0.5° of level (its pose held to 1e-12), where
 //! the static leg torques tilt it by degrees or let it fall.
 
+use quadtail::control::CableLaw;
 use quadtail::generated::EngineKind;
 use quadtail_model::BaseMode;
 use quadtail_study::balance::{open_and_balanced, tilt_deg};
@@ -17,6 +18,7 @@ fn spec(experiment: Experiment, variant: Variant, angle: f64) -> RunSpec {
                 && s.variant == variant
                 && s.angle_deg == angle
                 && !s.fixed_torso
+                && s.cable == CableLaw::Loose
         })
         .expect("a run of reproduce");
     if experiment == Experiment::E4 {

@@ -7,15 +7,18 @@
 use quadtail::control::CableLaw;
 use quadtail::generated::EngineKind;
 use quadtail_model::BaseMode;
-use quadtail_study::experiments::{
-    all_runs, model_for, run_controlled, Experiment, RunResult, RunSpec, Variant,
-};
+use quadtail_study::experiments::{all_runs, model_for, Experiment, RunResult, RunSpec, Variant};
 use quadtail_study::report::{curvature_error, swings};
 
 fn e4(variant: Variant, fixed: bool) -> RunSpec {
     *all_runs(BaseMode::Exact)
         .iter()
-        .find(|s| s.experiment == Experiment::E4 && s.variant == variant && s.fixed_torso == fixed)
+        .find(|s| {
+            s.experiment == Experiment::E4
+                && s.variant == variant
+                && s.fixed_torso == fixed
+                && s.cable == CableLaw::Loose
+        })
         .expect("E4 runs of reproduce")
 }
 
@@ -23,7 +26,7 @@ fn run(spec: &RunSpec, cable: CableLaw) -> RunResult {
     let engine = EngineKind::Generated
         .build(model_for(spec.variant), spec.mode)
         .unwrap();
-    run_controlled(spec, engine.as_ref(), &spec.ode_options(), cable, None).unwrap()
+    quadtail_study::experiments::run(&RunSpec { cable, ..*spec }, engine.as_ref()).unwrap()
 }
 
 /// Mean |error| of each segment's curvature (m⁻¹).

@@ -16,6 +16,7 @@ fn spec(experiment: Experiment, variant: Variant, angle_deg: f64) -> RunSpec {
         duration: 0.3,
         fixed_torso: false,
         integrator: quadtail::ode::Integrator::Dopri5,
+        cable: quadtail::control::CableLaw::Loose,
     }
 }
 
@@ -86,7 +87,7 @@ fn reproduce_lists_every_run_of_e1_to_e4() {
             count(Experiment::E3),
             count(Experiment::E4)
         ),
-        (24, 24, 3, 4)
+        (24, 24, 3, 7)
     );
     let mut ids: Vec<String> = runs.iter().map(|s| s.id()).collect();
     ids.sort();

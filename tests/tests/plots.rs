@@ -29,6 +29,7 @@ fn spec(
         duration,
         fixed_torso,
         integrator: quadtail::ode::Integrator::Dopri5,
+        cable: quadtail::control::CableLaw::Loose,
     }
 }
 

@@ -229,6 +229,7 @@ fn e4(fixed_torso: bool) -> RunSpec {
         duration: if fixed_torso { 1.2 } else { 0.3 },
         fixed_torso,
         integrator: Integrator::Dopri5,
+        cable: quadtail::control::CableLaw::Loose,
     }
 }
 

@@ -7,6 +7,7 @@
 //! the value), 2 a usage error (clap's message).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use quadtail::control::CableLaw;
 use quadtail::engine::Engine;
 use quadtail::generated::EngineKind;
 use quadtail::ode::Integrator;
@@ -15,7 +16,7 @@ use quadtail::sim::{sample_times, simulate, Constant};
 use quadtail::statics::static_inputs;
 use quadtail_model::file::{same_file, write_atomic, write_atomic_with};
 use quadtail_model::{BaseMode, Model, ModelFile, TailKind};
-use quadtail_study::experiments::{all_runs, Experiment, RunSpec};
+use quadtail_study::experiments::{all_runs, Experiment, RunSpec, Variant};
 use quadtail_study::report;
 use quadtail_study::sweep::{self, Shard, Space};
 use serde_json::json;
@@ -132,6 +133,10 @@ enum Command {
         /// Only runs with this tail.
         #[arg(long)]
         tail: Option<TailKind>,
+        /// Only E4's USRT runs under this cable law, and the other tails'
+        /// runs (loose: the study's; tracking; bang-bang, torso held only).
+        #[arg(long, value_enum)]
+        cable: Option<CableArg>,
         #[arg(long, value_delimiter = ',', default_value = "exact")]
         modes: Vec<BaseMode>,
         #[arg(long)]
@@ -259,6 +264,27 @@ enum Method {
     Dopri5,
     /// RODAS4, a linearly implicit Rosenbrock 4(3) method, for stiff runs (E4's USRT)
     Rodas4,
+}
+
+/// The values of `--cable`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum CableArg {
+    /// the study's PD moment law, which lags its plan
+    Loose,
+    /// computed torque on each segment's bending
+    Tracking,
+    /// full tension or none
+    BangBang,
+}
+
+impl CableArg {
+    fn law(self) -> CableLaw {
+        match self {
+            CableArg::Loose => CableLaw::Loose,
+            CableArg::Tracking => CableLaw::Tracking,
+            CableArg::BangBang => CableLaw::BangBang,
+        }
+    }
 }
 
 impl IntegratorArg {
@@ -445,6 +471,7 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
             name,
             angle,
             tail,
+            cable,
             modes,
             out: dir,
             engine,
@@ -465,6 +492,7 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
                 .filter(|s| s.experiment == name)
                 .filter(|s| angle.is_none_or(|a| (s.angle_deg - a).abs() < 1e-9))
                 .filter(|s| tail.is_none_or(|t| s.variant.tail() == t))
+                .filter(|s| cable.is_none_or(|c| s.variant != Variant::Usrt || s.cable == c.law()))
                 .collect();
             if specs.is_empty() {
                 return Err(format!(

@@ -445,7 +445,15 @@ fn last_state(csv: &std::path::Path) -> Vec<f64> {
 fn experiment_runs_on_rodas4_and_ends_where_dopri5_does() {
     // E4's USRT runs (0.3 s free, 1.2 s torso held): the stiff ones
     let (d5, r4) = (tmp("e4-dopri5"), tmp("e4-rodas4"));
-    let e4 = ["experiment", "e4", "--tail", "usrt", "--out"];
+    let e4 = [
+        "experiment",
+        "e4",
+        "--tail",
+        "usrt",
+        "--cable",
+        "loose",
+        "--out",
+    ];
     let (ok, out, err) = quadtail(&[&e4[..], &[d5.to_str().unwrap()]].concat());
     assert!(ok, "{err}");
     // the default says what it always said
@@ -480,6 +488,47 @@ fn experiment_runs_on_rodas4_and_ends_where_dopri5_does() {
         eprintln!("{id}: final q of rodas4 within {dev:.1e} of dopri5's");
         assert!(dev < 2e-6 && dev > 0.0, "{id}: {dev:e}");
     }
+}
+
+#[test]
+fn experiment_e4_on_the_tracking_cable_law_reports_equal_tracking() {
+    let d = tmp("e4-tracking");
+    let (ok, out, err) = quadtail(&[
+        "experiment",
+        "e4",
+        "--cable",
+        "tracking",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    // the R3's two runs and the USRT's two on the tracking law
+    assert!(out.contains("4 runs (0 stopped early)"), "{out}");
+    for id in [
+        "e4_usrt_20_exact_tracking",
+        "e4_usrt_20_exact_fixed_tracking",
+    ] {
+        assert!(d.join(format!("runs/{id}.csv")).is_file(), "{id}");
+    }
+    assert!(!d.join("runs/e4_usrt_20_exact.csv").exists());
+    let summary = std::fs::read_to_string(d.join("summary.md")).unwrap();
+    let row = |start: &str| {
+        summary
+            .lines()
+            .find(|l| l.starts_with(&format!("| {start}")))
+            .unwrap_or_else(|| panic!("no row `{start}` in\n{summary}"))
+            .to_string()
+    };
+    // within the bound, and the pitch comparison made (R3 and USRT both ran)
+    let errors = row("E4 at equal tracking: mean curvature");
+    assert!(errors.ends_with("| yes |"), "{errors}");
+    let pitch = row("E4 at equal tracking: R3 gives more");
+    assert!(
+        pitch.contains("USRT -") && !pitch.contains("missing"),
+        "{pitch}"
+    );
+    // the study's rows need the loose USRT runs, which did not run
+    assert!(row("E4: R3 gives more").contains("run missing or failed"));
 }
 
 #[test]

@@ -211,6 +211,13 @@ pub enum CableLaw {
     BangBang,
 }
 
+impl CableLaw {
+    /// The law's name in run ids and summaries.
+    pub fn name(self) -> &'static str {
+        ["loose", "tracking", "bangbang"][self as usize]
+    }
+}
+
 /// The segments of a USRT law and, for each, the cables that end on it.
 fn usrt_segments(u: &quadtail_model::tail::usrt::Usrt) -> (Vec<Range<usize>>, Vec<Vec<usize>>) {
     let segments = u.segments();

@@ -10,6 +10,7 @@
 
 use std::process::ExitCode;
 
+use quadtail::control::CableLaw;
 use quadtail::generated::EngineKind;
 use quadtail_model::BaseMode;
 use quadtail_study::balance::{open_and_balanced, tilt_deg};
@@ -18,11 +19,14 @@ use quadtail_study::experiments::{all_runs, model_for, Experiment, RunResult, Ru
 /// The torso's natural frequency under the balance law (rad/s).
 const OMEGA: f64 = 30.0;
 
-/// The runs: those of `reproduce`, E4 with the torso free for 1.2 s.
+/// The runs: those of `reproduce` on the study's cable law, E4 with the
+/// torso free for 1.2 s.
 fn runs() -> Vec<RunSpec> {
     let mut v: Vec<RunSpec> = all_runs(BaseMode::Exact)
         .into_iter()
-        .filter(|s| !(s.experiment == Experiment::E4 && s.fixed_torso))
+        .filter(|s| {
+            !(s.experiment == Experiment::E4 && s.fixed_torso) && s.cable == CableLaw::Loose
+        })
         .collect();
     for s in &mut v {
         if s.experiment == Experiment::E4 {

@@ -8,7 +8,6 @@ use quadtail_generated as g;
 use quadtail_generated::SolveError;
 use quadtail_model::{Model, TailKind};
 
-use quadtail::control::CableLaw;
 use quadtail::Engine;
 
 use crate::experiments::{run_controlled, start, LegController, RunResult, RunSpec};
@@ -110,7 +109,7 @@ pub fn open_and_balanced(
     let q0 = start(spec, engine)?.q0;
     let mut balance = Balance::new(engine.model(), core::array::from_fn(|k| q0[k]), omega)?;
     let opts = spec.ode_options();
-    let open = run_controlled(spec, engine, &opts, CableLaw::Loose, None)?;
-    let closed = run_controlled(spec, engine, &opts, CableLaw::Loose, Some(&mut balance))?;
+    let open = run_controlled(spec, engine, &opts, None)?;
+    let closed = run_controlled(spec, engine, &opts, Some(&mut balance))?;
     Ok((open, closed, balance.refused))
 }

@@ -93,6 +93,9 @@ pub struct RunSpec {
     /// The integration method [`run`] uses, at the paper's tolerances
     /// ([`RunSpec::ode_options`]); DOPRI5 in the paper's study.
     pub integrator: Integrator,
+    /// The USRT's cable law ([`CableLaw::Loose`], the study's, for the
+    /// other tails).
+    pub cable: CableLaw,
 }
 
 impl RunSpec {
@@ -118,11 +121,16 @@ impl RunSpec {
         if self.fixed_torso {
             s += "_fixed";
         }
+        if self.cable != CableLaw::Loose {
+            s += &format!("_{}", self.cable.name());
+        }
         s
     }
 }
 
-/// The runs of `reproduce` for one base mode (DOPRI5, as the paper).
+/// The runs of `reproduce` for one base mode (DOPRI5, as the paper): the
+/// paper's, and E4's USRT again under the tracking cable law (torso free
+/// and held) and the bang-bang one (held).
 pub fn all_runs(mode: BaseMode) -> Vec<RunSpec> {
     let run = |experiment, variant, angle_deg, duration, fixed_torso| RunSpec {
         experiment,
@@ -132,6 +140,7 @@ pub fn all_runs(mode: BaseMode) -> Vec<RunSpec> {
         duration,
         fixed_torso,
         integrator: Integrator::Dopri5,
+        cable: CableLaw::Loose,
     };
     let mut v = Vec::new();
     for k in 1..=8 {
@@ -148,6 +157,13 @@ pub fn all_runs(mode: BaseMode) -> Vec<RunSpec> {
         v.push(run(Experiment::E4, var, 20.0, 0.3, false));
         v.push(run(Experiment::E4, var, 20.0, 1.2, true));
     }
+    let usrt = |duration, fixed_torso, cable| RunSpec {
+        cable,
+        ..run(Experiment::E4, Variant::Usrt, 20.0, duration, fixed_torso)
+    };
+    v.push(usrt(0.3, false, CableLaw::Tracking));
+    v.push(usrt(1.2, true, CableLaw::Tracking));
+    v.push(usrt(1.2, true, CableLaw::BangBang));
     v
 }
 
@@ -456,7 +472,7 @@ pub fn run_with(
     engine: &dyn Engine,
     opts: &OdeOptions,
 ) -> Result<RunResult, String> {
-    run_controlled(spec, engine, opts, CableLaw::Loose, None)
+    run_controlled(spec, engine, opts, None)
 }
 
 /// A controller of the legs on top of a run's tail law: it overwrites the
@@ -479,14 +495,12 @@ impl InputLaw for WithLegs<'_, '_> {
     }
 }
 
-/// As [`run_with`], the USRT's cables by the law `cable` (the study's is
-/// `CableLaw::Loose`), the legs by `legs` where given (else the static
+/// As [`run_with`], the legs by `legs` where given (else the static
 /// torques held).
 pub fn run_controlled(
     spec: &RunSpec,
     engine: &dyn Engine,
     opts: &OdeOptions,
-    cable: CableLaw,
     legs: Option<&mut dyn LegController>,
 ) -> Result<RunResult, String> {
     let model = engine.model();
@@ -498,7 +512,7 @@ pub fn run_controlled(
         gains: ctl,
     } = start(spec, engine)?;
     let times = sample_times(spec.duration, 0.002);
-    let tail = tail_law_for(engine, u0, &plan, cable, spec.fixed_torso)?;
+    let tail = tail_law_for(engine, u0, &plan, spec.cable, spec.fixed_torso)?;
     let mut law: Box<dyn InputLaw + '_> = match legs {
         Some(legs) => Box::new(WithLegs { tail, legs }),
         None => tail,

@@ -36,6 +36,7 @@ use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
+use quadtail::control::CableLaw;
 use quadtail_model::{BaseMode, Model};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -273,6 +274,7 @@ impl<'a> Runs<'a> {
                 && r.spec.variant == v
                 && r.spec.fixed_torso == fixed
                 && angle.is_none_or(|a| (r.spec.angle_deg - a).abs() < 1e-9)
+                && r.spec.cable == CableLaw::Loose
         });
         match found.next() {
             None => Err(format!("no {what} run")),

@@ -2,6 +2,7 @@
 //! per run, and `summary.md` with each claim of the paper beside our numbers.
 
 use crate::experiments::{curvatures, run, Experiment, RunResult, RunSpec, Variant};
+use quadtail::control::CableLaw;
 use quadtail::engine::Engine;
 use quadtail_model::{BaseMode, Model};
 use rayon::prelude::*;
@@ -72,6 +73,7 @@ fn write_run_rows(w: &mut dyn Write, model: &Model, r: &RunResult) -> std::io::R
     Ok(())
 }
 
+/// The completed run of the study's cable law.
 fn find(
     rs: &[RunResult],
     e: Experiment,
@@ -80,15 +82,33 @@ fn find(
     mode: BaseMode,
     fixed: bool,
 ) -> Option<&RunResult> {
+    find_law(rs, e, v, angle, mode, fixed, CableLaw::Loose)
+}
+
+fn find_law(
+    rs: &[RunResult],
+    e: Experiment,
+    v: Variant,
+    angle: f64,
+    mode: BaseMode,
+    fixed: bool,
+    cable: CableLaw,
+) -> Option<&RunResult> {
     rs.iter().find(|r| {
         let s = &r.spec;
         s.experiment == e
             && s.variant == v
             && s.mode == mode
             && s.fixed_torso == fixed
+            && s.cable == cable
             && (e == Experiment::E3 || (s.angle_deg - angle).abs() < 1e-9)
             && r.completed()
     })
+}
+
+/// E4's USRT run of `cable` (20°).
+fn usrt_e4(rs: &[RunResult], m: BaseMode, fixed: bool, cable: CableLaw) -> Option<&RunResult> {
+    find_law(rs, Experiment::E4, Variant::Usrt, 20.0, m, fixed, cable)
 }
 
 /// `(|b| − |a|)/|a|` in percent.
@@ -158,6 +178,53 @@ pub fn swings(e: &[f64], tol: f64) -> usize {
 
 fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// Swings of both segments' curvature errors beyond `band` (m⁻¹).
+fn segment_swings(r: &RunResult, band: f64) -> usize {
+    (0..2).map(|s| swings(&curvature_error(r, s), band)).sum()
+}
+
+/// The swing count's band: 1 % of the planned curvature's amplitude.
+fn swing_band(r: &RunResult) -> f64 {
+    let model = Model::builtin(r.spec.variant.tail());
+    0.01 * (r.target.iter())
+        .map(|d| curvatures(&model, d)[0].abs())
+        .fold(0.0, f64::max)
+}
+
+/// Per segment, the mean curvature error and its mean magnitude (m⁻¹).
+fn curvature_stats(r: &RunResult) -> Vec<(f64, f64)> {
+    (0..2)
+        .map(|s| {
+            let e = curvature_error(r, s);
+            (
+                mean(&e),
+                mean(&e.iter().map(|v| v.abs()).collect::<Vec<_>>()),
+            )
+        })
+        .collect()
+}
+
+fn show_stats(v: &[(f64, f64)]) -> String {
+    v.iter()
+        .map(|(a, b)| format!("{a:+.3} [{b:.3}]"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The R3's extra net torso pitch over the USRT's in E4 (degrees), and the text.
+fn r3_vs_usrt_pitch(r: &RunResult, u: &RunResult) -> (f64, String) {
+    let d = r.net_deg(PITCH).abs() - u.net_deg(PITCH).abs();
+    (
+        d,
+        format!(
+            "{d:+.2}° more ({:+.1} %; R3 {:+.2}°, USRT {:+.2}°)",
+            pct(u.net(PITCH), r.net(PITCH)),
+            r.net_deg(PITCH),
+            u.net_deg(PITCH)
+        ),
+    )
 }
 
 /// R3's net change of coordinate k relative to PT's, in percent, with the
@@ -282,16 +349,20 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
                 find(rs, Experiment::E4, Variant::Usrt, 20.0, m, false)?,
                 find(rs, Experiment::E4, Variant::R3, 20.0, m, false)?,
             );
-            let d = r.net_deg(PITCH).abs() - u.net_deg(PITCH).abs();
-            Some((
-                format!(
-                    "{d:+.2}° more ({:+.1} %; R3 {}, USRT {})",
-                    pct(u.net(PITCH), r.net(PITCH)),
-                    f(r.net_deg(PITCH)),
-                    f(u.net_deg(PITCH))
-                ),
-                d > 0.0,
-            ))
+            let (d, text) = r3_vs_usrt_pitch(r, u);
+            Some((text, d > 0.0))
+        }),
+    ));
+    out.push((
+        "E4 at equal tracking: R3 gives more torso pitch than the USRT (0.3 s; the USRT on the tracking cable law)".into(),
+        "≈ 4° more (+66.6 %), with a USRT that lags its plan".into(),
+        Box::new(move |m| {
+            let (u, r) = (
+                usrt_e4(rs, m, false, CableLaw::Tracking)?,
+                find(rs, Experiment::E4, Variant::R3, 20.0, m, false)?,
+            );
+            let (d, text) = r3_vs_usrt_pitch(r, u);
+            Some((text, d > 0.0))
         }),
     ));
     out.push((
@@ -302,19 +373,9 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
                 find(rs, Experiment::E4, Variant::Usrt, 20.0, m, true)?,
                 find(rs, Experiment::E4, Variant::R3, 20.0, m, true)?,
             );
-            // the same threshold for both tails: 1 % of the planned curvature's amplitude
-            let model = Model::builtin(r.spec.variant.tail());
-            let tol = 0.01
-                * r.target
-                    .iter()
-                    .map(|d| curvatures(&model, d)[0].abs())
-                    .fold(0.0, f64::max);
-            let count = |x: &RunResult| {
-                (0..2)
-                    .map(|s| swings(&curvature_error(x, s), tol))
-                    .sum::<usize>()
-            };
-            let (wu, wr) = (count(u), count(r));
+            // the same band for both tails, the R3's
+            let band = swing_band(r);
+            let (wu, wr) = (segment_swings(u, band), segment_swings(r, band));
             Some((
                 format!("USRT {wu} swings, R3 {wr} (both segments)"),
                 wu > 2 * wr.max(1),
@@ -322,21 +383,36 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
         }),
     ));
     out.push((
-        "E4: mean curvature tracking errors, R3 seg. 1, 2 / USRT seg. 1, 2 (m⁻¹, 0.3 s; mean |error| in brackets)".into(),
+        "E4: the USRT oscillates under a switching (bang-bang) cable law, not under the smooth tracking one (torso held, 1.2 s)".into(),
+        "oscillations from the cables' switching".into(),
+        Box::new(move |m| {
+            let (b, t) = (
+                usrt_e4(rs, m, true, CableLaw::BangBang)?,
+                usrt_e4(rs, m, true, CableLaw::Tracking)?,
+            );
+            let band = swing_band(t);
+            let (wb, wt) = (segment_swings(b, band), segment_swings(t, band));
+            Some((
+                format!("bang-bang {wb} swings, tracking {wt} (both segments)"),
+                wb > 2 * wt.max(1),
+            ))
+        }),
+    ));
+    out.push((
+        "E4: mean curvature tracking errors, R3 seg. 1, 2 / USRT seg. 1, 2 (m⁻¹, 0.3 s; mean \\|error\\| in brackets)".into(),
         "0.07, 0.07 / −0.57, −0.69".into(),
         Box::new(move |m| {
             let (u, r) = (find(rs, Experiment::E4, Variant::Usrt, 20.0, m, false)?, find(rs, Experiment::E4, Variant::R3, 20.0, m, false)?);
-            let stats = |x: &RunResult| -> Vec<(f64, f64)> {
-                (0..2)
-                    .map(|s| {
-                        let e = curvature_error(x, s);
-                        (mean(&e), mean(&e.iter().map(|v| v.abs()).collect::<Vec<_>>()))
-                    })
-                    .collect()
-            };
-            let (su, sr) = (stats(u), stats(r));
-            let f = |v: &[(f64, f64)]| v.iter().map(|(a, b)| format!("{a:+.3} [{b:.3}]")).collect::<Vec<_>>().join(", ");
-            Some((format!("{} / {}", f(&sr), f(&su)), su.iter().zip(&sr).all(|(a, b)| a.1 > 2.0 * b.1)))
+            let (su, sr) = (curvature_stats(u), curvature_stats(r));
+            Some((format!("{} / {}", show_stats(&sr), show_stats(&su)), su.iter().zip(&sr).all(|(a, b)| a.1 > 2.0 * b.1)))
+        }),
+    ));
+    out.push((
+        "E4 at equal tracking: mean curvature tracking errors of the USRT on the tracking cable law, seg. 1, 2 (m⁻¹, 0.3 s; mean \\|error\\| in brackets; holds when both ≤ 0.05)".into(),
+        "— (the paper's USRT lags)".into(),
+        Box::new(move |m| {
+            let s = curvature_stats(usrt_e4(rs, m, false, CableLaw::Tracking)?);
+            Some((show_stats(&s), s.iter().all(|a| a.1 <= 0.05)))
         }),
     ));
     out.into_iter()
@@ -466,7 +542,10 @@ pub fn summary(outcomes: &[Outcome], modes: &[BaseMode]) -> String {
          segment 2 first, then segment 1 less the moment of segment 2's cables on it; M > 0 pulls the segment's bottom cable, \
          M < 0 its two upper cables with equal tension (the switching μ_j); tensions are never negative. The sine target \
          starts with a non-zero rate while the tail is at rest, so the D term spikes at t = 0, and the USRT starts from its \
-         passive equilibrium (bent slightly) while the plan starts straight.\n"
+         passive equilibrium (bent slightly) while the plan starts straight.\n\n\
+         The USRT's E4 runs named `_tracking` use the tracking cable law instead (computed torque on each segment's bending \
+         through the dynamics, tensions ≥ 0 by non-negative least squares), those named `_bangbang` full tension or none on \
+         the cables that pull the way the PD moment wants (docs/controllers.md, \"USRT cable laws\").\n"
     );
     let mut seen = std::collections::HashSet::new();
     for r in &rs {

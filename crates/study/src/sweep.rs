@@ -898,6 +898,7 @@ fn parse_spec(line: &str) -> Result<RunSpec, String> {
             .map_err(|_| bad())?,
         fixed_torso: false,
         integrator,
+        cable: quadtail::control::CableLaw::Loose,
     })
 }
 
@@ -1056,6 +1057,7 @@ fn experiment_spec(
         duration: d,
         fixed_torso: false,
         integrator,
+        cable: quadtail::control::CableLaw::Loose,
     })
 }
 

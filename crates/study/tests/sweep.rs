@@ -381,6 +381,7 @@ fn the_inputs_start_static_and_the_pt_power_is_torque_times_rate() {
         duration: 0.3,
         fixed_torso: false,
         integrator: quadtail::ode::Integrator::Dopri5,
+        cable: quadtail::control::CableLaw::Loose,
     };
     let r = run(&spec, e.as_ref()).unwrap();
     let q0 = &r.q[0];
