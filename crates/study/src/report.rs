@@ -213,17 +213,33 @@ fn show_stats(v: &[(f64, f64)]) -> String {
         .join(", ")
 }
 
-/// The R3's extra net torso pitch over the USRT's in E4 (degrees), and the text.
-fn r3_vs_usrt_pitch(r: &RunResult, u: &RunResult) -> (f64, String) {
+/// E4's pitch row (0.3 s, torso free), the USRT on `cable`: the R3's extra
+/// net torso pitch over the USRT's; holds when it is more.
+fn e4_pitch(rs: &[RunResult], m: BaseMode, cable: CableLaw) -> Option<(String, bool)> {
+    let (u, r) = (
+        usrt_e4(rs, m, false, cable)?,
+        find(rs, Experiment::E4, Variant::R3, 20.0, m, false)?,
+    );
     let d = r.net_deg(PITCH).abs() - u.net_deg(PITCH).abs();
-    (
-        d,
+    Some((
         format!(
             "{d:+.2}° more ({:+.1} %; R3 {:+.2}°, USRT {:+.2}°)",
             pct(u.net(PITCH), r.net(PITCH)),
             r.net_deg(PITCH),
             u.net_deg(PITCH)
         ),
+        d > 0.0,
+    ))
+}
+
+/// E4's oscillation rows (1.2 s, torso held): swings of `a` and of `b` in
+/// `b`'s band; holds when `a` swings more than twice as often.
+fn more_swings(a: (&str, &RunResult), b: (&str, &RunResult)) -> (String, bool) {
+    let band = swing_band(b.1);
+    let (wa, wb) = (segment_swings(a.1, band), segment_swings(b.1, band));
+    (
+        format!("{} {wa} swings, {} {wb} (both segments)", a.0, b.0),
+        wa > 2 * wb.max(1),
     )
 }
 
@@ -344,26 +360,12 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
     out.push((
         "E4: R3 gives more torso pitch than the USRT (0.3 s)".into(),
         "≈ 4° more (+66.6 %)".into(),
-        Box::new(move |m| {
-            let (u, r) = (
-                find(rs, Experiment::E4, Variant::Usrt, 20.0, m, false)?,
-                find(rs, Experiment::E4, Variant::R3, 20.0, m, false)?,
-            );
-            let (d, text) = r3_vs_usrt_pitch(r, u);
-            Some((text, d > 0.0))
-        }),
+        Box::new(move |m| e4_pitch(rs, m, CableLaw::Loose)),
     ));
     out.push((
         "E4 at equal tracking: R3 gives more torso pitch than the USRT (0.3 s; the USRT on the tracking cable law)".into(),
         "≈ 4° more (+66.6 %), with a USRT that lags its plan".into(),
-        Box::new(move |m| {
-            let (u, r) = (
-                usrt_e4(rs, m, false, CableLaw::Tracking)?,
-                find(rs, Experiment::E4, Variant::R3, 20.0, m, false)?,
-            );
-            let (d, text) = r3_vs_usrt_pitch(r, u);
-            Some((text, d > 0.0))
-        }),
+        Box::new(move |m| e4_pitch(rs, m, CableLaw::Tracking)),
     ));
     out.push((
         "E4: the USRT oscillates (swings of the curvature error, torso held, 1.2 s)".into(),
@@ -373,13 +375,7 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
                 find(rs, Experiment::E4, Variant::Usrt, 20.0, m, true)?,
                 find(rs, Experiment::E4, Variant::R3, 20.0, m, true)?,
             );
-            // the same band for both tails, the R3's
-            let band = swing_band(r);
-            let (wu, wr) = (segment_swings(u, band), segment_swings(r, band));
-            Some((
-                format!("USRT {wu} swings, R3 {wr} (both segments)"),
-                wu > 2 * wr.max(1),
-            ))
+            Some(more_swings(("USRT", u), ("R3", r)))
         }),
     ));
     out.push((
@@ -390,12 +386,7 @@ pub fn claims(rs: &[RunResult], modes: &[BaseMode]) -> Vec<Claim> {
                 usrt_e4(rs, m, true, CableLaw::BangBang)?,
                 usrt_e4(rs, m, true, CableLaw::Tracking)?,
             );
-            let band = swing_band(t);
-            let (wb, wt) = (segment_swings(b, band), segment_swings(t, band));
-            Some((
-                format!("bang-bang {wb} swings, tracking {wt} (both segments)"),
-                wb > 2 * wt.max(1),
-            ))
+            Some(more_swings(("bang-bang", b), ("tracking", t)))
         }),
     ));
     out.push((
