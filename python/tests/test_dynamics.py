@@ -204,3 +204,94 @@ def test_the_readme_example_runs():
     exec(compile(code, "README.md", "exec"), scope)
     assert scope["tau"].shape == (18,) and scope["M"].shape == (10_000, 18, 18)
     assert np.all(np.isfinite(scope["qdd"])) and scope["u"].shape == (18,)
+
+
+@pytest.mark.parametrize("tail", TAILS)
+def test_derivatives_equal_the_cli_s(tail):
+    exe = cli()
+    if exe is None:
+        pytest.skip("no quadtail binary (set QUADTAIL_CLI)")
+    m = quadtail.Model(tail)
+    q, qd, qdd = (x[0] for x in states(m, 1, 7))
+    u = m.statics(q) + 0.1
+    fmt = lambda v: ",".join(repr(float(x)) for x in v)
+    doc = json.loads(subprocess.run(
+        [exe, "derivatives", "--tail", tail, "--q", fmt(q), "--qd", fmt(qd),
+         "--qdd", fmt(qdd), "--u", fmt(u), "--json"],
+        check=True, capture_output=True, text=True,
+    ).stdout)
+    dq, dqd = m.inverse_dynamics_derivatives(q, qd, qdd)
+    qddf, fq, fqd, fu = m.forward_dynamics_derivatives(q, qd, u)
+    for got, want in [(dq, doc["dtau_dq"]), (dqd, doc["dtau_dqd"]),
+                      (qddf, doc["qdd_forward"]), (fq, doc["dqdd_dq"]),
+                      (fqd, doc["dqdd_dqd"]), (fu, doc["dqdd_du"])]:
+        want = np.asarray(want)
+        assert got.shape == want.shape
+        assert np.max(np.abs(got - want)) <= 1e-12 * max(1.0, np.max(np.abs(want)))
+    # ∂q̈/∂u is M⁻¹ A, and q̈ the forward dynamics itself
+    assert np.allclose(m.mass_matrix(q) @ fu, m.actuation(q), atol=1e-9)
+    assert np.array_equal(qddf, m.forward_dynamics(q, qd, u))
+
+
+def test_derivatives_batch_equals_rows():
+    m = quadtail.Model("usrt")
+    q, qd, qdd = states(m, 5, 8)
+    u = np.tile(m.statics(), (5, 1))
+    dq, dqd = m.inverse_dynamics_derivatives(q, qd, qdd)
+    parts = m.forward_dynamics_derivatives(q, qd, u)
+    n = len(m.coordinates)
+    assert dq.shape == (5, n, n) and parts[3].shape == (5, n, len(m.inputs))
+    for i in range(5):
+        one = m.inverse_dynamics_derivatives(q[i], qd[i], qdd[i])
+        assert np.array_equal(one[0], dq[i]) and np.array_equal(one[1], dqd[i])
+        for a, b in zip(m.forward_dynamics_derivatives(q[i], qd[i], u[i]), parts):
+            assert np.array_equal(a, b[i])
+
+
+@pytest.mark.parametrize("tail", TAILS)
+def test_task_space_jacobians_are_the_points_derivatives(tail):
+    m = quadtail.Model(tail)
+    q, qd, _ = (x[0] for x in states(m, 1, 9))
+    pts = m.task_space(q, qd)
+    assert list(pts) == ["torso", "torso_rotation", "foot_1", "foot_2", "foot_3",
+                         "foot_4", "tail_tip", "tail_com", "com"]
+    n, h = len(q), 1e-6
+    for name, (x, J, jdqd) in pts.items():
+        assert x.shape == (3,) and J.shape == (3, n) and jdqd.shape == (3,)
+        if name == "torso_rotation":  # x the angles φ, but J q̇ is ω, not φ̇
+            assert np.array_equal(x, q[3:6])
+            continue
+        # central differences of x along q̇: J q̇ (to the differences' error)
+        fwd = m.task_space(q + h * qd)[name][0]
+        back = m.task_space(q - h * qd)[name][0]
+        assert np.allclose((fwd - back) / (2 * h), J @ qd, atol=1e-6), name
+        # and of J q̇ along q̇: J̇ q̇
+        jf = m.task_space(q + h * qd)[name][1]
+        jb = m.task_space(q - h * qd)[name][1]
+        assert np.allclose((jf - jb) / (2 * h) @ qd, jdqd, atol=1e-5), name
+    # a batch: every point with a leading axis, each row as alone
+    qs, qds, _ = states(m, 3, 10)
+    batch = m.task_space(qs, qds)
+    for i in range(3):
+        one = m.task_space(qs[i], qds[i])
+        for name in one:
+            for a, b in zip(one[name], batch[name]):
+                assert np.array_equal(a, b[i])
+    # the torso point is P itself
+    assert np.array_equal(pts["torso"][0], q[:3])
+
+
+def test_derivatives_and_task_space_reject_bad_states():
+    m = quadtail.Model("pendulum")
+    q = m.initial_q()
+    z = np.zeros_like(q)
+    bad = q.copy()
+    bad[0] = np.nan
+    with pytest.raises(ValueError, match="not finite|NaN|finite"):
+        m.inverse_dynamics_derivatives(bad, z, z)
+    far = q.copy()
+    far[2] = 5.0
+    with pytest.raises(ValueError, match="reach"):
+        m.task_space(far)
+    with pytest.raises(ValueError, match="numbers per state"):
+        m.forward_dynamics_derivatives(q, z, np.zeros(3))

@@ -19,7 +19,10 @@
 //! computeRNEADerivatives and computeABADerivatives).
 //! `qfd` is the generated q-space `forward_dynamics` (solved, checked) and
 //! `hybrid` `hybrid_dynamics` (the balance controller's step), fixed-size.
-//! `loop_calls TAIL id|m|bias|fs|fd|qfd|hybrid|ref_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]`.
+//! `engine_id` is the generated engine's `Engine::inverse_dynamics` (exact
+//! base, a `DVector` per call): the Rust call under the Python package's
+//! `Model.inverse_dynamics` (`benches/python.sh`).
+//! `loop_calls TAIL id|m|bias|fs|fd|qfd|hybrid|ref_id|engine_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]`.
 
 use std::hint::black_box;
 use std::process::ExitCode;
@@ -139,7 +142,7 @@ fn fd_derivatives(
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
     let usage =
-        "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|fd|qfd|hybrid|ref_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]";
+        "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|fd|qfd|hybrid|ref_id|engine_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]";
     let (Some(tail), Some(which)) = (args.get(1), args.get(2)) else {
         eprintln!("{usage}");
         return ExitCode::from(2);
@@ -168,6 +171,7 @@ fn main() -> ExitCode {
         "qfd",
         "hybrid",
         "ref_id",
+        "engine_id",
         "ref_twist",
         "param_id",
         "id_derivatives",
@@ -260,8 +264,19 @@ fn main() -> ExitCode {
         println!("{tail} {which}: {ns:.1} ns/call");
         return ExitCode::SUCCESS;
     }
-    let reference = (which == "ref_id")
-        .then(|| quadtail_benches::engine(EngineKind::Reference, tail, BaseMode::Exact));
+    let reference = match which.as_str() {
+        "ref_id" => Some(quadtail_benches::engine(
+            EngineKind::Reference,
+            tail,
+            BaseMode::Exact,
+        )),
+        "engine_id" => Some(quadtail_benches::engine(
+            EngineKind::Generated,
+            tail,
+            BaseMode::Exact,
+        )),
+        _ => None,
+    };
     let mut out = vec![0.0; n * (n + 1)];
     let param = g::MODULES
         .iter()
@@ -285,8 +300,8 @@ fn main() -> ExitCode {
             "ref_twist" => {
                 black_box(model.inverse_dynamics_twist(black_box(q), black_box(v), black_box(a)));
             }
-            "ref_id" => {
-                let r = reference.as_ref().expect("built for ref_id");
+            "ref_id" | "engine_id" => {
+                let r = reference.as_ref().expect("built for ref_id and engine_id");
                 black_box(r.inverse_dynamics(black_box(q), black_box(v), black_box(a)));
             }
             _ => bias(black_box(q), black_box(v), &mut out[..n]),

@@ -12,11 +12,10 @@ use quadtail::engine::Engine;
 use quadtail::generated::EngineKind;
 use quadtail::ode::Integrator;
 use quadtail::scenario::{write_trajectory_csv, Scenario};
-use quadtail::sim::{sample_times, simulate, Constant};
 use quadtail::statics::static_inputs;
-use quadtail_model::file::{same_file, write_atomic, write_atomic_with};
+use quadtail_model::file::{same_file, write_atomic_with};
 use quadtail_model::{BaseMode, Model, ModelFile, TailKind};
-use quadtail_study::experiments::{all_runs, Experiment, RunSpec, Variant};
+use quadtail_study::experiments::{all_runs, Experiment, RunSpec};
 use quadtail_study::report;
 use quadtail_study::sweep::{self, Shard, Space};
 use serde_json::json;
@@ -478,29 +477,8 @@ fn run(cmd: Command, out: &mut dyn Write) -> Res {
             integrator,
         } => {
             unique_modes(&modes)?;
-            if let (Some(a), Experiment::E3 | Experiment::E4) = (angle, name) {
-                return Err(format!(
-                    "--angle {}: {} has no angles to choose from (only e1, θ_b, and e2, θ_com: 10, 20, …, 80°)",
-                    quadtail_model::file::num(a),
-                    name.name()
-                )
-                .into());
-            }
-            let specs: Vec<RunSpec> = modes
-                .iter()
-                .flat_map(|&m| all_runs(m))
-                .filter(|s| s.experiment == name)
-                .filter(|s| angle.is_none_or(|a| (s.angle_deg - a).abs() < 1e-9))
-                .filter(|s| tail.is_none_or(|t| s.variant.tail() == t))
-                .filter(|s| cable.is_none_or(|c| s.variant != Variant::Usrt || s.cable == c.law()))
-                .collect();
-            if specs.is_empty() {
-                return Err(format!(
-                    "no run of {} matches the filters (E1/E2 angles are 10, 20, …, 80°)",
-                    name.name()
-                )
-                .into());
-            }
+            let cable = cable.map(CableArg::law);
+            let specs = quadtail_study::experiments::select(name, angle, tail, cable, &modes)?;
             experiments_cmd(&specs, &modes, &dir, engine, integrator.integrator(), out)
         }
         Command::Sweep {
@@ -1016,10 +994,7 @@ fn simulate_cmd(path: &Path, dir: &Path, engine: EngineArg, out: &mut dyn Write)
     let sc = Scenario::read(path).map_err(|e| e.to_string())?;
     let e = engine.build(sc.model.clone(), sc.mode)?;
     let e = e.as_ref();
-    let q0 = sc.q0();
-    let qd0 = vec![0.0; q0.len()];
-    let u = sc.constant_inputs(e).map_err(|e| e.to_string())?;
-    checked("the inputs", &u, &q0, &qd0)?;
+    let start = sc.start(e)?;
     out_dir(dir)?;
     let csv = dir.join("trajectory.csv");
     if same_file(&csv, path) {
@@ -1030,54 +1005,43 @@ fn simulate_cmd(path: &Path, dir: &Path, engine: EngineArg, out: &mut dyn Write)
         )
         .into());
     }
-    let times = sample_times(sc.duration, sc.sample);
+    let run = start.run();
+    let tr = &run.trajectory;
     let names = sc.model.coordinate_names();
-    let write = |tr| {
-        write_atomic_with(&csv, |w| write_trajectory_csv(w, &names, tr))
-            .map_err(|e| format!("{}: cannot write: {e}", csv.display()))
-    };
-    let mut law: Box<dyn quadtail::sim::InputLaw + '_> = match &sc.track {
-        None => Box::new(Constant(u)),
-        Some(track) => quadtail::control::tail_law(e, u, track)?,
-    };
-    match simulate(e, &q0, &qd0, law.as_mut(), &times, &sc.opts) {
-        Ok(tr) => {
-            write(&tr)?;
-            let last = tr.q.last().expect("a run has its first sample");
-            writeln!(
-                out,
-                "{} ({}, {} engine): {} samples to t = {} s in {} steps ({} rejected, {} evaluations) → {}",
-                sc.model.name(),
-                sc.mode,
-                e.name(),
-                tr.t.len(),
-                sc.duration,
-                tr.stats.accepted_steps,
-                tr.stats.rejected_steps,
-                tr.stats.rhs_evals,
-                csv.display()
-            )?;
-            writeln!(
-                out,
-                "torso at t = {} s: pitch φx = {:.4}°, roll φy = {:.4}°, yaw φz = {:.4}°",
-                sc.duration,
-                last[3].to_degrees(),
-                last[4].to_degrees(),
-                last[5].to_degrees()
-            )?;
-            Ok(())
-        }
-        Err(f) => {
-            write(&f.partial)?;
-            Err(format!(
-                "{}: the run stopped {f}; the {} samples before it are in {}",
-                path.display(),
-                f.partial.t.len(),
-                csv.display()
-            )
-            .into())
-        }
+    write_atomic_with(&csv, |w| write_trajectory_csv(w, &names, tr))
+        .map_err(|e| format!("{}: cannot write: {e}", csv.display()))?;
+    if let Some(f) = run.failure {
+        return Err(format!(
+            "{}: the run stopped {f}; the {} samples before it are in {}",
+            path.display(),
+            tr.t.len(),
+            csv.display()
+        )
+        .into());
     }
+    let last = tr.q.last().expect("a run has its first sample");
+    writeln!(
+        out,
+        "{} ({}, {} engine): {} samples to t = {} s in {} steps ({} rejected, {} evaluations) → {}",
+        sc.model.name(),
+        sc.mode,
+        e.name(),
+        tr.t.len(),
+        sc.duration,
+        tr.stats.accepted_steps,
+        tr.stats.rejected_steps,
+        tr.stats.rhs_evals,
+        csv.display()
+    )?;
+    writeln!(
+        out,
+        "torso at t = {} s: pitch φx = {:.4}°, roll φy = {:.4}°, yaw φz = {:.4}°",
+        sc.duration,
+        last[3].to_degrees(),
+        last[4].to_degrees(),
+        last[5].to_degrees()
+    )?;
+    Ok(())
 }
 
 fn experiments_cmd(
@@ -1112,37 +1076,11 @@ fn experiments_cmd(
         bar.inc(1);
     });
     bar.finish_and_clear();
-    let runs_dir = dir.join("runs");
-    std::fs::create_dir_all(&runs_dir)
-        .map_err(|e| format!("{}: cannot create: {e}", runs_dir.display()))?;
-    let mut failed = 0;
-    for o in &outcomes {
-        match o {
-            Ok(r) => {
-                report::write_run_csv(&runs_dir, r)
-                    .map_err(|e| format!("{}: {e}", runs_dir.display()))?;
-                failed += usize::from(!r.completed());
-            }
-            Err(_) => failed += 1,
-        }
-    }
-    let results: Vec<_> = outcomes
-        .iter()
-        .filter_map(|o| o.as_ref().ok().cloned())
-        .collect();
-    let figures_dir = dir.join("figures");
-    let figs = quadtail_study::plots::write_figures_report(&results, &figures_dir)
-        .map_err(|e| e.to_string())?;
-    let mut summary = report::summary(&outcomes, modes);
-    summary += &format!(
-        "\n## Figures\n\n{} files in `figures/` (Fig. 9–16 as SVG and PNG, per base mode).\n",
-        figs.written.len()
-    );
-    for s in figs.skipped.iter().chain(&figs.notes) {
-        summary += &format!("- {s}\n");
-    }
+    report::write_study(&outcomes, modes, dir)?;
     let path = dir.join("summary.md");
-    write_atomic(&path, summary.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+    let failed = (outcomes.iter())
+        .filter(|o| o.as_ref().map_or(true, |r| !r.completed()))
+        .count();
     // DOPRI5 (the paper's) as before; another integrator is named
     let method = match specs.first().map(RunSpec::ode_options) {
         Some(o) if o.integrator != Integrator::Dopri5 => format!(

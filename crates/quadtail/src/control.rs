@@ -218,6 +218,19 @@ impl CableLaw {
     }
 }
 
+/// As `quadtail experiment --cable`: `loose`, `tracking` or `bang-bang`.
+impl std::str::FromStr for CableLaw {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "loose" => Ok(CableLaw::Loose),
+            "tracking" => Ok(CableLaw::Tracking),
+            "bang-bang" | "bangbang" => Ok(CableLaw::BangBang),
+            _ => Err(format!("`{s}`: expected loose, tracking or bang-bang")),
+        }
+    }
+}
+
 /// The segments of a USRT law and, for each, the cables that end on it.
 fn usrt_segments(u: &quadtail_model::tail::usrt::Usrt) -> (Vec<Range<usize>>, Vec<Vec<usize>>) {
     let segments = u.segments();

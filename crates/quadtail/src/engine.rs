@@ -16,6 +16,11 @@ pub trait Engine {
     }
     /// Right-hand side of Eq. 3, `ID(q, q̇, q̈)`.
     fn inverse_dynamics(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64>;
+    /// [`Engine::inverse_dynamics`] into `out` (n), for a caller that owns
+    /// the buffer (a batch); the generated engine allocates nothing.
+    fn inverse_dynamics_into(&self, q: &[f64], qd: &[f64], qdd: &[f64], out: &mut [f64]) {
+        out.copy_from_slice(self.inverse_dynamics(q, qd, qdd).as_slice());
+    }
     /// `M(q)` (Eq. 80–83).
     fn mass_matrix(&self, q: &[f64]) -> DMatrix<f64>;
     /// `ID(q, q̇, 0)`

@@ -290,8 +290,12 @@ impl Engine for Generated {
 
     fn inverse_dynamics(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
         let mut f = DVector::zeros(self.module.n);
-        self.inverse_dynamics_into(q, qd, Some(qdd), f.as_mut_slice());
+        self.id_in_q(q, qd, Some(qdd), f.as_mut_slice());
         f
+    }
+
+    fn inverse_dynamics_into(&self, q: &[f64], qd: &[f64], qdd: &[f64], out: &mut [f64]) {
+        self.id_in_q(q, qd, Some(qdd), out);
     }
 
     fn bias(&self, q: &[f64], qd: &[f64]) -> DVector<f64> {
@@ -306,7 +310,7 @@ impl Engine for Generated {
             // ν̇ = Ė q̇ ≠ 0: the full inverse dynamics at q̈ = 0
             BaseMode::Exact => {
                 let mut f = DVector::zeros(n);
-                self.inverse_dynamics_into(q, qd, None, f.as_mut_slice());
+                self.id_in_q(q, qd, None, f.as_mut_slice());
                 f
             }
         }
@@ -644,7 +648,7 @@ impl Generated {
     /// The inverse dynamics in q at `qdd` (`None`: q̈ = 0) into `f`, the
     /// twist in this thread's scratch, so the caller's result is the one
     /// allocation.
-    fn inverse_dynamics_into(&self, q: &[f64], qd: &[f64], qdd: Option<&[f64]>, f: &mut [f64]) {
+    fn id_in_q(&self, q: &[f64], qd: &[f64], qdd: Option<&[f64]>, f: &mut [f64]) {
         let n = self.module.n;
         with_scratch(3 * n, |s| {
             let (nu, rest) = s.split_at_mut(n);

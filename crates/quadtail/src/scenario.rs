@@ -1,9 +1,9 @@
 //! Scenario files for `quadtail simulate`: which model, which base mode, how
 //! long, and the inputs (TOML, validated like model files).
 
-use crate::engine::Engine;
+use crate::engine::{check_result, Engine};
 use crate::ode::OdeOptions;
-use crate::sim::Trajectory;
+use crate::sim::{sample_times, simulate, Constant, InputLaw, Trajectory};
 use crate::statics::static_inputs;
 use quadtail_model::file::{limits as Lim, num, num_list, Check};
 use quadtail_model::{BaseMode, Model, ModelError, ModelFile, TailKind};
@@ -433,4 +433,75 @@ pub fn write_trajectory_csv(
         writeln!(w)?;
     }
     w.flush()
+}
+
+/// A scenario ready to run on one engine: its initial state and its input
+/// law, checked ([`Scenario::start`]).
+pub struct Start<'a> {
+    scenario: &'a Scenario,
+    engine: &'a dyn Engine,
+    q0: Vec<f64>,
+    law: Box<dyn InputLaw + 'a>,
+}
+
+/// A scenario's run: the samples, the inputs at each (the law evaluated
+/// again at the sampled state), and why it stopped early, if it did (then
+/// the samples are those before).
+pub struct ScenarioRun {
+    pub trajectory: Trajectory,
+    pub inputs: Vec<Vec<f64>>,
+    pub failure: Option<String>,
+}
+
+impl Scenario {
+    /// Checks the initial state and the inputs on `engine` and builds the
+    /// input law: held constant, or tracking the plan.
+    pub fn start<'a>(&'a self, engine: &'a dyn Engine) -> Result<Start<'a>, String> {
+        let q0 = self.q0();
+        let qd0 = vec![0.0; q0.len()];
+        engine.check_state(&q0, &qd0).map_err(|e| e.to_string())?;
+        let u = self.constant_inputs(engine).map_err(|e| e.to_string())?;
+        check_result("the inputs", &u, &q0, &qd0).map_err(|e| e.to_string())?;
+        let law: Box<dyn InputLaw + 'a> = match &self.track {
+            None => Box::new(Constant(u)),
+            Some(track) => crate::control::tail_law(engine, u, track)?,
+        };
+        Ok(Start {
+            scenario: self,
+            engine,
+            q0,
+            law,
+        })
+    }
+}
+
+impl Start<'_> {
+    /// Integrates from rest over the scenario's duration.
+    pub fn run(mut self) -> ScenarioRun {
+        let sc = self.scenario;
+        let qd0 = vec![0.0; self.q0.len()];
+        let times = sample_times(sc.duration, sc.sample);
+        let law = self.law.as_mut();
+        let (trajectory, failure) =
+            match simulate(self.engine, &self.q0, &qd0, law, &times, &sc.opts) {
+                Ok(tr) => (tr, None),
+                Err(f) => {
+                    let why = f.to_string();
+                    (f.partial, Some(why))
+                }
+            };
+        let n_in = sc.model.n_inputs();
+        let inputs = (trajectory.t.iter().zip(&trajectory.q).zip(&trajectory.qd))
+            .map(|((&t, q), qd)| {
+                let mut u = vec![0.0; n_in];
+                self.law.inputs(t, q, qd, &mut u);
+                u
+            })
+            .collect();
+        ScenarioRun {
+            trajectory,
+            inputs,
+            failure,
+        }
+    }
 }

@@ -128,6 +128,39 @@ impl RunSpec {
     }
 }
 
+/// The runs of [`all_runs`] in `modes` of experiment `e`, filtered as
+/// `quadtail experiment` filters them: only at `angle` (θ_b in E1, θ_com in
+/// E2; degrees), only with `tail`, only E4's USRT runs under `cable` (and
+/// the other tails' runs). Err when a filter cannot apply or nothing is left.
+pub fn select(
+    e: Experiment,
+    angle: Option<f64>,
+    tail: Option<TailKind>,
+    cable: Option<CableLaw>,
+    modes: &[BaseMode],
+) -> Result<Vec<RunSpec>, String> {
+    if let (Some(a), Experiment::E3 | Experiment::E4) = (angle, e) {
+        return Err(format!(
+            "--angle {}: {} has no angles to choose from (only e1, θ_b, and e2, θ_com: 10, 20, …, 80°)",
+            quadtail_model::file::num(a),
+            e.name()
+        ));
+    }
+    let specs: Vec<RunSpec> = (modes.iter().flat_map(|&m| all_runs(m)))
+        .filter(|s| s.experiment == e)
+        .filter(|s| angle.is_none_or(|a| (s.angle_deg - a).abs() < 1e-9))
+        .filter(|s| tail.is_none_or(|t| s.variant.tail() == t))
+        .filter(|s| cable.is_none_or(|c| s.variant != Variant::Usrt || s.cable == c))
+        .collect();
+    if specs.is_empty() {
+        return Err(format!(
+            "no run of {} matches the filters (E1/E2 angles are 10, 20, …, 80°)",
+            e.name()
+        ));
+    }
+    Ok(specs)
+}
+
 /// The runs of `reproduce` for one base mode (DOPRI5, as the paper): the
 /// paper's, and E4's USRT again under the tracking cable law (torso free
 /// and held) and the bang-bang one (held).

@@ -34,6 +34,34 @@ pub fn run_all(
         .collect()
 }
 
+/// Writes a study's folder `dir` (which must exist): `runs/<id>.csv` of
+/// every run that started, Fig. 9–16 in `figures/`, and `summary.md` (the
+/// summary and a note on the figures), whose text it returns.
+pub fn write_study(outcomes: &[Outcome], modes: &[BaseMode], dir: &Path) -> Result<String, String> {
+    let runs_dir = dir.join("runs");
+    std::fs::create_dir_all(&runs_dir)
+        .map_err(|e| format!("{}: cannot create: {e}", runs_dir.display()))?;
+    for r in outcomes.iter().flatten() {
+        write_run_csv(&runs_dir, r).map_err(|e| format!("{}: {e}", runs_dir.display()))?;
+    }
+    let results: Vec<_> = outcomes.iter().flatten().cloned().collect();
+    let figures_dir = dir.join("figures");
+    let figs =
+        crate::plots::write_figures_report(&results, &figures_dir).map_err(|e| e.to_string())?;
+    let mut text = summary(outcomes, modes);
+    text += &format!(
+        "\n## Figures\n\n{} files in `figures/` (Fig. 9–16 as SVG and PNG, per base mode).\n",
+        figs.written.len()
+    );
+    for s in figs.skipped.iter().chain(&figs.notes) {
+        text += &format!("- {s}\n");
+    }
+    let path = dir.join("summary.md");
+    quadtail_model::file::write_atomic(&path, text.as_bytes())
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(text)
+}
+
 /// One CSV per run: `t`, q, then each tail target `<name>_d` and its error
 /// `<name>_err` (rad), the tail COM, and segment curvatures when the tail has them.
 pub fn write_run_csv(dir: &Path, r: &RunResult) -> std::io::Result<()> {

@@ -20,7 +20,7 @@ use quadtail::Engine;
 use quadtail_model::file::{from_toml, num, read_text, write_atomic, Check};
 use quadtail_model::{BaseMode, Model, ModelFile, TailKind};
 use rayon::prelude::*;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -137,6 +137,8 @@ pub enum Exp {
         path: PathBuf,
         /// SHA-256 (16 hex digits) of the file's text, for the signature
         hash: String,
+        /// the file's text, for a [`Design`]
+        text: String,
         scenario: Box<Scenario>,
     },
 }
@@ -647,21 +649,7 @@ impl Space {
     /// every parameter's values. Shards of one sweep share it.
     pub fn signature(&self) -> String {
         let line = |e: &Exp| match e {
-            Exp::Run(s) => {
-                let mut l = format!(
-                    "{} {} angle_deg={} duration={} mode={}",
-                    s.experiment.name(),
-                    s.variant.name(),
-                    exact(s.angle_deg),
-                    exact(s.duration),
-                    s.mode
-                );
-                // DOPRI5 adds nothing: the signatures of before the key stay valid
-                if s.integrator != Integrator::Dopri5 {
-                    l += &format!(" integrator={}", s.integrator);
-                }
-                l
-            }
+            Exp::Run(s) => spec_line(s),
             Exp::Scenario { hash, scenario, .. } => format!(
                 "scenario {} sha256={hash} mode={}",
                 scenario.model.tail().kind(),
@@ -731,53 +719,170 @@ impl Space {
 
     /// The CSV header of the rows.
     pub fn header(&self) -> String {
-        let mut h = vec!["id", "status", "reason", "flags"]
-            .into_iter()
-            .map(String::from)
-            .collect::<Vec<_>>();
-        h.extend(self.parameters.iter().map(|p| p.path.clone()));
-        if !self.prefixed {
-            h.extend(METRICS.map(String::from));
-        } else {
-            for (n, _) in &self.experiments {
-                h.extend(METRICS.map(|m| format!("{n}_{m}")));
-            }
+        let params: Vec<String> = self.parameters.iter().map(|p| p.path.clone()).collect();
+        let prefixes: Vec<Option<String>> = (self.experiments.iter())
+            .map(|(n, _)| self.prefixed.then(|| n.clone()))
+            .collect();
+        columns(&params, &prefixes).join(",")
+    }
+
+    /// A point as a self-contained [`Design`].
+    pub fn design(&self, point: &Point) -> Design {
+        let experiments = (self.experiments.iter())
+            .map(|(n, e)| {
+                let run = match e {
+                    Exp::Run(spec) => DesignRun::Run(spec_line(spec)),
+                    Exp::Scenario { path, text, .. } => DesignRun::Scenario {
+                        path: path.clone(),
+                        text: text.clone(),
+                    },
+                };
+                (self.prefixed.then(|| n.clone()), run)
+            })
+            .collect();
+        Design {
+            index: point.index,
+            id: point.id.clone(),
+            parameters: (self.parameters.iter().zip(&point.values))
+                .map(|(p, &v)| (p.path.clone(), v))
+                .collect(),
+            model: self.design_text(&point.values),
+            experiments,
         }
-        h.extend(["engine", "model_sha256", "version"].map(String::from));
-        h.join(",")
     }
 
     /// Evaluates one point: its CSV row (no newline). Never panics on a design.
     pub fn evaluate(&self, point: &Point) -> String {
-        let text = self.design_text(&point.values);
-        let hash = hash16(&text);
-        let label = PathBuf::from(format!("design {}", point.id));
-        let run = |e: &Exp| match e {
-            Exp::Run(spec) => evaluate_design(&text, &label, spec),
-            Exp::Scenario { scenario, .. } => evaluate_scenario(&text, &label, scenario),
+        let fields = self.design(point).evaluate();
+        let cell = |f: Field| match f {
+            Field::Text(s) => csv_field(&s),
+            Field::Number(v) => v.map(exact).unwrap_or_default(),
         };
-        let (row, metrics) = if self.prefixed {
-            let rows: Vec<(&str, Row)> = (self.experiments.iter())
-                .map(|(n, e)| (n.as_str(), run(e)))
-                .collect();
-            combine(&rows)
-        } else {
-            let r = run(&self.experiments[0].1);
-            let m = r.metrics.to_vec();
-            (r, m)
+        fields.into_iter().map(cell).collect::<Vec<_>>().join(",")
+    }
+}
+
+/// A run's line in a sweep's signature, `e2 pt angle_deg=40 duration=0.3
+/// mode=exact` (then `integrator=rodas4` if not DOPRI5), read back by
+/// [`spec_of_signature`].
+fn spec_line(s: &RunSpec) -> String {
+    let mut l = format!(
+        "{} {} angle_deg={} duration={} mode={}",
+        s.experiment.name(),
+        s.variant.name(),
+        exact(s.angle_deg),
+        exact(s.duration),
+        s.mode
+    );
+    // DOPRI5 adds nothing: the signatures of before the key stay valid
+    if s.integrator != Integrator::Dopri5 {
+        l += &format!(" integrator={}", s.integrator);
+    }
+    l
+}
+
+/// One design of a space, self-contained: what a worker of a distributed
+/// sweep needs to evaluate it without the space file and the base model
+/// (a scenario experiment's own `model = "…"` file excepted: it is read
+/// again where the design runs). Serialised as JSON for Python.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Design {
+    /// its index in the space's canonical order
+    pub index: usize,
+    pub id: String,
+    /// `(path, value)` of each varied parameter, in the space's order
+    pub parameters: Vec<(String, f64)>,
+    /// the design's model-file text
+    pub model: String,
+    /// each experiment's column prefix (`None`: the only one, no prefix)
+    /// and what it runs
+    pub experiments: Vec<(Option<String>, DesignRun)>,
+}
+
+/// What a design is run through ([`Exp`], as text).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum DesignRun {
+    /// one of E1–E4, as its signature line ([`spec_of_signature`])
+    Run(String),
+    /// a scenario file: its path (which anchors its `model = "…"`) and text
+    Scenario { path: PathBuf, text: String },
+}
+
+/// One cell of a sweep row: text, or a number (`None`: empty).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Field {
+    Text(String),
+    Number(Option<f64>),
+}
+
+/// The columns of a sweep's rows for these parameters and experiment
+/// prefixes.
+fn columns(parameters: &[String], prefixes: &[Option<String>]) -> Vec<String> {
+    let mut h: Vec<String> = ["id", "status", "reason", "flags"]
+        .map(String::from)
+        .to_vec();
+    h.extend(parameters.iter().cloned());
+    for p in prefixes {
+        match p {
+            None => h.extend(METRICS.map(String::from)),
+            Some(n) => h.extend(METRICS.map(|m| format!("{n}_{m}"))),
+        }
+    }
+    h.extend(["engine", "model_sha256", "version"].map(String::from));
+    h
+}
+
+impl Design {
+    /// The names of [`Design::evaluate`]'s fields, as in `results.csv`.
+    pub fn columns(&self) -> Vec<String> {
+        let params: Vec<String> = self.parameters.iter().map(|(p, _)| p.clone()).collect();
+        let prefixes: Vec<Option<String>> =
+            self.experiments.iter().map(|(n, _)| n.clone()).collect();
+        columns(&params, &prefixes)
+    }
+
+    /// Runs the design through its experiments: its row's fields, as the
+    /// sweep writes them. Never panics; an experiment that cannot be read
+    /// back makes the row `infeasible`.
+    pub fn evaluate(&self) -> Vec<Field> {
+        let label = PathBuf::from(format!("design {}", self.id));
+        let run = |e: &DesignRun| -> Row {
+            match e {
+                DesignRun::Run(line) => match parse_spec(line) {
+                    Ok(spec) => evaluate_design(&self.model, &label, &spec),
+                    Err(e) => Row::infeasible(e),
+                },
+                DesignRun::Scenario { path, text } => match Scenario::parse(text, path) {
+                    Ok(sc) => evaluate_scenario(&self.model, &label, &sc),
+                    Err(e) => Row::infeasible(e.to_string()),
+                },
+            }
+        };
+        let (row, metrics) = match self.experiments.as_slice() {
+            [(None, e)] => {
+                let r = run(e);
+                let m = r.metrics.to_vec();
+                (r, m)
+            }
+            many => {
+                let rows: Vec<(&str, Row)> = (many.iter())
+                    .map(|(n, e)| (n.as_deref().unwrap_or(""), run(e)))
+                    .collect();
+                combine(&rows)
+            }
         };
         let mut f = vec![
-            point.id.clone(),
-            row.status.to_string(),
-            csv_field(&row.reason),
-            csv_field(&row.flags.join("; ")),
+            Field::Text(self.id.clone()),
+            Field::Text(row.status.to_string()),
+            Field::Text(row.reason.clone()),
+            Field::Text(row.flags.join("; ")),
         ];
-        f.extend(point.values.iter().map(|&v| exact(v)));
-        f.extend(metrics.iter().map(|m| m.map(exact).unwrap_or_default()));
-        f.push(row.engine.clone());
-        f.push(hash);
-        f.push(env!("CARGO_PKG_VERSION").to_string());
-        f.join(",")
+        f.extend(self.parameters.iter().map(|(_, v)| Field::Number(Some(*v))));
+        f.extend(metrics.into_iter().map(Field::Number));
+        f.push(Field::Text(row.engine));
+        f.push(Field::Text(hash16(&self.model)));
+        f.push(Field::Text(env!("CARGO_PKG_VERSION").to_string()));
+        f
     }
 }
 
@@ -1105,6 +1210,7 @@ fn scenario_exp(
     Ok(Exp::Scenario {
         path,
         hash: hash16(&text),
+        text,
         scenario: Box::new(sc),
     })
 }
@@ -1113,7 +1219,6 @@ fn scenario_exp(
 /// sweep runs an experiment (engine, rows and metrics alike); the tracking
 /// error is left empty when the scenario holds its inputs constant.
 pub fn evaluate_scenario(text: &str, label: &Path, scenario: &Scenario) -> Row {
-    use quadtail::sim::{sample_times, simulate, Constant, InputLaw};
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let file = ModelFile::parse(text, label).map_err(|e| e.to_string())?;
         let mut sc = scenario.clone();
@@ -1133,34 +1238,16 @@ pub fn evaluate_scenario(text: &str, label: &Path, scenario: &Scenario) -> Row {
         let tail_mass = tail_mass(&sc.model);
         let engine = design_engine(sc.model.clone(), sc.mode)?;
         let e = engine.as_ref();
-        let q0 = sc.q0();
-        let qd0 = vec![0.0; q0.len()];
-        e.check_state(&q0, &qd0).map_err(|e| e.to_string())?;
-        let u = sc.constant_inputs(e).map_err(|e| e.to_string())?;
-        let mut law: Box<dyn InputLaw + '_> = match &sc.track {
-            None => Box::new(Constant(u)),
-            Some(track) => quadtail::control::tail_law(e, u, track)?,
-        };
-        let times = sample_times(sc.duration, sc.sample);
-        let tr = match simulate(e, &q0, &qd0, law.as_mut(), &times, &sc.opts) {
-            Ok(tr) => tr,
-            Err(f) => {
-                return Ok(Row {
-                    status: "failed",
-                    reason: format!("the run stopped {f}"),
-                    engine: e.name().to_owned(),
-                    ..Row::default()
-                })
-            }
-        };
-        let n_in = sc.model.n_inputs();
-        let inputs: Vec<Vec<f64>> = (tr.t.iter().zip(&tr.q).zip(&tr.qd))
-            .map(|((&t, q), qd)| {
-                let mut u = vec![0.0; n_in];
-                law.inputs(t, q, qd, &mut u);
-                u
-            })
-            .collect();
+        let run = sc.start(e)?.run();
+        if let Some(f) = run.failure {
+            return Ok(Row {
+                status: "failed",
+                reason: format!("the run stopped {f}"),
+                engine: e.name().to_owned(),
+                ..Row::default()
+            });
+        }
+        let (tr, inputs) = (&run.trajectory, &run.inputs);
         let track = sc.track.as_ref().map(|track| {
             use quadtail::control::Target;
             (tr.t.iter().zip(&tr.q))
@@ -1180,12 +1267,12 @@ pub fn evaluate_scenario(text: &str, label: &Path, scenario: &Scenario) -> Row {
             .iter()
             .flat_map(|u| u[12..].iter().map(|x| x.abs()))
             .fold(0.0, f64::max);
-        let power = peak_power(&tr.q, &tr.qd, &inputs, e);
+        let power = peak_power(&tr.q, &tr.qd, inputs, e);
         let tails: Vec<_> = tr.q.iter().map(|q| sc.model.tail_points(q)).collect();
         Ok::<Row, String>(Row {
             status: "ok",
             reason: String::new(),
-            flags: crate::experiments::contact_flags(&sc.model, &tr, &tails),
+            flags: crate::experiments::contact_flags(&sc.model, tr, &tails),
             metrics: [
                 Some(net[0]),
                 Some(net[1]),
