@@ -348,6 +348,10 @@ fn wrappers(
             };
         }
     } else {
+        let id_q = match code.function("inverse_dynamics_q") {
+            Some(_) => quote!(Some(inverse_dynamics_q_slice)),
+            None => quote!(None),
+        };
         quote! {
             /// This model's entry of the table of generated models.
             pub const MODULE: #table::Module = #table::Module {
@@ -359,6 +363,7 @@ fn wrappers(
                 inputs: &INPUTS,
                 report: REPORT,
                 #(#fields)*
+                inverse_dynamics_q: #id_q,
                 parametric: PARAMETRIC,
             };
         }

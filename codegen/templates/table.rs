@@ -59,6 +59,9 @@ pub struct Module {
     /// `(q, u, out)`: `∂(A u)/∂q` of the generalized actuation force, row-major
     /// (n × n).
     pub actuation_derivatives: BiasFn,
+    /// `(q, q̇, q̈, out)`: `ID(q, q̇, q̈)` in q with the exact base map traced
+    /// in (`inverse_dynamics_q`), if generated.
+    pub inverse_dynamics_q: Option<InverseDynamicsFn>,
     /// The parametric flavour of the same topology, if generated.
     pub parametric: Option<&'static ParametricModule>,
 }

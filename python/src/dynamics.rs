@@ -6,7 +6,10 @@
 use std::path::PathBuf;
 
 use numpy::ndarray::{ArrayD, ArrayViewD, Axis, CowArray, IxDyn, Slice};
-use numpy::{AllowTypeChange, IntoPyArray, PyArrayDyn, PyArrayLikeDyn};
+use numpy::{
+    AllowTypeChange, IntoPyArray, PyArray1, PyArrayDyn, PyArrayLikeDyn, PyArrayMethods,
+    PyUntypedArrayMethods,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -41,6 +44,38 @@ impl Rows<'_> {
     }
 }
 
+fn check_width(name: &str, width: usize, len: usize) -> PyResult<()> {
+    if width != len {
+        return Err(value_err(format!(
+            "{name} has {width} numbers per state, the model has {len}"
+        )));
+    }
+    Ok(())
+}
+
+/// The body of every call on one state: `(q, q̇)` checked as the CLI checks
+/// a state (`q̇` is `x[1]` if `has_qd`, else 0), `f` into `o`, then `o`'s
+/// finiteness.
+fn checked_call(
+    engine: &dyn Engine,
+    what: &str,
+    has_qd: bool,
+    x: &[&[f64]],
+    o: &mut [f64],
+    f: &(impl Fn(&dyn Engine, &[&[f64]], &mut [f64]) -> Result<(), ModelError> + ?Sized),
+) -> Result<(), ModelError> {
+    let zeros;
+    let qd = if has_qd {
+        x[1]
+    } else {
+        zeros = vec![0.0; x[0].len()];
+        &zeros[..]
+    };
+    engine.check_state(x[0], qd)?;
+    f(engine, x, o)?;
+    check_result(what, o, x[0], qd)
+}
+
 fn batch_name(b: Option<usize>) -> String {
     b.map_or("one state".into(), |b| format!("a batch of {b}"))
 }
@@ -63,11 +98,7 @@ fn rows_of<'a>(
                 )))
             }
         };
-        if width != len {
-            return Err(value_err(format!(
-                "{name} has {width} numbers per state, the model has {len}"
-            )));
-        }
+        check_width(name, width, len)?;
         match batch {
             None => batch = Some(b),
             Some(x) if x != b => {
@@ -164,14 +195,10 @@ impl Model {
         let width: usize = shape.iter().product();
         let count = batch.unwrap_or(1);
         let mut out = vec![0.0; count * width];
-        let zeros = if has_qd { vec![] } else { vec![0.0; self.n()] };
         let engine: &(dyn Engine + Send + Sync) = self.engine.as_ref();
         let one = |r: usize, o: &mut [f64]| -> Result<(), ModelError> {
             let x: [&[f64]; 3] = std::array::from_fn(|k| rows.get(k).map_or(&[][..], |a| a.row(r)));
-            let (q, qd) = (x[0], if has_qd { x[1] } else { &zeros[..] });
-            engine.check_state(q, qd)?;
-            f(engine, &x[..rows.len()], o)?;
-            check_result(what, o, q, qd)
+            checked_call(engine, what, has_qd, &x[..rows.len()], o, &f)
         };
         // the first failing state, by index (the same whichever thread finds it)
         let failed = if count > 1 {
@@ -200,16 +227,65 @@ impl Model {
             .map_err(|e| value_err(format!("internal shape error: {e}")))
     }
 
-    /// [`Model::map_rows`] with the result as a numpy array.
+    /// [`Model::map_rows`] on any arguments numpy turns into float64 arrays,
+    /// the result as a numpy array. One state of float64 vectors (the
+    /// controller's call) is read in place and written straight into the
+    /// result: no conversion, no borrow bookkeeping, nothing copied.
     fn map<'py>(
         &self,
         py: Python<'py>,
         what: &str,
-        args: Vec<(&str, ArrayViewD<'_, f64>, usize)>,
+        args: &[(&str, &Bound<'py, PyAny>, usize)],
         shape: &[usize],
         f: impl Fn(&dyn Engine, &[&[f64]], &mut [f64]) -> Result<(), ModelError> + Sync,
     ) -> PyResult<Array<'py>> {
-        Ok(self.map_rows(py, what, args, shape, f)?.into_pyarray(py))
+        let vectors: Option<Vec<&Bound<'py, PyArray1<f64>>>> = (args.iter())
+            .map(|(_, a, _)| {
+                a.cast::<PyArray1<f64>>()
+                    .ok()
+                    .filter(|a| a.is_c_contiguous())
+            })
+            .collect();
+        if let Some(vectors) = vectors {
+            // SAFETY: C-contiguous f64 arrays, read while the GIL is held (no
+            // Python code runs until this returns) and never written. As
+            // numpy's own C API, this trusts other native code not to write
+            // them without the GIL.
+            let x: Vec<&[f64]> = (vectors.iter())
+                .map(|a| unsafe { a.as_slice() }.expect("C-contiguous"))
+                .collect();
+            for ((name, _, len), x) in args.iter().zip(&x) {
+                check_width(name, x.len(), *len)?;
+            }
+            let out = PyArrayDyn::<f64>::zeros(py, IxDyn(shape), false);
+            // SAFETY: made here, so this is the one reference to its data
+            let o = unsafe { out.as_slice_mut() }.expect("a new array is contiguous");
+            let has_qd = args.get(1).is_some_and(|a| a.0 == "qd");
+            checked_call(self.engine.as_ref(), what, has_qd, &x, o, &f).map_err(py_err)?;
+            return Ok(out);
+        }
+        let likes: Vec<Arg<'py>> = (args.iter())
+            .map(|(_, a, _)| a.extract::<Arg<'py>>().map_err(PyErr::from))
+            .collect::<PyResult<_>>()?;
+        let views = (args.iter().zip(&likes))
+            .map(|((name, _, len), a)| (*name, a.as_array(), *len))
+            .collect();
+        Ok(self.map_rows(py, what, views, shape, f)?.into_pyarray(py))
+    }
+
+    /// The arguments `(q, q̇, x)` of a call, `x` of `len` numbers per state.
+    fn state_and<'a>(
+        &self,
+        q: &'a Arg<'_>,
+        qd: &'a Arg<'_>,
+        (name, x, len): (&'a str, &'a Arg<'_>, usize),
+    ) -> Vec<(&'a str, ArrayViewD<'a, f64>, usize)> {
+        let n = self.n();
+        vec![
+            ("q", q.as_array(), n),
+            ("qd", qd.as_array(), n),
+            (name, x.as_array(), len),
+        ]
     }
 
     /// The initial pose's q: torso at rest height, tail coordinates 0.
@@ -287,50 +363,60 @@ impl Model {
     fn inverse_dynamics<'py>(
         &self,
         py: Python<'py>,
-        q: Arg<'py>,
-        qd: Arg<'py>,
-        qdd: Arg<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        qdd: &Bound<'py, PyAny>,
     ) -> PyResult<Array<'py>> {
         let n = self.n();
-        let args = vec![
-            ("q", q.as_array(), n),
-            ("qd", qd.as_array(), n),
-            ("qdd", qdd.as_array(), n),
-        ];
-        self.map(py, "the inverse dynamics", args, &[n], |e, x, o| {
+        let args = [("q", q, n), ("qd", qd, n), ("qdd", qdd, n)];
+        self.map(py, "the inverse dynamics", &args, &[n], |e, x, o| {
             e.inverse_dynamics_into(x[0], x[1], x[2], o);
             Ok(())
         })
     }
 
     /// `M(q)` (Eq. 80–83): `(n, n)`, or `(B, n, n)`.
-    fn mass_matrix<'py>(&self, py: Python<'py>, q: Arg<'py>) -> PyResult<Array<'py>> {
+    fn mass_matrix<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Array<'py>> {
         let n = self.n();
-        let args = vec![("q", q.as_array(), n)];
-        self.map(py, "the mass matrix", args, &[n, n], |e, x, o| {
+        self.map(py, "the mass matrix", &[("q", q, n)], &[n, n], |e, x, o| {
             row_major(&e.mass_matrix(x[0]), o);
             Ok(())
         })
     }
 
     /// `ID(q, q̇, 0)`: `(n,)`, or `(B, n)`.
-    fn bias<'py>(&self, py: Python<'py>, q: Arg<'py>, qd: Arg<'py>) -> PyResult<Array<'py>> {
+    fn bias<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+    ) -> PyResult<Array<'py>> {
         let n = self.n();
-        let args = vec![("q", q.as_array(), n), ("qd", qd.as_array(), n)];
-        self.map(py, "the bias", args, &[n], |e, x, o| {
-            o.copy_from_slice(e.bias(x[0], x[1]).as_slice());
-            Ok(())
-        })
+        self.map(
+            py,
+            "the bias",
+            &[("q", q, n), ("qd", qd, n)],
+            &[n],
+            |e, x, o| {
+                o.copy_from_slice(e.bias(x[0], x[1]).as_slice());
+                Ok(())
+            },
+        )
     }
 
     /// The actuation matrix `[J_qaᵀ J_taᵀ]`: `(n, inputs)`, or `(B, n, inputs)`.
-    fn actuation<'py>(&self, py: Python<'py>, q: Arg<'py>) -> PyResult<Array<'py>> {
+    fn actuation<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Array<'py>> {
         let (n, c) = (self.n(), self.c());
-        let args = vec![("q", q.as_array(), n)];
-        self.map(py, "the actuation matrix", args, &[n, c], |e, x, o| {
-            row_major(&e.actuation(x[0]), o);
-            Ok(())
-        })
+        self.map(
+            py,
+            "the actuation matrix",
+            &[("q", q, n)],
+            &[n, c],
+            |e, x, o| {
+                row_major(&e.actuation(x[0]), o);
+                Ok(())
+            },
+        )
     }
 
     /// `q̈` of Eq. 79, `M q̈ = A u − ID(q, q̇, 0)`: `(n,)`, or `(B, n)`. A
@@ -338,17 +424,13 @@ impl Model {
     fn forward_dynamics<'py>(
         &self,
         py: Python<'py>,
-        q: Arg<'py>,
-        qd: Arg<'py>,
-        u: Arg<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
     ) -> PyResult<Array<'py>> {
         let (n, c) = (self.n(), self.c());
-        let args = vec![
-            ("q", q.as_array(), n),
-            ("qd", qd.as_array(), n),
-            ("u", u.as_array(), c),
-        ];
-        self.map(py, "the forward dynamics", args, &[n], |e, x, o| {
+        let args = [("q", q, n), ("qd", qd, n), ("u", u, c)];
+        self.map(py, "the forward dynamics", &args, &[n], |e, x, o| {
             e.forward_dynamics(x[0], x[1], x[2], o)
         })
     }
@@ -364,11 +446,7 @@ impl Model {
         qdd: Arg<'py>,
     ) -> PyResult<(Array<'py>, Array<'py>)> {
         let n = self.n();
-        let args = vec![
-            ("q", q.as_array(), n),
-            ("qd", qd.as_array(), n),
-            ("qdd", qdd.as_array(), n),
-        ];
+        let args = self.state_and(&q, &qd, ("qdd", &qdd, n));
         // row i: [∂τ_i/∂q | ∂τ_i/∂q̇]
         let what = "the inverse dynamics' derivatives";
         let a = self.map_rows(py, what, args, &[n, 2 * n], |e, x, o| {
@@ -393,11 +471,7 @@ impl Model {
         u: Arg<'py>,
     ) -> PyResult<(Array<'py>, Array<'py>, Array<'py>, Array<'py>)> {
         let (n, c) = (self.n(), self.c());
-        let args = vec![
-            ("q", q.as_array(), n),
-            ("qd", qd.as_array(), n),
-            ("u", u.as_array(), c),
-        ];
+        let args = self.state_and(&q, &qd, ("u", &u, c));
         // row i: [q̈_i, ∂q̈_i/∂q, ∂q̈_i/∂q̇, ∂q̈_i/∂u]
         let w = 1 + 2 * n + c;
         let what = "the forward dynamics' derivatives";
@@ -477,10 +551,11 @@ impl Model {
         let q0 = self.q0();
         let q = q.as_ref().map_or(q0.view(), |a| a.as_array());
         let args = vec![("q", q, n)];
-        self.map(py, "the static inputs", args, &[c], |e, x, o| {
+        let u = self.map_rows(py, "the static inputs", args, &[c], |e, x, o| {
             o.copy_from_slice(static_inputs(e, x[0])?.as_slice());
             Ok(())
-        })
+        })?;
+        Ok(u.into_pyarray(py))
     }
 
     fn __repr__(&self) -> String {

@@ -36,20 +36,24 @@ def states(m, count, seed):
     return q, rng.uniform(-1, 1, (count, n)), rng.uniform(-2, 2, (count, n))
 
 
-@pytest.mark.parametrize("tail", TAILS)
-def test_values_equal_the_cli_s(tail):
+def cli_json(command, tail, **vectors):
+    """`quadtail COMMAND --tail TAIL --name v1,v2,… --json`, parsed (the
+    numbers printed with their round-trip digits)."""
     exe = cli()
     if exe is None:
         pytest.skip("no quadtail binary (set QUADTAIL_CLI)")
+    args = [exe, command, "--tail", tail, "--json"]
+    for k, v in vectors.items():
+        args += [f"--{k}", ",".join(repr(float(x)) for x in v)]
+    return json.loads(subprocess.run(args, check=True, capture_output=True,
+                                     text=True).stdout)
+
+
+@pytest.mark.parametrize("tail", TAILS)
+def test_values_equal_the_cli_s(tail):
     m = quadtail.Model(tail)
     q, qd, qdd = (x[0] for x in states(m, 1, 1))
-    fmt = lambda v: ",".join(repr(float(x)) for x in v)
-    out = subprocess.run(
-        [exe, "dynamics", "--tail", tail, "--q", fmt(q), "--qd", fmt(qd),
-         "--qdd", fmt(qdd), "--json"],
-        check=True, capture_output=True, text=True,
-    ).stdout
-    doc = json.loads(out)
+    doc = cli_json("dynamics", tail, q=q, qd=qd, qdd=qdd)
     assert doc["coordinates"] == m.coordinates and doc["inputs"] == m.inputs
     # the CLI parses the printed digits back: the same state to the last bit
     assert np.array_equal(doc["q"], q)
@@ -208,18 +212,10 @@ def test_the_readme_example_runs():
 
 @pytest.mark.parametrize("tail", TAILS)
 def test_derivatives_equal_the_cli_s(tail):
-    exe = cli()
-    if exe is None:
-        pytest.skip("no quadtail binary (set QUADTAIL_CLI)")
     m = quadtail.Model(tail)
     q, qd, qdd = (x[0] for x in states(m, 1, 7))
     u = m.statics(q) + 0.1
-    fmt = lambda v: ",".join(repr(float(x)) for x in v)
-    doc = json.loads(subprocess.run(
-        [exe, "derivatives", "--tail", tail, "--q", fmt(q), "--qd", fmt(qd),
-         "--qdd", fmt(qdd), "--u", fmt(u), "--json"],
-        check=True, capture_output=True, text=True,
-    ).stdout)
+    doc = cli_json("derivatives", tail, q=q, qd=qd, qdd=qdd, u=u)
     dq, dqd = m.inverse_dynamics_derivatives(q, qd, qdd)
     qddf, fq, fqd, fu = m.forward_dynamics_derivatives(q, qd, u)
     for got, want in [(dq, doc["dtau_dq"]), (dqd, doc["dtau_dqd"]),

@@ -249,3 +249,15 @@ def test_the_dask_example_gives_the_cli_s_rows(tmp_path):
         assert list(g) == list(w)
         for k in g:
             assert g[k] == w[k] or float(g[k]) == float(w[k]), k
+
+
+def test_a_tampered_design_is_an_infeasible_row(tmp_path):
+    d = quadtail.designs(space_file(tmp_path))[0]
+    for experiments in [
+        [],
+        [[None, {"Run": "e2 pt angle_deg=40 duration=-1 mode=exact"}]],
+        [[None, {"Run": "e2 pt angle_deg=nan duration=0.3 mode=exact"}]],
+        [[None, {"Run": "e7 pt angle_deg=40 duration=0.3 mode=exact"}]],
+    ]:
+        row = quadtail.evaluate(dict(d, experiments=experiments))
+        assert row["status"] == "infeasible" and row["reason"], experiments

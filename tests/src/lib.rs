@@ -67,23 +67,27 @@ pub fn random_design(
     }
 }
 
-/// Largest `|g − r| / max(1, |r|)` over the entries.
+/// Largest `|g − r| / max(1, |r|)` over the entries; infinite where either
+/// is NaN (`f64::max` alone would drop it).
 pub fn rel_err(g: &[f64], r: &[f64]) -> f64 {
     assert_eq!(g.len(), r.len());
     g.iter()
         .zip(r)
         .map(|(a, b)| (a - b).abs() / b.abs().max(1.0))
+        .map(|e| if e.is_nan() { f64::INFINITY } else { e })
         .fold(0.0, f64::max)
 }
 
-/// The worst [`rel_err`] of two engines' ID, bias, M, actuation and leg
-/// angles at one state.
+/// The worst [`rel_err`] of two engines' ID (returned and into a buffer),
+/// bias, M, actuation and leg angles at one state.
 pub fn engines_err(g: &dyn Engine, r: &dyn Engine, q: &[f64], qd: &[f64], qdd: &[f64]) -> f64 {
+    let want = r.inverse_dynamics(q, qd, qdd);
+    // the buffer form (the traced q-space ID where there is one)
+    let mut into = vec![f64::NAN; q.len()];
+    g.inverse_dynamics_into(q, qd, qdd, &mut into);
     [
-        rel_err(
-            g.inverse_dynamics(q, qd, qdd).as_slice(),
-            r.inverse_dynamics(q, qd, qdd).as_slice(),
-        ),
+        rel_err(g.inverse_dynamics(q, qd, qdd).as_slice(), want.as_slice()),
+        rel_err(&into, want.as_slice()),
         rel_err(g.bias(q, qd).as_slice(), r.bias(q, qd).as_slice()),
         rel_err(g.mass_matrix(q).as_slice(), r.mass_matrix(q).as_slice()),
         rel_err(g.actuation(q).as_slice(), r.actuation(q).as_slice()),

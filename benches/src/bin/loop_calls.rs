@@ -20,9 +20,11 @@
 //! `qfd` is the generated q-space `forward_dynamics` (solved, checked) and
 //! `hybrid` `hybrid_dynamics` (the balance controller's step), fixed-size.
 //! `engine_id` is the generated engine's `Engine::inverse_dynamics` (exact
-//! base, a `DVector` per call): the Rust call under the Python package's
-//! `Model.inverse_dynamics` (`benches/python.sh`).
-//! `loop_calls TAIL id|m|bias|fs|fd|qfd|hybrid|ref_id|engine_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]`.
+//! base, a `DVector` per call), the Rust call set against the Python
+//! package's `Model.inverse_dynamics` (`benches/python.sh`); `id_q` the
+//! traced q-space `inverse_dynamics_q` and `check_state` the engine's state
+//! check, the two parts of that Python call's work.
+//! `loop_calls TAIL id|m|bias|fs|fd|qfd|hybrid|ref_id|engine_id|id_q|check_state|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]`.
 
 use std::hint::black_box;
 use std::process::ExitCode;
@@ -142,7 +144,7 @@ fn fd_derivatives(
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
     let usage =
-        "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|fd|qfd|hybrid|ref_id|engine_id|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]";
+        "usage: loop_calls pendulum|r3|usrt id|m|bias|fs|fd|qfd|hybrid|ref_id|engine_id|id_q|check_state|ref_twist|param_id|id_derivatives|fd_derivatives [CALLS]";
     let (Some(tail), Some(which)) = (args.get(1), args.get(2)) else {
         eprintln!("{usage}");
         return ExitCode::from(2);
@@ -172,6 +174,8 @@ fn main() -> ExitCode {
         "hybrid",
         "ref_id",
         "engine_id",
+        "check_state",
+        "id_q",
         "ref_twist",
         "param_id",
         "id_derivatives",
@@ -200,6 +204,11 @@ fn main() -> ExitCode {
             g::usrt::bias_slice,
             g::usrt::forward_system_slice,
         ),
+    };
+    let id_q: Id = match tail {
+        TailKind::Pendulum => g::pendulum::inverse_dynamics_q_slice,
+        TailKind::R3 => g::r3::inverse_dynamics_q_slice,
+        TailKind::Usrt => g::usrt::inverse_dynamics_q_slice,
     };
     let xs = quadtail_benches::states(tail, 64, 7);
     if which == "fd" {
@@ -270,7 +279,7 @@ fn main() -> ExitCode {
             tail,
             BaseMode::Exact,
         )),
-        "engine_id" => Some(quadtail_benches::engine(
+        "engine_id" | "check_state" => Some(quadtail_benches::engine(
             EngineKind::Generated,
             tail,
             BaseMode::Exact,
@@ -290,6 +299,7 @@ fn main() -> ExitCode {
             "id" => id(black_box(q), black_box(v), black_box(a), &mut out[..n]),
             "m" => m(black_box(q), &mut out[..n * n]),
             "fs" => fs(black_box(q), black_box(v), black_box(&u), &mut out),
+            "id_q" => id_q(black_box(q), black_box(v), black_box(a), &mut out[..n]),
             "param_id" => (param.inverse_dynamics)(
                 black_box(param.values),
                 black_box(q),
@@ -299,6 +309,10 @@ fn main() -> ExitCode {
             ),
             "ref_twist" => {
                 black_box(model.inverse_dynamics_twist(black_box(q), black_box(v), black_box(a)));
+            }
+            "check_state" => {
+                let r = reference.as_ref().expect("built for check_state");
+                black_box(r.check_state(black_box(q), black_box(v)).is_ok());
             }
             "ref_id" | "engine_id" => {
                 let r = reference.as_ref().expect("built for ref_id and engine_id");

@@ -294,8 +294,14 @@ impl Engine for Generated {
         f
     }
 
+    /// The traced q-space ID where there is one (folded code, exact base):
+    /// the base map folded in saves a quarter of the call; equal to
+    /// [`Engine::inverse_dynamics`] to round-off.
     fn inverse_dynamics_into(&self, q: &[f64], qd: &[f64], qdd: &[f64], out: &mut [f64]) {
-        self.id_in_q(q, qd, Some(qdd), out);
+        match (&self.parametric, self.mode, self.module.inverse_dynamics_q) {
+            (None, BaseMode::Exact, Some(id_q)) => id_q(q, qd, qdd, out),
+            _ => self.id_in_q(q, qd, Some(qdd), out),
+        }
     }
 
     fn bias(&self, q: &[f64], qd: &[f64]) -> DVector<f64> {

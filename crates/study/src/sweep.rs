@@ -859,6 +859,10 @@ impl Design {
             }
         };
         let (row, metrics) = match self.experiments.as_slice() {
+            [] => (
+                Row::infeasible("the design has no experiment".into()),
+                vec![],
+            ),
             [(None, e)] => {
                 let r = run(e);
                 let m = r.metrics.to_vec();
@@ -986,7 +990,7 @@ fn parse_spec(line: &str) -> Result<RunSpec, String> {
         "usrt" => Variant::Usrt,
         _ => return Err(bad()),
     };
-    Ok(RunSpec {
+    let spec = RunSpec {
         experiment: e.parse().map_err(|_| bad())?,
         variant,
         mode: value(m, "mode=")
@@ -1004,7 +1008,17 @@ fn parse_spec(line: &str) -> Result<RunSpec, String> {
         fixed_torso: false,
         integrator,
         cable: quadtail::control::CableLaw::Loose,
-    })
+    };
+    // the space file's limits, for a line written by hand (a design's)
+    let angle = quadtail_model::file::limits::ANGLE_DEG;
+    let (a, d) = (spec.angle_deg, spec.duration);
+    if !(a >= angle.lo && a <= angle.hi && d > 0.0 && d <= 60.0) {
+        return Err(format!(
+            "`{line}`: angle_deg must be within [{}, {}], duration within (0, 60] s",
+            angle.lo, angle.hi
+        ));
+    }
+    Ok(spec)
 }
 
 /// The row of a design under several experiments: `ok` when every run is;
