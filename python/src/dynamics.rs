@@ -54,26 +54,23 @@ fn check_width(name: &str, width: usize, len: usize) -> PyResult<()> {
 }
 
 /// The body of every call on one state: `(q, q̇)` checked as the CLI checks
-/// a state (`q̇` is `x[1]` if `has_qd`, else 0), `f` into `o`, then `o`'s
-/// finiteness.
+/// a state, `f` into `o`, then `o`'s finiteness.
 fn checked_call(
     engine: &dyn Engine,
     what: &str,
-    has_qd: bool,
     x: &[&[f64]],
+    qd: &[f64],
     o: &mut [f64],
     f: &(impl Fn(&dyn Engine, &[&[f64]], &mut [f64]) -> Result<(), ModelError> + ?Sized),
 ) -> Result<(), ModelError> {
-    let zeros;
-    let qd = if has_qd {
-        x[1]
-    } else {
-        zeros = vec![0.0; x[0].len()];
-        &zeros[..]
-    };
     engine.check_state(x[0], qd)?;
     f(engine, x, o)?;
     check_result(what, o, x[0], qd)
+}
+
+/// Whether a call's second argument is q̇ (else q̇ is 0): `(q, qd, …)`.
+fn has_qd<T>(args: &[(&str, T, usize)]) -> bool {
+    args.get(1).is_some_and(|a| a.0 == "qd")
 }
 
 fn batch_name(b: Option<usize>) -> String {
@@ -190,15 +187,17 @@ impl Model {
         shape: &[usize],
         f: impl Fn(&dyn Engine, &[&[f64]], &mut [f64]) -> Result<(), ModelError> + Sync,
     ) -> PyResult<ArrayD<f64>> {
-        let has_qd = args.get(1).is_some_and(|a| a.0 == "qd");
+        let has_qd = has_qd(&args);
         let (rows, batch) = rows_of(args)?;
         let width: usize = shape.iter().product();
         let count = batch.unwrap_or(1);
         let mut out = vec![0.0; count * width];
+        let zeros = vec![0.0; if has_qd { 0 } else { self.n() }];
         let engine: &(dyn Engine + Send + Sync) = self.engine.as_ref();
         let one = |r: usize, o: &mut [f64]| -> Result<(), ModelError> {
             let x: [&[f64]; 3] = std::array::from_fn(|k| rows.get(k).map_or(&[][..], |a| a.row(r)));
-            checked_call(engine, what, has_qd, &x[..rows.len()], o, &f)
+            let qd = if has_qd { x[1] } else { &zeros[..] };
+            checked_call(engine, what, &x[..rows.len()], qd, o, &f)
         };
         // the first failing state, by index (the same whichever thread finds it)
         let failed = if count > 1 {
@@ -260,8 +259,9 @@ impl Model {
             let out = PyArrayDyn::<f64>::zeros(py, IxDyn(shape), false);
             // SAFETY: made here, so this is the one reference to its data
             let o = unsafe { out.as_slice_mut() }.expect("a new array is contiguous");
-            let has_qd = args.get(1).is_some_and(|a| a.0 == "qd");
-            checked_call(self.engine.as_ref(), what, has_qd, &x, o, &f).map_err(py_err)?;
+            let zeros = vec![0.0; if has_qd(args) { 0 } else { self.n() }];
+            let qd = if has_qd(args) { x[1] } else { &zeros[..] };
+            checked_call(self.engine.as_ref(), what, &x, qd, o, &f).map_err(py_err)?;
             return Ok(out);
         }
         let likes: Vec<Arg<'py>> = (args.iter())

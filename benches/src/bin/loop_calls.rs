@@ -205,11 +205,6 @@ fn main() -> ExitCode {
             g::usrt::forward_system_slice,
         ),
     };
-    let id_q: Id = match tail {
-        TailKind::Pendulum => g::pendulum::inverse_dynamics_q_slice,
-        TailKind::R3 => g::r3::inverse_dynamics_q_slice,
-        TailKind::Usrt => g::usrt::inverse_dynamics_q_slice,
-    };
     let xs = quadtail_benches::states(tail, 64, 7);
     if which == "fd" {
         let t = match tail {
@@ -273,7 +268,7 @@ fn main() -> ExitCode {
         println!("{tail} {which}: {ns:.1} ns/call");
         return ExitCode::SUCCESS;
     }
-    let reference = match which.as_str() {
+    let engine = match which.as_str() {
         "ref_id" => Some(quadtail_benches::engine(
             EngineKind::Reference,
             tail,
@@ -287,11 +282,15 @@ fn main() -> ExitCode {
         _ => None,
     };
     let mut out = vec![0.0; n * (n + 1)];
-    let param = g::MODULES
-        .iter()
+    let module = (g::MODULES.iter())
         .find(|m| m.name == tail.name())
-        .and_then(|m| m.parametric)
+        .expect("every shipped model is generated");
+    let param = module
+        .parametric
         .expect("every shipped model has its parametric flavour");
+    let id_q = module
+        .inverse_dynamics_q
+        .expect("every shipped model has its q-space ID");
     let start = std::time::Instant::now();
     for i in 0..calls {
         let (q, v, a) = &xs[i % 64];
@@ -311,11 +310,11 @@ fn main() -> ExitCode {
                 black_box(model.inverse_dynamics_twist(black_box(q), black_box(v), black_box(a)));
             }
             "check_state" => {
-                let r = reference.as_ref().expect("built for check_state");
+                let r = engine.as_ref().expect("built for check_state");
                 black_box(r.check_state(black_box(q), black_box(v)).is_ok());
             }
             "ref_id" | "engine_id" => {
-                let r = reference.as_ref().expect("built for ref_id and engine_id");
+                let r = engine.as_ref().expect("built for ref_id and engine_id");
                 black_box(r.inverse_dynamics(black_box(q), black_box(v), black_box(a)));
             }
             _ => bias(black_box(q), black_box(v), &mut out[..n]),

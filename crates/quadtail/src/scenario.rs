@@ -3,7 +3,9 @@
 
 use crate::engine::{check_result, Engine};
 use crate::ode::OdeOptions;
-use crate::sim::{sample_times, simulate, Constant, InputLaw, Trajectory};
+use crate::sim::{
+    sample_times, sampled_inputs, samples_and_failure, simulate, Constant, InputLaw, Trajectory,
+};
 use crate::statics::static_inputs;
 use quadtail_model::file::{limits as Lim, num, num_list, Check};
 use quadtail_model::{BaseMode, Model, ModelError, ModelFile, TailKind};
@@ -482,22 +484,9 @@ impl Start<'_> {
         let qd0 = vec![0.0; self.q0.len()];
         let times = sample_times(sc.duration, sc.sample);
         let law = self.law.as_mut();
-        let (trajectory, failure) =
-            match simulate(self.engine, &self.q0, &qd0, law, &times, &sc.opts) {
-                Ok(tr) => (tr, None),
-                Err(f) => {
-                    let why = f.to_string();
-                    (f.partial, Some(why))
-                }
-            };
-        let n_in = sc.model.n_inputs();
-        let inputs = (trajectory.t.iter().zip(&trajectory.q).zip(&trajectory.qd))
-            .map(|((&t, q), qd)| {
-                let mut u = vec![0.0; n_in];
-                self.law.inputs(t, q, qd, &mut u);
-                u
-            })
-            .collect();
+        let run = simulate(self.engine, &self.q0, &qd0, law, &times, &sc.opts);
+        let (trajectory, failure) = samples_and_failure(run);
+        let inputs = sampled_inputs(self.law.as_mut(), &trajectory, sc.model.n_inputs());
         ScenarioRun {
             trajectory,
             inputs,

@@ -328,6 +328,32 @@ impl std::fmt::Display for SimFailure {
 
 impl std::error::Error for SimFailure {}
 
+/// A run's samples and, if it stopped early, why (the samples then being
+/// those before).
+pub fn samples_and_failure(
+    run: Result<Trajectory, Box<SimFailure>>,
+) -> (Trajectory, Option<String>) {
+    match run {
+        Ok(tr) => (tr, None),
+        Err(f) => {
+            let why = f.to_string();
+            (f.partial, Some(why))
+        }
+    }
+}
+
+/// The inputs `law` gives at each sample of `tr` (evaluated again at the
+/// sampled state: the laws hold no state), `n_inputs` each.
+pub fn sampled_inputs(law: &mut dyn InputLaw, tr: &Trajectory, n_inputs: usize) -> Vec<Vec<f64>> {
+    (tr.t.iter().zip(&tr.q).zip(&tr.qd))
+        .map(|((&t, q), qd)| {
+            let mut u = vec![0.0; n_inputs];
+            law.inputs(t, q, qd, &mut u);
+            u
+        })
+        .collect()
+}
+
 /// Sample times `0, dt, 2dt, …, duration` (the last one exactly `duration`).
 pub fn sample_times(duration: f64, dt: f64) -> Vec<f64> {
     let k = (duration / dt - 1e-9).ceil().max(0.0) as usize;

@@ -4,7 +4,10 @@
 use quadtail::control::{tail_law_for, CableLaw, Target};
 use quadtail::engine::Engine;
 use quadtail::ode::{Integrator, OdeOptions, Stats};
-use quadtail::sim::{sample_times, simulate, simulate_fixed_torso, InputLaw, Trajectory};
+use quadtail::sim::{
+    sample_times, sampled_inputs, samples_and_failure, simulate, simulate_fixed_torso, InputLaw,
+    Trajectory,
+};
 use quadtail::statics::{passive_equilibrium, static_inputs};
 use quadtail::trajectory::{
     arc_angle, cubic, pendulum_direction, pendulum_for_roll, r3_for_direction, sine,
@@ -555,21 +558,9 @@ pub fn run_controlled(
     } else {
         simulate(engine, &q0, &qd0, law.as_mut(), &times, opts)
     };
-    let (tr, failure): (Trajectory, Option<String>) = match out {
-        Ok(tr) => (tr, None),
-        Err(f) => {
-            let msg = f.to_string();
-            (f.partial, Some(msg))
-        }
-    };
+    let (tr, failure) = samples_and_failure(out);
     let target = tr.t.iter().map(|&t| plan.at(t)).collect();
-    let inputs = (tr.t.iter().zip(&tr.q).zip(&tr.qd))
-        .map(|((&t, q), qd)| {
-            let mut u = vec![0.0; model.n_inputs()];
-            law.inputs(t, q, qd, &mut u);
-            u
-        })
-        .collect();
+    let inputs = sampled_inputs(law.as_mut(), &tr, model.n_inputs());
     // the tail's points alone (not the whole skeleton's kinematics)
     let tails: Vec<TailPoints> = tr.q.iter().map(|q| model.tail_points(q)).collect();
     let tail_com = tails.iter().map(|s| s.com.into()).collect();

@@ -751,9 +751,22 @@ impl Space {
         }
     }
 
-    /// Evaluates one point: its CSV row (no newline). Never panics on a design.
+    /// Evaluates one point: its CSV row (no newline), the fields of
+    /// [`Design::evaluate`] from the experiments parsed once. Never panics
+    /// on a design.
     pub fn evaluate(&self, point: &Point) -> String {
-        let fields = self.design(point).evaluate();
+        let text = self.design_text(&point.values);
+        let label = PathBuf::from(format!("design {}", point.id));
+        let rows = (self.experiments.iter())
+            .map(|(n, e)| {
+                let row = match e {
+                    Exp::Run(spec) => evaluate_design(&text, &label, spec),
+                    Exp::Scenario { scenario, .. } => evaluate_scenario(&text, &label, scenario),
+                };
+                (self.prefixed.then_some(n.as_str()), row)
+            })
+            .collect();
+        let fields = row_fields(&point.id, &point.values, &text, rows);
         let cell = |f: Field| match f {
             Field::Text(s) => csv_field(&s),
             Field::Number(v) => v.map(exact).unwrap_or_default(),
@@ -858,36 +871,46 @@ impl Design {
                 },
             }
         };
-        let (row, metrics) = match self.experiments.as_slice() {
-            [] => (
-                Row::infeasible("the design has no experiment".into()),
-                vec![],
-            ),
-            [(None, e)] => {
-                let r = run(e);
-                let m = r.metrics.to_vec();
-                (r, m)
-            }
-            many => {
-                let rows: Vec<(&str, Row)> = (many.iter())
-                    .map(|(n, e)| (n.as_deref().unwrap_or(""), run(e)))
-                    .collect();
-                combine(&rows)
-            }
-        };
-        let mut f = vec![
-            Field::Text(self.id.clone()),
-            Field::Text(row.status.to_string()),
-            Field::Text(row.reason.clone()),
-            Field::Text(row.flags.join("; ")),
-        ];
-        f.extend(self.parameters.iter().map(|(_, v)| Field::Number(Some(*v))));
-        f.extend(metrics.into_iter().map(Field::Number));
-        f.push(Field::Text(row.engine));
-        f.push(Field::Text(hash16(&self.model)));
-        f.push(Field::Text(env!("CARGO_PKG_VERSION").to_string()));
-        f
+        let rows = (self.experiments.iter())
+            .map(|(n, e)| (n.as_deref(), run(e)))
+            .collect();
+        let values: Vec<f64> = self.parameters.iter().map(|(_, v)| *v).collect();
+        row_fields(&self.id, &values, &self.model, rows)
     }
+}
+
+/// A design's row from its experiments' runs (prefix `None`: the only
+/// experiment): its id, status, reason and flags, its parameter values, the
+/// metrics, the engine, its model text's hash and the version.
+fn row_fields(id: &str, values: &[f64], model: &str, rows: Vec<(Option<&str>, Row)>) -> Vec<Field> {
+    let (row, metrics) = match rows.as_slice() {
+        [] => (
+            Row::infeasible("the design has no experiment".into()),
+            vec![],
+        ),
+        [(None, r)] => {
+            let m = r.metrics.to_vec();
+            (rows.into_iter().next().expect("one row").1, m)
+        }
+        _ => {
+            let named: Vec<(&str, Row)> = (rows.into_iter())
+                .map(|(n, r)| (n.unwrap_or(""), r))
+                .collect();
+            combine(&named)
+        }
+    };
+    let mut f = vec![
+        Field::Text(id.to_owned()),
+        Field::Text(row.status.to_string()),
+        Field::Text(row.reason),
+        Field::Text(row.flags.join("; ")),
+    ];
+    f.extend(values.iter().map(|&v| Field::Number(Some(v))));
+    f.extend(metrics.into_iter().map(Field::Number));
+    f.push(Field::Text(row.engine));
+    f.push(Field::Text(hash16(model)));
+    f.push(Field::Text(env!("CARGO_PKG_VERSION").to_string()));
+    f
 }
 
 /// An experiment as a sweep folder's [`MARKER`] records it.
